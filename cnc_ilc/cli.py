@@ -1,0 +1,124 @@
+"""The ``cncilc`` command line: parses arguments, calls the library, prints.
+
+Every :class:`~cnc_ilc.errors.CncIlcError` becomes one line on stderr and exit
+code 2; nothing else is caught.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from . import __version__
+from .errors import CncIlcError
+
+
+class _Group(click.Group):
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except CncIlcError as exc:
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            click.echo(f"cncilc: error: {msg}", err=True)
+            ctx.exit(2)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="cncilc")
+def main():
+    """Reduce five-axis contour errors by learning from repeated runs (sILC).
+
+    \b
+    Examples:
+      cncilc sample saddle -o saddle.nc
+      cncilc inspect saddle.nc --json
+    """
+
+
+_config_opt = click.option("-c", "--config", "config", type=click.Path(dir_okay=False),
+                           default=None, help="Machine YAML (default: embedded bc5.yaml).")
+_coords_opt = click.option("--coords", type=click.Choice(["axis", "tcp"]), default=None,
+                           help="Read X Y Z as joints (axis) or as the tool tip (tcp); "
+                                "default from the config.")
+
+
+def _load(config, program_path, coords):
+    from .config import load_config
+    from .gcode import read_program
+
+    cfg = load_config(config)
+    prog = read_program(program_path, cfg.kinematics.axes, coords or cfg.coords)
+    return cfg, prog
+
+
+def _echo_json(obj) -> None:
+    click.echo(json.dumps(obj, indent=2, sort_keys=False, allow_nan=False))
+
+
+@main.command()
+@click.argument("name", type=click.Choice(["saddle", "butterfly"]))
+@_config_opt
+@click.option("--feed", "feed", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Feed, mm/min (default: 1000 saddle, 1500 butterfly).")
+@click.option("--step", "step", type=click.FloatRange(min=0.001, max=10), default=0.5,
+              show_default=True, help="Chord step between knots, mm.")
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
+              help="Output file (default: stdout).")
+def sample(name, config, feed, step, output):
+    """Write a sample path of seed-notes §7 as an axis-coordinate G01 program.
+
+    \b
+    Example:
+      cncilc sample butterfly --feed 1500 -o gcode_samples/butterfly.nc
+    """
+    from .config import load_config
+    from .gcode import write_atomic
+    from .samples import sample_program
+
+    cfg = load_config(config)
+    feed = feed or (1000.0 if name == "saddle" else 1500.0)
+    text = sample_program(name, cfg, feed, step)
+    if output:
+        write_atomic(output, text)
+    else:
+        click.echo(text, nl=False)
+
+
+@main.command()
+@click.argument("program", type=click.Path(exists=True, dir_okay=False))
+@_config_opt
+@_coords_opt
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def inspect(program, config, coords, as_json):
+    """Read a program, map it through the kinematics, and summarise its reference motion.
+
+    \b
+    Example:
+      cncilc inspect gcode_samples/saddle.nc --json
+      cncilc inspect boat.ngc -c bc-trt.yaml --coords tcp
+    """
+    from .feed import build_reference
+    from .machine import Machine
+    from .report import inspect_report
+
+    cfg, prog = _load(config, program, coords)
+    ref = build_reference(prog, cfg, Machine(cfg.kinematics))
+    rep = inspect_report(prog, ref, cfg)
+    if as_json:
+        _echo_json(rep.to_dict())
+    else:
+        click.echo(rep.to_text())
+
+
+def run_main(argv=None):  # pragma: no cover - console entry for python -m
+    main(argv)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
+
+
+__all__ = ["Path", "main"]

@@ -1,0 +1,478 @@
+"""Machine and run configuration: YAML in, frozen dataclasses out, validated once.
+
+Units inside the dataclasses are always mm, s and rad. The YAML names its
+units in the key (``travel_mm``, ``vmax_deg_s``); rotary quantities are given
+in degrees in the YAML and converted here.
+
+The default configuration ``bc5.yaml`` (the machine of [L] §IV.A) is embedded
+in the package, so that ``load_config(None)`` works without any file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import ConfigError
+
+DEG = math.pi / 180.0
+LINEAR_AXES = ("X", "Y", "Z")
+ROTARY_AXES = ("A", "B", "C")
+
+
+# --------------------------------------------------------------------------- schema helpers
+class _Section:
+    """A dict being consumed key by key, so that leftovers can be reported as unknown."""
+
+    def __init__(self, data: Any, path: str):
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: expected a mapping, got {type(data).__name__} {data!r}")
+        self.data = dict(data)
+        self.path = path
+        self.allowed: list[str] = []
+
+    def _key(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def num(self, key, default=None, lo=-math.inf, hi=math.inf, integer=False, lo_open=False):
+        self.allowed.append(key)
+        if key not in self.data:
+            if default is None:
+                raise ConfigError(f"{self._key(key)}: missing (required number in {_rng(lo, hi, lo_open)})")
+            return default
+        v = self.data.pop(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"{self._key(key)}: expected a number in {_rng(lo, hi, lo_open)}, got {v!r}")
+        if integer and int(v) != v:
+            raise ConfigError(f"{self._key(key)}: expected an integer in {_rng(lo, hi, lo_open)}, got {v!r}")
+        if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo):
+            raise ConfigError(f"{self._key(key)}: {v!r} is out of range; allowed {_rng(lo, hi, lo_open)}")
+        return int(v) if integer else float(v)
+
+    def choice(self, key, choices, default=None):
+        self.allowed.append(key)
+        if key not in self.data:
+            if default is None:
+                raise ConfigError(f"{self._key(key)}: missing (one of {', '.join(choices)})")
+            return default
+        v = self.data.pop(key)
+        if v not in choices:
+            raise ConfigError(f"{self._key(key)}: {v!r} is not allowed; one of {', '.join(map(str, choices))}")
+        return v
+
+    def text(self, key, default=None):
+        self.allowed.append(key)
+        if key not in self.data:
+            if default is None:
+                raise ConfigError(f"{self._key(key)}: missing (a string)")
+            return default
+        v = self.data.pop(key)
+        if not isinstance(v, str):
+            raise ConfigError(f"{self._key(key)}: expected a string, got {v!r}")
+        return v
+
+    def flag(self, key, default):
+        self.allowed.append(key)
+        if key not in self.data:
+            return default
+        v = self.data.pop(key)
+        if not isinstance(v, bool):
+            raise ConfigError(f"{self._key(key)}: expected true or false, got {v!r}")
+        return v
+
+    def vec(self, key, n, default=None, lo=-math.inf, hi=math.inf):
+        self.allowed.append(key)
+        if key not in self.data:
+            if default is None:
+                raise ConfigError(f"{self._key(key)}: missing (a list of {n} numbers)")
+            return tuple(default)
+        v = self.data.pop(key)
+        if (not isinstance(v, (list, tuple)) or len(v) != n
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v)):
+            raise ConfigError(f"{self._key(key)}: expected a list of {n} numbers, got {v!r}")
+        for x in v:
+            if not math.isfinite(x) or x < lo or x > hi:
+                raise ConfigError(f"{self._key(key)}: {x!r} is out of range; allowed {_rng(lo, hi)}")
+        return tuple(float(x) for x in v)
+
+    def sub(self, key) -> _Section:
+        self.allowed.append(key)
+        return _Section(self.data.pop(key, None), self._key(key))
+
+    def raw(self, key, default=None):
+        self.allowed.append(key)
+        return self.data.pop(key, default)
+
+    def done(self):
+        if self.data:
+            k = sorted(self.data)[0]
+            raise ConfigError(
+                f"{self._key(k)}: unknown key; allowed keys here: {', '.join(self.allowed) or '(none)'}"
+            )
+
+
+def _rng(lo, hi, lo_open=False):
+    left = "(" if lo_open else "["
+    return f"{left}{lo:g}, {hi:g}]"
+
+
+# --------------------------------------------------------------------------- dataclasses
+@dataclass(frozen=True)
+class LuGre:
+    """LuGre friction, [Z] eq 29 with the static map of eq 31/37.
+
+    F = σ0 z + σ1 ż, ż = v − σ0 |v| z / g(v), g(v) = fc + fs exp(−(v/vs)²).
+    Viscous friction is kept in :attr:`Axis.viscous`. Forces in N (linear axis)
+    or N·m (rotary axis); velocities in mm/s or rad/s.
+    """
+
+    fc: float = 0.0      # Coulomb level a0 of [Z] Table 3
+    fs: float = 0.0      # Stribeck excess a1 of [Z] Table 3
+    vs: float = 1.0      # Stribeck velocity v0
+    sigma0: float = 0.0  # bristle stiffness, force per mm (or per rad)
+    sigma1: float = 0.0  # bristle damping, force per mm/s (or per rad/s)
+
+
+@dataclass(frozen=True)
+class Ripple:
+    """Linear-motor force ripple, [Z] eq 16–17: F = Σ (a_n u + b_n) sin(n x / p + q_n)."""
+
+    pitch_mm: float = 1.0
+    harmonics: tuple[tuple[float, float, float, float], ...] = ()  # (n, a_n, b_n, q_n)
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Position-dependent repetitive disturbance θ(x) of [L] Assumption 1.
+
+    θ(x) = Σ A_k sin(2π x / λ_k + φ_k), in N (or N·m), x the axis position.
+    """
+
+    terms: tuple[tuple[float, float, float], ...] = ()  # (amplitude, wavelength, phase_rad)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One machine axis: limits and servo model, in mm/rad and s.
+
+    Forces are N for linear axes and N·m for rotary ones; ``unit_scale`` turns
+    force/inertia into axis acceleration (1000 for mm with kg and N, 1 for rad).
+    """
+
+    name: str
+    rotary: bool
+    travel: tuple[float, float]   # mm or rad
+    vmax: float                   # mm/s or rad/s
+    amax: float                   # mm/s² or rad/s²
+    jmax: float                   # mm/s³ or rad/s³
+    kv: float                     # position-loop gain, 1/s
+    kff: float                    # velocity feedforward fraction
+    vel_kp: float                 # velocity-loop P gain, force per (mm/s or rad/s)
+    vel_ti: float                 # velocity-loop integral time, s
+    inertia: float                # kg or kg·m²
+    viscous: float                # force per (mm/s or rad/s)
+    force_max: float              # N or N·m (current limit)
+    encoder_res: float            # mm or rad per count
+    lugre: LuGre = field(default_factory=LuGre)
+    ripple: Ripple = field(default_factory=Ripple)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+
+    @property
+    def unit_scale(self) -> float:
+        return 1.0 if self.rotary else 1000.0
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Table-tilting five-axis chain (LinuxCNC ``xyzbc-trt`` style).
+
+    ``type`` is ``bc_trt`` (B cradle about Y carrying C about Z) or ``ac_trt``
+    (A cradle about X carrying C). ``pivot`` is a point on the tilt axis and
+    ``c_offset`` the vector from it to a point on the C axis, both in the
+    machine frame at all joints zero, in mm. The workpiece frame coincides with
+    the machine frame at all joints zero.
+    """
+
+    type: str
+    pivot: tuple[float, float, float]
+    c_offset: tuple[float, float, float]
+
+    @property
+    def tilt_axis(self) -> str:
+        return "B" if self.type == "bc_trt" else "A"
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        return ("X", "Y", "Z", self.tilt_axis, "C")
+
+
+@dataclass(frozen=True)
+class FeedCfg:
+    """Feed planning. Feeds in mm/s inside."""
+
+    default_feed: float       # mm/s, used when a feed move has no F yet
+    servo_period: float       # s
+    rapid_feed: float         # mm/s for G00 (positioning; not simulated as contour)
+
+
+@dataclass(frozen=True)
+class SimCfg:
+    """Servo-simulation options."""
+
+    substep: float            # s, drive/plant integration step
+    settle_tol: float         # mm (rad for rotary) position error to call an axis settled
+    settle_max: float         # s, longest run-out after the last reference sample
+    noise: bool
+    noise_std_mm: float
+    noise_std_rad: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class IlcCfg:
+    """Learning-law options ([L] §III.E)."""
+
+    method: str
+    iters: int
+    alpha: float
+    L: float                  # 1/mm, derivative weight of e_v = ∇ε + Lε (0 = P-type)
+    q_cutoff_mm: float        # zero-phase spatial low-pass wavelength, mm (0 = off)
+    step_clamp_um: float
+    total_clamp_um: float
+    step_clamp_o_rad: float
+    total_clamp_o_rad: float
+    divergence: str           # stop | halve
+    reduce_tol_um: float
+    reduce_tol_o_rad: float
+
+
+@dataclass(frozen=True)
+class TraceCfg:
+    """Column mapping of a measured controller log (for ``cncilc learn``)."""
+
+    time: str
+    time_scale: float         # multiply the time column by this to get s
+    columns: tuple[tuple[str, str], ...]  # (axis, column name)
+    angle_unit: str           # deg | rad
+
+
+@dataclass(frozen=True)
+class Config:
+    """A complete, validated machine + run description."""
+
+    name: str
+    kinematics: Kinematics
+    axes: tuple[Axis, ...]
+    coords: str               # axis | tcp
+    decimals: int
+    feed: FeedCfg
+    sim: SimCfg
+    ilc: IlcCfg
+    trace: TraceCfg
+    source: str               # file path or "<embedded bc5.yaml>"
+    sha256: str               # of the YAML text
+
+    def axis(self, name: str) -> Axis:
+        for a in self.axes:
+            if a.name == name:
+                return a
+        raise KeyError(name)
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.axes)
+
+    def __repr__(self) -> str:  # reproducible: names the file and its hash
+        return f"Config(source={self.source!r}, sha256={self.sha256[:12]}…)"
+
+
+# --------------------------------------------------------------------------- parsing
+def _axis(name: str, sec: _Section) -> Axis:
+    rotary = name in ROTARY_AXES
+    u = "deg" if rotary else "mm"
+    sc = DEG if rotary else 1.0
+    travel = sec.vec(f"travel_{u}", 2)
+    if travel[0] >= travel[1]:
+        raise ConfigError(f"{sec.path}.travel_{u}: {list(travel)} must be [min, max] with min < max")
+    vmax = sec.num(f"vmax_{u}_s", lo=0, lo_open=True) * sc
+    amax = sec.num(f"amax_{u}_s2", lo=0, lo_open=True) * sc
+    jmax = sec.num(f"jmax_{u}_s3", lo=0, lo_open=True) * sc
+    kv = sec.num("kv_1_s", lo=0, hi=2000, lo_open=True)
+    kff = sec.num("kff", 0.0, lo=0, hi=1.5)
+    vel_kp = sec.num("vel_kp", lo=0, lo_open=True)
+    vel_ti = sec.num("vel_ti_s", lo=0, hi=10, lo_open=True)
+    inertia = sec.num("inertia", lo=0, lo_open=True)
+    viscous = sec.num("viscous", 0.0, lo=0)
+    force_max = sec.num("force_max", lo=0, lo_open=True)
+    if rotary:
+        res = 2 * math.pi / sec.num("encoder_counts_rev", lo=1, integer=True)
+    else:
+        res = sec.num("encoder_res_mm", lo=0)
+    lg = sec.sub("lugre")
+    lugre = LuGre(
+        fc=lg.num("fc", 0.0, lo=0), fs=lg.num("fs", 0.0, lo=0),
+        vs=lg.num("vs", 1.0, lo=0, lo_open=True),
+        sigma0=lg.num("sigma0", 0.0, lo=0), sigma1=lg.num("sigma1", 0.0, lo=0),
+    )
+    lg.done()
+    rp = sec.sub("ripple")
+    pitch = rp.num("pitch_mm", 1.0, lo=0, lo_open=True)
+    harm = rp.raw("harmonics", []) or []
+    h: list[tuple[float, float, float, float]] = []
+    if not isinstance(harm, list):
+        raise ConfigError(f"{rp.path}.harmonics: expected a list of [n, a_n, b_n, q_n]")
+    for i, row in enumerate(harm):
+        if (not isinstance(row, list) or len(row) != 4
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in row)):
+            raise ConfigError(f"{rp.path}.harmonics[{i}]: expected [n, a_n, b_n, q_n], got {row!r}")
+        h.append(tuple(float(x) for x in row))
+    rp.done()
+    if h and rotary:
+        raise ConfigError(f"{rp.path}: force ripple applies to linear-motor axes only")
+    ds = sec.sub("disturbance")
+    terms = ds.raw("terms", []) or []
+    t: list[tuple[float, float, float]] = []
+    if not isinstance(terms, list):
+        raise ConfigError(f"{ds.path}.terms: expected a list of [amplitude, wavelength, phase_rad]")
+    for i, row in enumerate(terms):
+        if (not isinstance(row, list) or len(row) != 3
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in row)
+                or row[1] <= 0):
+            raise ConfigError(
+                f"{ds.path}.terms[{i}]: expected [amplitude, wavelength > 0, phase_rad], got {row!r}")
+        wl = float(row[1]) * (DEG if rotary else 1.0)
+        t.append((float(row[0]), wl, float(row[2])))
+    ds.done()
+    sec.done()
+    return Axis(
+        name=name, rotary=rotary, travel=(travel[0] * sc, travel[1] * sc), vmax=vmax, amax=amax,
+        jmax=jmax, kv=kv, kff=kff, vel_kp=vel_kp, vel_ti=vel_ti, inertia=inertia, viscous=viscous,
+        force_max=force_max, encoder_res=res, lugre=lugre, ripple=Ripple(pitch, tuple(h)),
+        disturbance=Disturbance(tuple(t)),
+    )
+
+
+def parse_config(text: str, source: str) -> Config:
+    """Validate YAML text into a :class:`Config`.
+
+    Raises
+    ------
+    ConfigError
+        Naming the key path, the value and what is allowed.
+    """
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{source}:{where} is not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    root = _Section(data, "")
+    name = root.text("name", "machine")
+    km = root.sub("kinematics")
+    kin = Kinematics(
+        type=km.choice("type", ("bc_trt", "ac_trt")),
+        pivot=km.vec("pivot_mm", 3, (0.0, 0.0, 0.0)),
+        c_offset=km.vec("c_offset_mm", 3, (0.0, 0.0, 0.0)),
+    )
+    km.done()
+    axs = root.sub("axes")
+    axes = []
+    for ax in kin.axes:
+        axes.append(_axis(ax, axs.sub(ax)))
+    axs.done()
+    coords = root.choice("coords", ("axis", "tcp"), "axis")
+    decimals = root.num("decimals", 4, lo=1, hi=8, integer=True)
+    fd = root.sub("feed")
+    feed = FeedCfg(
+        default_feed=fd.num("default_feed_mm_min", 1000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
+        servo_period=fd.num("servo_period_s", 0.002, lo=1e-5, hi=0.1),
+        rapid_feed=fd.num("rapid_feed_mm_min", 10000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
+    )
+    fd.done()
+    sm = root.sub("sim")
+    nz = sm.sub("noise")
+    sim = SimCfg(
+        substep=sm.num("substep_s", 1e-4, lo=1e-7, hi=1e-3),
+        settle_tol=sm.num("settle_tol_mm", 1e-4, lo=0, lo_open=True),
+        settle_max=sm.num("settle_max_s", 2.0, lo=0, hi=60),
+        noise=nz.flag("enabled", False),
+        noise_std_mm=nz.num("std_mm", 0.0, lo=0, hi=1),
+        noise_std_rad=nz.num("std_rad", 0.0, lo=0, hi=0.1),
+        seed=nz.num("seed", 0, lo=0, hi=2**32 - 1, integer=True),
+    )
+    nz.done()
+    sm.done()
+    if sim.substep > feed.servo_period:
+        raise ConfigError(
+            f"sim.substep_s: {sim.substep:g} is out of range; allowed (0, feed.servo_period_s = {feed.servo_period:g}]")
+    ratio = feed.servo_period / sim.substep
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise ConfigError(
+            f"sim.substep_s: {sim.substep:g} must divide feed.servo_period_s = {feed.servo_period:g} exactly")
+    il = root.sub("ilc")
+    ilc = IlcCfg(
+        method=il.choice("method", ("silc", "tracking"), "silc"),
+        iters=il.num("iters", 7, lo=0, hi=100, integer=True),
+        alpha=il.num("alpha", 0.5, lo=0, hi=2, lo_open=True),
+        L=il.num("L_1_mm", 0.0, lo=0, hi=1e3),
+        q_cutoff_mm=il.num("q_filter_cutoff_mm", 0.0, lo=0, hi=1e3),
+        step_clamp_um=il.num("step_clamp_um", 100.0, lo=0, hi=1e4, lo_open=True),
+        total_clamp_um=il.num("total_clamp_um", 500.0, lo=0, hi=1e5, lo_open=True),
+        step_clamp_o_rad=il.num("step_clamp_o_rad", 0.01, lo=0, hi=0.5, lo_open=True),
+        total_clamp_o_rad=il.num("total_clamp_o_rad", 0.05, lo=0, hi=0.5, lo_open=True),
+        divergence=il.choice("divergence", ("stop", "halve"), "stop"),
+        reduce_tol_um=il.num("reduce_tol_um", 0.05, lo=0, hi=100),
+        reduce_tol_o_rad=il.num("reduce_tol_o_rad", 1e-7, lo=0, hi=0.01),
+    )
+    il.done()
+    tr = root.sub("trace")
+    cols = tr.sub("columns")
+    mapping = []
+    for ax in kin.axes:
+        default = f"{ax}_act_deg" if ax in ROTARY_AXES else f"{ax}_act_mm"
+        mapping.append((ax, cols.text(ax, default)))
+    cols.done()
+    trace = TraceCfg(
+        time=tr.text("time", "t_s"),
+        time_scale=tr.num("time_scale", 1.0, lo=0, lo_open=True),
+        columns=tuple(mapping),
+        angle_unit=tr.choice("angle_unit", ("deg", "rad"), "deg"),
+    )
+    tr.done()
+    root.done()
+    return Config(
+        name=name, kinematics=kin, axes=tuple(axes), coords=coords, decimals=decimals, feed=feed,
+        sim=sim, ilc=ilc, trace=trace, source=source,
+        sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
+    )
+
+
+def default_config_text() -> str:
+    """The YAML text of the embedded default machine ``bc5.yaml``."""
+    return resources.files("cnc_ilc").joinpath("data/bc5.yaml").read_text(encoding="utf-8")
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Load and validate a config file; ``None`` gives the embedded ``bc5.yaml``.
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read or does not validate.
+    """
+    if path is None:
+        return parse_config(default_config_text(), "<embedded bc5.yaml>")
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read config ({exc.strerror})") from None
+    return parse_config(text, str(p))

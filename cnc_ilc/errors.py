@@ -1,0 +1,51 @@
+"""The exception hierarchy of cncilc.
+
+Every error a user can cause derives from :class:`CncIlcError`. The CLI maps
+each of them to exit code 2 and a one-line message; anything else is a bug.
+"""
+
+from __future__ import annotations
+
+
+class CncIlcError(Exception):
+    """Root of all user-facing errors of cncilc."""
+
+
+class ConfigError(CncIlcError):
+    """The machine/run configuration is malformed: unknown key, wrong type, out of range."""
+
+
+class GcodeError(CncIlcError):
+    """A G-code program cannot be read: malformed or unsupported construct.
+
+    Parameters
+    ----------
+    path : str
+        The file the line comes from.
+    line_no : int
+        1-based line number in that file.
+    message : str
+        What is wrong, in a few words.
+    """
+
+    def __init__(self, path: str, line_no: int, message: str):
+        self.path = path
+        self.line_no = line_no
+        self.message = message
+        super().__init__(f"{path}:{line_no}: {message}")
+
+
+class KinematicsError(CncIlcError):
+    """A pose cannot be reached by the machine's kinematic chain."""
+
+
+class LimitError(CncIlcError):
+    """A motion or a correction would exceed a configured machine limit or clamp."""
+
+
+class TraceError(CncIlcError):
+    """A measured trace (controller log) cannot be used."""
+
+
+class OutputError(CncIlcError):
+    """An output cannot be written where asked (for example, it would overwrite an input)."""

@@ -1,0 +1,318 @@
+"""Jerk-limited feed profile along a contour, and the sampled reference in time.
+
+G94 contours: the speed limit v_lim(s) along the arc length is the programmed
+feed, lowered where any axis would exceed its velocity limit or (through the
+path curvature in joint space) its acceleration or jerk limit. A
+forward–backward pass builds the fastest acceleration-limited (trapezoidal)
+profile under that limit, and a moving-average (FIR) filter of duration
+T_f = 2A/J turns it into a jerk-limited S-curve: averaging cannot raise the
+speed or the acceleration, and bounds the jerk by 2A/T_f = J. The limit is
+first eroded by the distance the filter can shift a sample, so the filtered
+profile stays under v_lim too.
+
+G93 contours (inverse time) are a programmed time law: each block takes
+exactly its 60/F seconds; the arc length at the knot times is interpolated by a
+clamped cubic spline in time (C2, at rest at both ends), or by PCHIP where that
+would run backwards. Where that law would break an axis velocity or
+acceleration limit, the contour is planned as for G94 instead, with each
+block's mean programmed speed as its feed, and a warning says so; this is
+what a controller that honours its limits does. (Jerk is not checked on the
+G93 law: on rounded knots it is dominated by the rounding.)
+
+Per-axis limits are shared out conservatively: half of each axis's
+acceleration to the tangential term q'·s̈ and half to the centripetal term
+q''·ṡ²; a third of each jerk limit to each of q'·s⃛, 3q''·ṡ·s̈ and q'''·ṡ³.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+from scipy.interpolate import CubicSpline, PchipInterpolator
+from scipy.ndimage import minimum_filter1d
+
+from .config import Config
+from .machine import Machine
+from .spline import PathSpline
+
+
+@dataclass
+class FeedPlan:
+    """A sampled time law s(t) of one contour.
+
+    Attributes
+    ----------
+    t : ndarray (K,), s
+        Sample times, t[0] = 0, spacing the servo period.
+    s : ndarray (K,), mm
+        Arc length at each sample; s[0] = 0, s[-1] = length, at rest at both ends.
+    A, J : float
+        Path acceleration (mm/s²) and jerk (mm/s³) limits used.
+    """
+
+    t: np.ndarray
+    s: np.ndarray
+    A: float
+    J: float
+    v_lim: np.ndarray | None = None
+    s_grid: np.ndarray | None = None
+    warnings: list[str] = field(default_factory=list)
+
+
+def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: float):
+    n = max(int(np.ceil(spline.length / ds)), 8)
+    sg = np.linspace(0.0, spline.length, n + 1)
+    P, O = spline.at(sg)
+    q = machine.ik(P, O, q_prev=q0)
+    h = sg[1] - sg[0]
+    d1 = np.gradient(q, h, axis=0)
+    d2 = np.gradient(d1, h, axis=0)
+    d3 = np.gradient(d2, h, axis=0)
+    return sg, q, d1, d2, d3
+
+
+def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarray,
+              cfg: Config, machine: Machine, q0: np.ndarray) -> FeedPlan:
+    """Plan the time law of one contour.
+
+    Parameters
+    ----------
+    spline : PathSpline
+    feed_block : ndarray (M-1,)
+        Per block: feed in mm/s (G94) or inverse time in 1/s (G93).
+    inverse_time : ndarray (M-1,) of bool
+    cfg : Config
+    machine : Machine
+    q0 : ndarray (5,), mm and rad
+        Joint pose at the contour start (seeds the IK branch).
+    """
+    Ts = cfg.feed.servo_period
+    axes = cfg.axes
+    vmax = np.array([a.vmax for a in axes])
+    amax = np.array([a.amax for a in axes])
+    jmax = np.array([a.jmax for a in axes])
+    warnings = []
+    if np.all(inverse_time):
+        plan = _plan_inverse_time(spline, feed_block, Ts, machine, q0, vmax, amax)
+        if plan is not None:
+            return plan
+        warnings.append("inverse-time (G93) feeds slowed to honour the axis limits")
+    ds = min(0.05, spline.length / 64.0)
+    sg, _q, d1, d2, d3 = _joint_derivs(spline, machine, q0, ds)
+    # mixed G93/G94 in one contour: a G93 block's mean speed is its limit
+    blk = spline.block_of(sg)
+    lens = np.diff(spline.s_knots)
+    fb = np.where(inverse_time, lens * feed_block, feed_block)
+    v_lim = fb[blk]
+    a1 = np.abs(d1).max(axis=0)
+    A = float(np.min(amax / (2.0 * np.maximum(a1, 1e-12))))
+    J = float(np.min(jmax / (3.0 * np.maximum(a1, 1e-12))))
+    with np.errstate(divide="ignore"):
+        v_lim = np.minimum(v_lim, np.min(vmax / np.abs(d1), axis=1))
+        v_lim = np.minimum(v_lim, np.min(np.sqrt(amax / (2.0 * np.abs(d2))), axis=1))
+        v_lim = np.minimum(v_lim, np.min(np.cbrt(jmax / (3.0 * np.abs(d3))), axis=1))
+        v_lim = np.minimum(v_lim, np.min(jmax / (9.0 * np.abs(d2) * A), axis=1))
+    Vmax = float(v_lim.max())
+    n_f = max(int(np.ceil(2.0 * A / (J * Ts))), 1)
+    T_f = n_f * Ts
+    h = sg[1] - sg[0]
+    w = int(np.ceil(Vmax * T_f / h)) + 1
+    v_e = minimum_filter1d(v_lim, size=2 * w + 1, mode="nearest")
+    # forward–backward acceleration pass: v_i² ≤ v_{i-1}² + 2 A h
+    v2 = v_e**2
+    v2[0] = 0.0
+    v2[-1] = 0.0
+    v2 = _fb_pass(v2, 2.0 * A * h)
+    v = np.sqrt(v2)
+    # time at each grid point; within an interval the acceleration is constant
+    dt = 2.0 * h / np.maximum(v[:-1] + v[1:], 1e-300)
+    tg = np.concatenate([[0.0], np.cumsum(dt)])
+    K = int(np.floor(tg[-1] / Ts))
+    tk = np.arange(K + 1) * Ts
+    i = np.clip(np.searchsorted(tg, tk, side="right") - 1, 0, len(dt) - 1)
+    tau = tk - tg[i]
+    acc = (v2[i + 1] - v2[i]) / (2.0 * h)
+    s_tr = np.minimum(sg[i] + v[i] * tau + 0.5 * acc * tau**2, sg[i + 1])
+    s_tr = np.concatenate([s_tr, [spline.length]])
+    # FIR (moving average) over n_f samples, padded with rest at both ends
+    pad = np.concatenate([np.zeros(n_f - 1), s_tr, np.full(n_f - 1, spline.length)])
+    c = np.concatenate([[0.0], np.cumsum(pad)])
+    s_f = (c[n_f:] - c[:-n_f]) / n_f
+    s_f[0] = 0.0
+    s_f[-1] = spline.length
+    t = np.arange(len(s_f)) * Ts
+    return FeedPlan(t, s_f, A, J, v_lim, sg, warnings)
+
+
+@numba.njit(cache=True)
+def _fb_pass(v2, c):  # pragma: no cover - compiled
+    """Forward then backward pass: v2[i] <= v2[i-1] + c and v2[i] <= v2[i+1] + c."""
+    out = v2.copy()
+    for i in range(1, len(out)):
+        if out[i] > out[i - 1] + c:
+            out[i] = out[i - 1] + c
+    for i in range(len(out) - 2, -1, -1):
+        if out[i] > out[i + 1] + c:
+            out[i] = out[i + 1] + c
+    return out
+
+
+def _plan_inverse_time(spline, inv_feed, Ts, machine, q0, vmax, amax):
+    """The programmed G93 time law, or None where it breaks a velocity or acceleration limit."""
+    dur = 1.0 / inv_feed                       # s per block
+    T = np.concatenate([[0.0], np.cumsum(dur)])
+    sk = spline.s_knots
+    law = CubicSpline(T, sk, bc_type="clamped")
+    tt = np.linspace(0, T[-1], max(50 * len(T), 200))
+    if np.any(law(tt, 1) < -1e-9):
+        law = PchipInterpolator(T, sk)
+    K = int(np.ceil(T[-1] / Ts - 1e-9))
+    t = np.arange(K + 1) * Ts
+    s = np.clip(law(np.minimum(t, T[-1])), 0.0, spline.length)
+    s = np.maximum.accumulate(s)
+    s[-1] = spline.length
+    P, O = spline.at(s)
+    q = machine.ik(P, O, q_prev=q0)
+    v = np.abs(np.diff(q, axis=0)).max(axis=0) / Ts if len(q) > 1 else np.zeros(5)
+    a = np.abs(np.diff(q, 2, axis=0)).max(axis=0) / Ts**2 if len(q) > 2 else np.zeros(5)
+    if np.any(v > vmax * 1.01) or np.any(a > amax * 1.01):
+        return None
+    return FeedPlan(t, s, float("nan"), float("nan"), None, None)
+
+
+# --------------------------------------------------------------------------- reference
+@dataclass
+class ContourRef:
+    """The sampled reference of one contour, in time.
+
+    Attributes
+    ----------
+    index : int
+        Contour index in the program.
+    t : ndarray (K,), s
+    s : ndarray (K,), mm — arc length of the tool tip.
+    P : ndarray (K, 3), mm — tool tip, in workpiece frame.
+    O : ndarray (K, 3) — unit tool axis, in workpiece frame.
+    q : ndarray (K, 5), mm and rad — joint reference by IK.
+    knots_q : ndarray (M, 5), mm and rad — joints at the (deduplicated) knots.
+    knot_block : ndarray (M,) — program block index of each knot (-1 for the start).
+    """
+
+    index: int
+    t: np.ndarray
+    s: np.ndarray
+    P: np.ndarray
+    O: np.ndarray
+    q: np.ndarray
+    spline: PathSpline
+    plan: FeedPlan
+    knots_q: np.ndarray
+    knot_block: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+
+@dataclass
+class Reference:
+    """The reference motion of a whole program: one :class:`ContourRef` per contour."""
+
+    contours: list[ContourRef]
+    rapid_time_s: float
+    warnings: list[str]
+
+    @property
+    def cycle_time_s(self) -> float:
+        return float(sum(c.duration for c in self.contours) + self.rapid_time_s)
+
+    @property
+    def tip_path_length_mm(self) -> float:
+        return float(sum(c.spline.length for c in self.contours))
+
+
+def program_to_pose(program, machine: Machine, qprog: np.ndarray, q_hint=None):
+    """Tool tips P (N, 3) mm, axes O (N, 3) and joints q (N, 5) of program coordinates.
+
+    In ``axis`` mode the words are joints; in ``tcp`` mode X Y Z are the tool
+    tip in workpiece frame and the angles are joints.
+    """
+    qprog = np.atleast_2d(qprog)
+    if program.coords == "axis":
+        P, O = machine.fk(qprog)
+        return P, O, qprog.copy()
+    O = machine.tool_axis(qprog[:, 3], qprog[:, 4])
+    q = qprog.copy()
+    q[:, :3] = machine.tip_to_joints(qprog[:, :3], qprog[:, 3], qprog[:, 4])
+    return qprog[:, :3].copy(), O, q
+
+
+def pose_to_program(program, machine: Machine, q: np.ndarray) -> np.ndarray:
+    """Program coordinates (N, 5) for joints q (N, 5), inverse of :func:`program_to_pose`."""
+    if program.coords == "axis":
+        return np.array(q, float)
+    P, _ = machine.fk(q)
+    out = np.array(q, float)
+    out[:, :3] = P
+    return out
+
+
+def contour_reference(program, k: int, cfg: Config, machine: Machine) -> ContourRef:
+    """Spline, feed plan and sampled reference of contour k of a program."""
+    from .errors import GcodeError
+
+    qk, feed, inv = program.contour_knots(k)
+    blocks = np.array([-1, *program.contours[k].blocks])
+    P, O, qj = program_to_pose(program, machine, qk)
+    # drop knots that do not move the tool tip (a block per knot remains)
+    keep = [0]
+    for i in range(1, len(P)):
+        if np.linalg.norm(P[i] - P[keep[-1]]) > 1e-7:
+            keep.append(i)
+        else:
+            if np.linalg.norm(O[i] - O[keep[-1]]) > 1e-6:
+                line = program.blocks[blocks[i]].line_no
+                raise GcodeError(program.path, line, "tool reorientation without tool-tip motion "
+                                                     "is not supported")
+    keep = np.array(keep)
+    line0 = program.blocks[program.contours[k].blocks[0]].line_no
+    spline = PathSpline.through(P[keep], O[keep], program.path, line0)
+    # per-span feed: the block that ends at each kept knot (merged blocks: the last one)
+    fb = feed[keep[1:] - 1]
+    ib = inv[keep[1:] - 1]
+    if np.any(ib):
+        # inverse time of merged blocks: durations add up
+        dur = np.array([np.sum(1.0 / feed[a:b]) for a, b in itertools.pairwise(keep)])
+        fb = np.where(ib, 1.0 / dur, fb)
+    plan = plan_feed(spline, fb, ib, cfg, machine, qj[0])
+    plan.warnings = [f"contour at line {line0}: {w}" for w in plan.warnings]
+    Ps, Os = spline.at(plan.s)
+    q = machine.ik(Ps, Os, q_prev=qj[0])
+    return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep])
+
+
+def build_reference(program, cfg: Config, machine: Machine) -> Reference:
+    """The reference motion of every contour of a program, and the rapid time.
+
+    Rapids are timed as a per-axis move at the configured rapid feed (limited
+    by each axis's velocity), and are not simulated.
+    """
+    refs = [contour_reference(program, k, cfg, machine) for k in range(len(program.contours))]
+    warnings: list[str] = []
+    for r in refs:
+        warnings.extend(r.plan.warnings)
+    rapid_t = 0.0
+    prev = np.zeros(5)
+    vmax = np.array([a.vmax for a in cfg.axes])
+    for b in program.blocks:
+        if b.motion is None:
+            continue
+        tgt = np.array(b.target)
+        if b.motion == "rapid":
+            d = np.abs(tgt - prev)
+            rapid_t += float(max(np.max(d / vmax), np.linalg.norm(d[:3]) / cfg.feed.rapid_feed))
+        prev = tgt
+    return Reference(refs, rapid_t, warnings)

@@ -1,0 +1,569 @@
+"""Reading and writing the RS274/NGC subset that five-axis post-processors emit.
+
+What each accepted code does in cncilc
+--------------------------------------
+G00        rapid positioning; ends a contour, never counted in contour error.
+G01        feed move; consecutive feed moves form a contour.
+G17        plane XY; recorded (it only affects arcs, which are refused).
+G20 / G21  inch / mm: linear words and F are scaled to mm inside.
+G40        cutter compensation off; recorded (compensation on, G41/G42, is refused).
+G43 Hn     tool length offset on; recorded. X Y Z are taken as the tool tip: the
+           controller applies the length, as a TCP or a G43 controller does.
+G49        tool length offset off; recorded.
+G53        (on a rapid only) machine coordinates for this block. cncilc assumes
+           zero work offsets, so the target is read in the program's frame.
+G54–G59    work offset selection; recorded, offsets assumed zero.
+G61        exact path mode; recorded (it is what cncilc models).
+G80        canned cycle cancel; recorded (canned cycles are refused).
+G90 / G91  absolute / incremental distances.
+G93 / G94  inverse-time feed (F = 1/min per block) / feed per minute.
+F N S T    feed, line number, spindle speed, tool; M words are recorded, M2 and
+           M30 end the program (lines after them are kept but not read).
+
+Everything that would change the geometry in a way the reader does not model
+is refused with one line naming file, line, construct: G02/G03 arcs, G05.x
+splines, canned cycles, O-word subroutines, ``#`` parameters, G41/G42, G64
+blending, G28/G30/G92, dwells and any axis word the machine does not have.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import GcodeError, OutputError
+
+INCH = 25.4
+DEG = math.pi / 180.0
+
+_WORD = re.compile(r"([A-Z])([-+]?(?:\d+\.?\d*|\.\d+))")
+
+_REFUSED_G = {
+    2: "G02 circular interpolation", 3: "G03 circular interpolation",
+    4: "G04 dwell", 10: "G10 offset setting", 28: "G28 reference return",
+    30: "G30 reference return", 33: "G33 spindle-synchronised motion",
+    38: "G38 probing", 41: "G41 cutter compensation", 42: "G42 cutter compensation",
+    64: "G64 path blending", 92: "G92 coordinate offset",
+}
+_CANNED = {73, 74, 76, 81, 82, 83, 84, 85, 86, 87, 88, 89}
+_STATE_G = {17, 18, 19, 20, 21, 40, 43, 49, 53, 54, 55, 56, 57, 58, 59, 61, 80, 90, 91, 93, 94}
+_OTHER_WORDS = set("FNSTMHGDPQ")
+
+
+@dataclass(frozen=True)
+class Block:
+    """One source line of a program, after parsing.
+
+    Attributes
+    ----------
+    line_no : int
+        1-based line number in the file.
+    source : str
+        The line as read (no newline).
+    motion : str or None
+        ``"rapid"``, ``"feed"`` or ``None`` when the line does not move.
+    target : tuple of 5 float, mm and rad
+        Absolute position after the line, in the program's coordinates (joint
+        values in ``axis`` mode, tool tip in workpiece frame + angles in
+        ``tcp`` mode). Equal to the previous position for a non-motion line.
+    feed : float
+        Feed of a feed move: mm/s (G94) or inverse time in 1/s (G93).
+    inverse_time : bool
+        The feed of this line is G93 inverse time.
+    codes : tuple of str
+        The G and M codes on the line, as recorded state (``"G43"``, ``"M3"``).
+    """
+
+    line_no: int
+    source: str
+    motion: str | None
+    target: tuple[float, ...]
+    feed: float = float("nan")
+    inverse_time: bool = False
+    codes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Contour:
+    """A maximal run of feed moves.
+
+    ``start`` is the position before the first feed move (mm and rad, program
+    coordinates); ``blocks`` are indices into :attr:`Program.blocks` of the
+    feed moves, in order; ``span`` the first and last such index.
+    """
+
+    start: tuple[float, ...]
+    blocks: tuple[int, ...]
+
+    @property
+    def span(self) -> tuple[int, int]:
+        return self.blocks[0], self.blocks[-1]
+
+
+@dataclass(frozen=True)
+class Program:
+    """A parsed G-code program: every line kept, motion made absolute, contours split.
+
+    Attributes
+    ----------
+    path : str
+    axes : tuple of str
+        The machine's axis letters, e.g. ``("X","Y","Z","B","C")``.
+    coords : str
+        ``"axis"`` or ``"tcp"``: how X Y Z are to be read.
+    blocks : tuple of Block
+        One per source line.
+    contours : tuple of Contour
+    metric : bool
+        The program's first unit code was G21 (or none was given).
+    """
+
+    path: str
+    axes: tuple[str, ...]
+    coords: str
+    blocks: tuple[Block, ...]
+    contours: tuple[Contour, ...]
+    metric: bool = True
+    state: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def motion_blocks(self) -> int:
+        return sum(1 for b in self.blocks if b.motion == "feed")
+
+    @property
+    def rapid_blocks(self) -> int:
+        return sum(1 for b in self.blocks if b.motion == "rapid")
+
+    def contour_knots(self, k: int):
+        """Knots of contour k: ndarray (M+1, 5) mm and rad, and feeds (M,) and G93 flags (M,)."""
+        import numpy as np
+
+        c = self.contours[k]
+        q = np.array([c.start] + [self.blocks[i].target for i in c.blocks])
+        f = np.array([self.blocks[i].feed for i in c.blocks])
+        inv = np.array([self.blocks[i].inverse_time for i in c.blocks])
+        return q, f, inv
+
+    def __repr__(self) -> str:
+        return (f"Program(path={self.path!r}, coords={self.coords!r}, lines={len(self.blocks)}, "
+                f"feed_blocks={self.motion_blocks}, contours={len(self.contours)})")
+
+
+def _strip_comments(line: str, path: str, no: int) -> str:
+    out = []
+    depth = 0
+    for ch in line:
+        if depth:
+            if ch == ")":
+                depth = 0
+            elif ch == "(":
+                raise GcodeError(path, no, "nested comment '(' is not supported")
+            continue
+        if ch == "(":
+            depth = 1
+        elif ch == ";":
+            break
+        else:
+            out.append(ch)
+    if depth:
+        raise GcodeError(path, no, "unclosed comment '('")
+    return "".join(out)
+
+
+def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis") -> Program:
+    """Parse G-code text.
+
+    Parameters
+    ----------
+    text : str
+        The program.
+    path : str
+        Name used in messages.
+    axes : tuple of str
+        The machine's axis letters (5).
+    coords : {"axis", "tcp"}
+        Reading of X Y Z.
+
+    Raises
+    ------
+    GcodeError
+        With file, line number and construct, for malformed or unsupported input.
+    """
+    if coords not in ("axis", "tcp"):
+        raise ValueError(coords)
+    rotary = {a for a in axes if a in "ABC"}
+    pos = [0.0] * 5
+    idx = {a: i for i, a in enumerate(axes)}
+    metric = None
+    units_mm = True
+    absolute = True
+    inverse_time = False
+    motion_mode = None
+    feed = float("nan")          # mm/s for G94, 1/s for G93 (must be given per block)
+    ended = False
+    blocks: list[Block] = []
+    state: dict = {"work_offset": "G54", "tool": None, "length_offset": None, "spindle": None}
+    lines = text.splitlines()
+    for no, raw in enumerate(lines, start=1):
+        if ended:
+            blocks.append(Block(no, raw, None, tuple(pos)))
+            continue
+        body = _strip_comments(raw, path, no)
+        compact = "".join(body.split()).upper()
+        if compact in ("", "%"):
+            blocks.append(Block(no, raw, None, tuple(pos)))
+            continue
+        if compact.startswith("/"):
+            raise GcodeError(path, no, "block delete '/' is not supported")
+        if "#" in compact:
+            raise GcodeError(path, no, "'#' parameters are not supported")
+        if compact.startswith("O"):
+            raise GcodeError(path, no, "O-word subroutines are not supported")
+        words = []
+        end = 0
+        for m in _WORD.finditer(compact):
+            if m.start() != end:
+                break
+            words.append((m.group(1), m.group(2)))
+            end = m.end()
+        if end != len(compact):
+            bad = compact[end:end + 12]
+            raise GcodeError(path, no, f"malformed word at {bad!r}")
+        gs: list[float] = []
+        ms: list[str] = []
+        axis_words: dict[str, float] = {}
+        other: dict[str, float] = {}
+        arc_words: list[str] = []
+        for letter, val in words:
+            v = float(val)
+            if letter == "G":
+                gs.append(v)
+            elif letter == "M":
+                ms.append(val)
+            elif letter in "XYZABCUVW":
+                if letter not in idx:
+                    raise GcodeError(path, no, f"axis word {letter} is not supported: the machine "
+                                               f"has axes {''.join(axes)}")
+                if letter in axis_words:
+                    raise GcodeError(path, no, f"axis word {letter} given twice")
+                axis_words[letter] = v
+            elif letter in "IJKR":
+                arc_words.append(letter)
+            elif letter in "E":
+                raise GcodeError(path, no, f"word {letter} is not supported")
+            elif letter in _OTHER_WORDS:
+                if letter in other:
+                    raise GcodeError(path, no, f"word {letter} given twice")
+                other[letter] = v
+            else:
+                raise GcodeError(path, no, f"word {letter} is not supported")
+        codes = []
+        line_motion = None
+        g53 = False
+        for g in gs:
+            gi = round(g)
+            if abs(g - gi) > 1e-9:
+                if gi == 5:
+                    raise GcodeError(path, no, f"G{g:g} spline interpolation is not supported")
+                raise GcodeError(path, no, f"G{g:g} is not supported")
+            codes.append(f"G{gi}")
+            if gi in (0, 1):
+                if line_motion is not None:
+                    raise GcodeError(path, no, "two motion codes on one line")
+                line_motion = gi
+            elif gi in _REFUSED_G:
+                raise GcodeError(path, no, f"{_REFUSED_G[gi]} is not supported")
+            elif gi == 5:
+                raise GcodeError(path, no, "G05 spline/high-speed mode is not supported")
+            elif gi in _CANNED:
+                raise GcodeError(path, no, f"G{gi} canned cycle is not supported")
+            elif gi not in _STATE_G:
+                raise GcodeError(path, no, f"G{gi} is not supported")
+            elif gi == 20:
+                units_mm = False
+                metric = False if metric is None else metric
+            elif gi == 21:
+                units_mm = True
+                metric = True if metric is None else metric
+            elif gi == 90:
+                absolute = True
+            elif gi == 91:
+                absolute = False
+            elif gi == 93:
+                inverse_time = True
+                feed = float("nan")
+            elif gi == 94:
+                inverse_time = False
+                feed = float("nan")
+            elif gi == 53:
+                g53 = True
+            elif 54 <= gi <= 59:
+                state["work_offset"] = f"G{gi}"
+            elif gi == 43:
+                state["length_offset"] = other.get("H")
+            elif gi == 49:
+                state["length_offset"] = None
+        if arc_words:
+            raise GcodeError(path, no, f"arc word {arc_words[0]} is not supported (arcs are refused)")
+        for m in ms:
+            mi = float(m)
+            codes.append(f"M{mi:g}")
+            if mi in (2, 30):
+                ended = True
+            elif mi in (3, 4, 5):
+                state["spindle"] = f"M{mi:g}"
+        if "T" in other:
+            state["tool"] = int(other["T"])
+        if "F" in other:
+            f = other["F"]
+            if f <= 0:
+                raise GcodeError(path, no, f"feed F{f:g} must be positive")
+            if inverse_time:
+                feed = f / 60.0                       # 1/min -> 1/s
+            else:
+                feed = f * (1.0 if units_mm else INCH) / 60.0   # -> mm/s
+        if line_motion is not None:
+            motion_mode = line_motion
+        motion = None
+        if axis_words:
+            if motion_mode is None:
+                raise GcodeError(path, no, "axis words with no motion mode (G00/G01) in effect")
+            if g53 and motion_mode != 0:
+                raise GcodeError(path, no, "G53 is only supported on a rapid (G00)")
+            new = list(pos)
+            for letter, v in axis_words.items():
+                i = idx[letter]
+                val = v * DEG if letter in rotary else v * (1.0 if units_mm else INCH)
+                new[i] = val if (absolute or g53) else pos[i] + val
+            motion = "rapid" if motion_mode == 0 else "feed"
+            if motion == "feed" and math.isnan(feed):
+                raise GcodeError(path, no, "G93 feed move without F" if inverse_time
+                                 else "feed move with no F in effect")
+            pos = new
+        blocks.append(Block(no, raw, motion, tuple(pos),
+                            feed if motion == "feed" else float("nan"),
+                            inverse_time if motion == "feed" else False, tuple(codes)))
+        if inverse_time and motion == "feed":
+            feed = float("nan")   # G93: F is required on every block
+    contours = []
+    run: list[int] = []
+    start = None
+    prev_target = (0.0,) * 5
+    for i, b in enumerate(blocks):
+        if b.motion == "feed":
+            if not run:
+                start = prev_target
+            run.append(i)
+        elif b.motion == "rapid" and run:
+            contours.append(Contour(start, tuple(run)))
+            run = []
+        prev_target = b.target
+    if run:
+        contours.append(Contour(start, tuple(run)))
+    return Program(path, tuple(axes), coords, tuple(blocks), tuple(contours),
+                   metric is not False, state)
+
+
+def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis") -> Program:
+    """Read and parse a G-code file; see :func:`parse_text`."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8", errors="strict")
+    except UnicodeDecodeError:
+        raise GcodeError(str(p), 0, "file is not UTF-8/ASCII text") from None
+    except OSError as exc:
+        raise GcodeError(str(p), 0, f"cannot read ({exc.strerror})") from None
+    return parse_text(text, str(p), axes, coords)
+
+
+# --------------------------------------------------------------------------- writing
+def _fmt(v: float, decimals: int) -> str:
+    s = f"{v:.{decimals}f}"
+    if "." in s:
+        s = s.rstrip("0").rstrip(".")
+        if "." not in s:
+            s += "."
+    if s in ("-0.", "-0"):
+        s = "0."
+    return s
+
+
+def format_move(axes, q, decimals, metric, feed_word=None, prefix="G1") -> str:
+    """One G01 line for joint/program values q (5,) in mm and rad."""
+    parts = [prefix] if prefix else []
+    for a, v in zip(axes, q, strict=False):
+        val = v / DEG if a in "ABC" else (v if metric else v / INCH)
+        parts.append(f"{a}{_fmt(val, decimals)}")
+    if feed_word is not None:
+        parts.append(feed_word)
+    return " ".join(parts)
+
+
+@dataclass(frozen=True)
+class ContourText:
+    """Replacement motion for one contour of a program.
+
+    q : ndarray (M, 5), mm and rad — knots after the contour's start, program coordinates.
+    feed : ndarray (M,) — mm/s (G94) or 1/s (G93) per block.
+    inverse_time : bool — write G93 blocks.
+    """
+
+    q: object
+    feed: object
+    inverse_time: bool
+
+
+def render_program(program: Program, replacements: dict[int, ContourText], header: list[str],
+                   decimals: int) -> str:
+    """Text of ``program`` with the feed moves of some contours replaced.
+
+    Non-motion lines, rapids and untouched contours are kept verbatim, so the
+    preamble and postamble (units, offsets, spindle, M30) survive. New blocks
+    are absolute G01 moves in the program's units; the modal state the
+    original program had after a replaced contour (G90/G91, G93/G94, F) is
+    restored after it, and the first rapid after it is followed by a rapid to its
+    full original target (a retract such as ``G0 Z50`` would otherwise leave
+    the other axes at the compensated end point). ``header`` lines become
+    comments after a leading ``%``.
+    """
+    axes = program.axes
+    out: list[str] = []
+    lines = [b.source for b in program.blocks]
+    head = [f"( {h.replace('(', '[').replace(')', ']')} )" for h in header]
+    first = 0
+    if lines and lines[0].strip() == "%":
+        out.append(lines[0])
+        first = 1
+    out.extend(head)
+    spans = {program.contours[k].span[0]: k for k in replacements}
+    skip_until = -1
+    fix_rapid = False
+    # modal state tracking of the original, to restore after a replaced contour
+    absolute = True
+    metric = True
+    inverse = False
+    last_f_word = None
+    for i in range(first, len(program.blocks)):
+        b = program.blocks[i]
+        text = lines[i]
+        if i in spans:
+            k = spans[i]
+            rep = replacements[k]
+            c = program.contours[k]
+            last = c.span[1]
+            inner = [program.blocks[j] for j in range(i, last + 1)
+                     if program.blocks[j].motion is None]
+            for blk in inner:   # keep non-motion lines of the contour (e.g. M codes)
+                if any(code.startswith("M") for code in blk.codes):
+                    out.append(blk.source)
+            if not absolute:
+                out.append("G90")
+            out.append("G93" if rep.inverse_time else "G94")
+            import numpy as np
+            qs = np.asarray(rep.q)
+            fs = np.asarray(rep.feed)
+            prev_f = None
+            for j in range(qs.shape[0]):
+                if rep.inverse_time:
+                    fw = f"F{_fmt(fs[j] * 60.0, decimals)}"
+                else:
+                    fv = fs[j] * 60.0 / (1.0 if metric else INCH)
+                    fw = f"F{_fmt(fv, decimals)}"
+                    fw = None if fw == prev_f else fw
+                    prev_f = fw if fw is not None else prev_f
+                out.append(format_move(axes, qs[j], decimals, metric, fw, "G1" if j == 0 else ""))
+            # state of the original at the end of the contour
+            for j in range(i, last + 1):
+                absolute, metric, inverse, last_f_word = _track(program.blocks[j], absolute,
+                                                                metric, inverse, last_f_word)
+            restore = []
+            if not absolute:
+                restore.append("G91")
+            if inverse != rep.inverse_time:
+                restore.append("G93" if inverse else "G94")
+            if not inverse and last_f_word is not None:
+                restore.append(last_f_word)
+            if restore:
+                out.append(" ".join(restore))
+            skip_until = last
+            fix_rapid = True
+            continue
+        if i <= skip_until:
+            continue
+        absolute, metric, inverse, last_f_word = _track(b, absolute, metric, inverse, last_f_word)
+        out.append(text)
+        if fix_rapid and b.motion is not None:
+            fix_rapid = False
+            if b.motion == "rapid" and "G53" not in b.codes:
+                # axes this rapid leaves out would inherit the compensated end point:
+                # after it, bring every axis to the original target
+                move = format_move(axes, b.target, decimals, metric, prefix="G0")
+                out.append(("G90 " if not absolute else "") + move
+                           + f" (cncilc: full target of line {b.line_no})")
+                if not absolute:
+                    out.append("G91")
+    return "\n".join(out) + "\n"
+
+
+def _strip_comments_safe(line: str) -> str:
+    try:
+        return _strip_comments(line, "", 0)
+    except GcodeError:
+        return ""
+
+
+def _track(b: Block, absolute, metric, inverse, last_f_word):
+    for code in b.codes:
+        if code == "G90":
+            absolute = True
+        elif code == "G91":
+            absolute = False
+        elif code == "G20":
+            metric = False
+        elif code == "G21":
+            metric = True
+        elif code == "G93":
+            inverse = True
+        elif code == "G94":
+            inverse = False
+    m = re.search(r"F\s*([-+]?(?:\d+\.?\d*|\.\d+))", _strip_comments_safe(b.source).upper())
+    if m:
+        last_f_word = f"F{m.group(1)}"
+    return absolute, metric, inverse, last_f_word
+
+
+def write_atomic(path: str | Path, text: str, protect: tuple[str | Path, ...] = ()) -> Path:
+    """Write text to path through a temp file and a rename; refuse to overwrite ``protect``.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` is one of the protected input files, or cannot be written.
+    """
+    import os
+    import tempfile
+
+    p = Path(path)
+    for q in protect:
+        try:
+            if p.exists() and Path(q).exists() and p.resolve() == Path(q).resolve():
+                raise OutputError(f"{p}: refusing to overwrite an input file")
+        except OSError:
+            pass
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent))
+    except OSError as exc:
+        raise OutputError(f"{p}: cannot write ({exc.strerror})") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    return p

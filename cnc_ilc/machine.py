@@ -1,0 +1,262 @@
+"""Kinematic chain of a table-tilting five-axis machine, built with Pinocchio.
+
+Frames
+------
+- machine frame M: fixed to the bed; X Y Z joints are the tool tip in M
+  (the controller applies the tool length, G43), the tool axis is +Z of M.
+- workpiece frame W: fixed to the C table; equal to M when all joints are 0.
+
+The chain is modelled from W to the tool, so that one Pinocchio frame placement
+gives the tool tip P and tool axis O directly in the workpiece frame
+([L] eq 5, x = ψ(q)), and one frame Jacobian gives [L] eq 6:
+
+    T_WM(q) = Tr(p_C) · Rot_C(−c) · Tr(−off) · Rot_tilt(−t) · Tr(−p_B)
+
+with p_B the tilt-axis pivot, off the offset from it to the C axis and
+p_C = p_B + off. Joint vectors are ordered (X, Y, Z, tilt, C), in mm and rad.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import pinocchio as pin
+
+from .config import Config, Kinematics
+from .errors import KinematicsError
+
+#: below this |sin(tilt)| the C angle is taken as free (singular pose) and held
+SINGULAR_SIN = 1e-12
+
+
+def _rot(axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) about a fixed unit axis by angles (N,), Rodrigues."""
+    k = axis
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    s = np.sin(ang)[:, None, None]
+    c = np.cos(ang)[:, None, None]
+    return np.eye(3)[None] + s * K[None] + (1 - c) * (K @ K)[None]
+
+
+@dataclass(frozen=True)
+class _Link:
+    kind: str              # "R" revolute or "P" prismatic
+    axis: np.ndarray       # unit axis in the joint frame
+    R: np.ndarray          # placement of the joint in its parent
+    p: np.ndarray
+    q_index: int           # index into our (X, Y, Z, tilt, C) vector
+    sign: float            # joint value = sign * q[q_index]
+
+
+class Machine:
+    """The kinematic model of a configured machine: FK, IK and Jacobian.
+
+    Parameters
+    ----------
+    kin : Kinematics
+        The chain description from the config.
+
+    Notes
+    -----
+    ``fk`` composes the Pinocchio model's own joint placements and axes in
+    numpy for whole arrays of poses; ``fk_pin`` is the per-pose Pinocchio call.
+    A test pins them together and against an independent closed form.
+    """
+
+    def __init__(self, kin: Kinematics):
+        self.kin = kin
+        self.axes = kin.axes
+        pB = np.asarray(kin.pivot, float)
+        off = np.asarray(kin.c_offset, float)
+        self._pB, self._off, self._pC = pB, off, pB + off
+        tilt_axis = np.array([0.0, 1.0, 0.0]) if kin.type == "bc_trt" else np.array([1.0, 0.0, 0.0])
+        self._tilt_axis = tilt_axis
+        ez = np.array([0.0, 0.0, 1.0])
+        I3 = np.eye(3)
+        # chain from the workpiece root to the tool tip; joint values are the
+        # negated table angles because the table, not the tool, rotates
+        self._links = (
+            _Link("R", -ez, I3, self._pC, 4, 1.0),
+            _Link("R", -tilt_axis, I3, -off, 3, 1.0),
+            _Link("P", np.array([1.0, 0, 0]), I3, -pB, 0, 1.0),
+            _Link("P", np.array([0, 1.0, 0]), I3, np.zeros(3), 1, 1.0),
+            _Link("P", np.array([0, 0, 1.0]), I3, np.zeros(3), 2, 1.0),
+        )
+        model = pin.Model()
+        parent = 0
+        names = ("C", kin.tilt_axis, "X", "Y", "Z")
+        for link, name in zip(self._links, names, strict=False):
+            jm = (pin.JointModelRevoluteUnaligned(link.axis) if link.kind == "R"
+                  else pin.JointModelPrismaticUnaligned(link.axis))
+            parent = model.addJoint(parent, jm, pin.SE3(link.R, link.p), name)
+        self._tool = model.addFrame(pin.Frame("tool_tip", parent, pin.SE3.Identity(),
+                                              pin.FrameType.OP_FRAME))
+        self.model = model
+        self._data = model.createData()
+        # pinocchio q order is (C, tilt, X, Y, Z)
+        self._perm = np.array([link.q_index for link in self._links])
+
+    def __repr__(self) -> str:
+        k = self.kin
+        return (f"Machine(Kinematics(type={k.type!r}, pivot={k.pivot!r}, "
+                f"c_offset={k.c_offset!r}))")
+
+    # ------------------------------------------------------------------ FK
+    def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forward kinematics for many poses.
+
+        Parameters
+        ----------
+        q : ndarray (N, 5), mm and rad
+            Joint positions (X, Y, Z, tilt, C).
+
+        Returns
+        -------
+        P : ndarray (N, 3), mm
+            Tool tip, in workpiece frame.
+        O : ndarray (N, 3)
+            Unit tool axis, in workpiece frame.
+        """
+        q = np.atleast_2d(np.asarray(q, float))
+        N = q.shape[0]
+        R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
+        p = np.zeros((N, 3))
+        for link in self._links:
+            # parent placement
+            p = p + R @ link.p
+            R = R @ link.R
+            v = link.sign * q[:, link.q_index]
+            if link.kind == "R":
+                R = R @ _rot(link.axis, v)
+            else:
+                p = p + (R @ link.axis) * v[:, None]
+        return p, R[:, :, 2].copy()
+
+    def fk_pin(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forward kinematics of one pose by Pinocchio, q : ndarray (5,), mm and rad."""
+        qp = np.asarray(q, float)[self._perm]
+        pin.framesForwardKinematics(self.model, self._data, qp)
+        M = self._data.oMf[self._tool]
+        return M.translation.copy(), M.rotation[:, 2].copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Jacobian of x = (P, O) with respect to q, [L] eq 6.
+
+        Parameters
+        ----------
+        q : ndarray (5,), mm and rad
+
+        Returns
+        -------
+        J : ndarray (6, 5)
+            Rows dP (mm per joint unit) then dO (per joint unit), columns in
+            (X, Y, Z, tilt, C) order, in workpiece frame.
+        """
+        qp = np.asarray(q, float)[self._perm]
+        J6 = pin.computeFrameJacobian(self.model, self._data, qp, self._tool,
+                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        O = self._data.oMf[self._tool].rotation[:, 2]
+        Jp = J6[:3]
+        Jo = np.cross(J6[3:].T, O).T        # dO = ω × O
+        J = np.vstack([Jp, Jo])
+        out = np.empty_like(J)
+        out[:, self._perm] = J
+        return out
+
+    # ------------------------------------------------------------------ IK
+    def ik(self, P: np.ndarray, O: np.ndarray, q_prev: np.ndarray | None = None) -> np.ndarray:
+        """Inverse kinematics along a path of poses.
+
+        Picks, at each pose, the tilt branch closest to the previous pose,
+        unwraps C so that there are no 360° jumps, and holds C at the
+        singularity (tilt = 0, where C is free).
+
+        Parameters
+        ----------
+        P : ndarray (N, 3), mm
+            Tool tip, in workpiece frame.
+        O : ndarray (N, 3)
+            Tool axis, in workpiece frame (normalised here).
+        q_prev : ndarray (5,), mm and rad, optional
+            Pose before the first one; its tilt sign and C turn seed the branch.
+
+        Returns
+        -------
+        q : ndarray (N, 5), mm and rad
+        """
+        P = np.atleast_2d(np.asarray(P, float))
+        O = np.atleast_2d(np.asarray(O, float))
+        n = np.linalg.norm(O, axis=1)
+        if np.any(~np.isfinite(n)) or np.any(n < 1e-12):
+            raise KinematicsError("tool axis of zero length or not finite")
+        O = O / n[:, None]
+        t0 = 0.0 if q_prev is None else float(q_prev[3])
+        c0 = 0.0 if q_prev is None else float(q_prev[4])
+        bc = self.kin.type == "bc_trt"
+        tc = _ik_angles(O, t0, c0, bc)
+        q = np.empty((P.shape[0], 5))
+        q[:, 3:] = tc
+        q[:, :3] = self.tip_to_joints(P, tc[:, 0], tc[:, 1])
+        return q
+
+    def tip_to_joints(self, P: np.ndarray, t: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Linear joints for tool tips P (N, 3) mm in workpiece frame, given angles (rad).
+
+        P_M = p_B + Rot_tilt(t) · (Rot_C(c) · (P_W − p_C) + off), the inverse of T_WM.
+        """
+        ez = np.array([0.0, 0.0, 1.0])
+        v = np.einsum("nij,nj->ni", _rot(ez, c), P - self._pC) + self._off
+        return self._pB + np.einsum("nij,nj->ni", _rot(self._tilt_axis, t), v)
+
+    def tool_axis(self, t: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """Tool axis (N, 3) in workpiece frame for tilt and C angles (rad)."""
+        q = np.zeros((len(t), 5))
+        q[:, 3] = t
+        q[:, 4] = c
+        return self.fk(q)[1]
+
+
+@numba.njit(cache=True)
+def _ik_angles(O, t_prev, c_prev, bc):  # pragma: no cover - compiled
+    N = O.shape[0]
+    out = np.empty((N, 2))
+    tp = t_prev
+    cp = c_prev
+    two_pi = 2.0 * np.pi
+    for k in range(N):
+        ox, oy, oz = O[k, 0], O[k, 1], O[k, 2]
+        oz = min(1.0, max(-1.0, oz))
+        s = np.hypot(ox, oy)           # = |sin t|
+        t1 = np.arctan2(s, oz)         # principal tilt in [0, π]
+        if s < SINGULAR_SIN_NB:
+            c1 = cp
+        elif bc:
+            c1 = np.arctan2(oy, -ox)   # O = (−sin t cos c, sin t sin c, cos t)
+        else:
+            c1 = np.arctan2(ox, oy)    # O = (sin t sin c, sin t cos c, cos t)
+        # candidate 1: (t1, c1); candidate 2: (−t1, c1 + π); unwrap each near cp
+        ca = c1 + two_pi * np.round((cp - c1) / two_pi)
+        c2 = c1 + np.pi
+        cb = c2 + two_pi * np.round((cp - c2) / two_pi)
+        if s < SINGULAR_SIN_NB:
+            ca = cp
+            cb = cp
+        da = (t1 - tp) ** 2 + (ca - cp) ** 2
+        db = (-t1 - tp) ** 2 + (cb - cp) ** 2
+        if da <= db:
+            tp, cp = t1, ca
+        else:
+            tp, cp = -t1, cb
+        out[k, 0] = tp
+        out[k, 1] = cp
+    return out
+
+
+SINGULAR_SIN_NB = SINGULAR_SIN
+
+
+def machine_for(cfg: Config) -> Machine:
+    """The :class:`Machine` of a config."""
+    return Machine(cfg.kinematics)

@@ -1,0 +1,135 @@
+"""The quintic reference spline of [Z] §1.1.2, and its arc-length reparameterisation.
+
+Knot derivatives come from the cubic through four consecutive knots ([Z] eq 1),
+the spans are quintic Hermite polynomials in the chord-length parameter
+([Z] eq 2–3, built with scipy's ``BPoly.from_derivatives``), which makes the
+curve C2 at every knot.
+
+End conditions (the document leaves them open): knots 0 and 1 take their
+derivatives from the cubic through knots 0–3, the last knot from the cubic
+through the last four; with fewer than four knots the polynomial through all of
+them is used (a line for two knots, a parabola for three).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import BPoly, CubicHermiteSpline
+
+from .errors import GcodeError
+
+#: Gauss–Legendre rule for the arc-length integral, per sub-interval
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
+_SUB = 4        # least sub-intervals per span in the arc-length table
+_SUB_MM = 0.05  # longest sub-interval, mm: keeps the inverse map u(s) accurate to ~1e-9 relative
+
+
+def knot_derivatives(u: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and second derivatives at each knot from a local cubic fit, [Z] eq 1.
+
+    Parameters
+    ----------
+    u : ndarray (M,)
+        Strictly increasing knot parameters (cumulative chord length, mm).
+    Y : ndarray (M, d)
+        Knot values.
+
+    Returns
+    -------
+    d1, d2 : ndarray (M, d)
+        dY/du and d²Y/du² at each knot.
+    """
+    M = len(u)
+    deg = min(3, M - 1)
+    w = deg + 1
+    i = np.arange(M)
+    # stencil P_{i-2} .. P_{i+1}, clipped at the ends
+    j0 = np.clip(i - 2, 0, M - w)
+    idx = j0[:, None] + np.arange(w)[None, :]           # (M, w)
+    scale = max(float(u[-1] - u[0]), 1e-300) / max(M - 1, 1)
+    x = (u[idx] - u[:, None]) / scale                   # centred at the knot, O(1)
+    V = x[:, :, None] ** np.arange(w)[None, None, :]    # (M, w, w)
+    coef = np.linalg.solve(V, Y[idx])                   # (M, w, d): c0 + c1 x + c2 x² + ...
+    d1 = coef[:, 1] / scale
+    d2 = (2.0 * coef[:, 2] / scale**2) if w > 2 else np.zeros_like(d1)
+    return d1, d2
+
+
+@dataclass(frozen=True)
+class PathSpline:
+    """C2 quintic tool-tip spline with a matching tool-axis interpolation.
+
+    Attributes
+    ----------
+    u_knots : ndarray (M,), mm
+        Chord-length parameter at the knots.
+    s_knots : ndarray (M,), mm
+        Arc length at the knots.
+    length : float, mm
+        Total arc length.
+    """
+
+    pos: BPoly
+    ori: BPoly | None
+    u_knots: np.ndarray
+    s_knots: np.ndarray
+    u_of_s: CubicHermiteSpline
+    length: float
+
+    @classmethod
+    def through(cls, P: np.ndarray, O: np.ndarray | None = None, path: str = "",
+                line_no: int = 0) -> PathSpline:
+        """Build the spline through knots.
+
+        Parameters
+        ----------
+        P : ndarray (M, 3), mm
+            Tool-tip knots, in workpiece frame; consecutive duplicates must be removed.
+        O : ndarray (M, 3), optional
+            Unit tool axes at the knots, in workpiece frame.
+        """
+        P = np.asarray(P, float)
+        chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
+        if P.shape[0] < 2 or np.any(chord <= 0):
+            raise GcodeError(path, line_no, "contour needs at least two distinct tool-tip points")
+        u = np.concatenate([[0.0], np.cumsum(chord)])
+        d1, d2 = knot_derivatives(u, P)
+        pos = BPoly.from_derivatives(u, np.stack([P, d1, d2], axis=1))   # [Z] eq 2–3
+        ori = None
+        if O is not None:
+            O = np.asarray(O, float)
+            e1, e2 = knot_derivatives(u, O)
+            ori = BPoly.from_derivatives(u, np.stack([O, e1, e2], axis=1))
+        # arc-length table: Gauss–Legendre on sub-intervals of every span
+        nsub = np.clip(np.ceil(chord / _SUB_MM).astype(int), _SUB, 512)
+        span = np.repeat(np.arange(len(chord)), nsub)
+        first = np.concatenate([[0], np.cumsum(nsub)[:-1]])
+        frac = (np.arange(nsub.sum()) - first[span]) / nsub[span]
+        ut = np.concatenate([u[span] + chord[span] * frac, [u[-1]]])
+        a, b = ut[:-1], ut[1:]
+        xq = (a[:, None] + b[:, None]) / 2 + (b - a)[:, None] / 2 * _GL_X[None, :]
+        speed = np.linalg.norm(pos.derivative(1)(xq.ravel()), axis=1).reshape(xq.shape)
+        seg = (b - a) / 2 * (speed @ _GL_W)
+        st = np.concatenate([[0.0], np.cumsum(seg)])
+        sp_t = np.linalg.norm(pos.derivative(1)(ut), axis=1)
+        u_of_s = CubicHermiteSpline(st, ut, 1.0 / sp_t)
+        s_knots = st[np.concatenate([first, [len(st) - 1]])]
+        return cls(pos, ori, u, s_knots, u_of_s, float(st[-1]))
+
+    def at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Tool tip (N, 3) mm and unit tool axis (N, 3) at arc lengths s (N,) mm."""
+        u = self.u_of_s(np.clip(s, 0.0, self.length))
+        u = np.clip(u, 0.0, self.u_knots[-1])
+        P = self.pos(u)
+        O = None
+        if self.ori is not None:
+            O = self.ori(u)
+            O = O / np.linalg.norm(O, axis=1)[:, None]
+        return P, O
+
+    def block_of(self, s: np.ndarray) -> np.ndarray:
+        """Index (N,) of the span (block) that contains each arc length s."""
+        return np.clip(np.searchsorted(self.s_knots, s, side="right") - 1, 0,
+                       len(self.s_knots) - 2)

@@ -1,0 +1,1 @@
+../cnc_ilc/data/bc5.yaml

@@ -1,0 +1,32 @@
+"""Shared fixtures: the default config, its machine, and paths to test data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from cnc_ilc.config import load_config
+from cnc_ilc.machine import Machine
+
+ROOT = Path(__file__).resolve().parents[1]
+WILD = ROOT.parent / "shared" / "gcode-wild"
+SAMPLES = ROOT / "gcode_samples"
+CONFIGS = ROOT / "configs"
+
+
+@pytest.fixture(scope="session")
+def cfg():
+    return load_config(None)
+
+
+@pytest.fixture(scope="session")
+def machine(cfg):
+    return Machine(cfg.kinematics)
+
+
+def wild(name: str) -> Path:
+    p = WILD / name
+    if not p.exists():
+        pytest.skip(f"{p} not present (the shared/ test data sits beside the checkout)")
+    return p

@@ -1,0 +1,96 @@
+"""The command line through click's CliRunner: exit codes, clean stdout, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from scipy.integrate import quad
+
+from cnc_ilc.cli import main
+
+from .conftest import CONFIGS, SAMPLES, wild
+
+
+@pytest.fixture
+def runner():
+    return CliRunner()
+
+
+def _ok(res):
+    assert res.exit_code == 0, (res.stdout, res.stderr, res.exception)
+    return res
+
+
+@pytest.mark.parametrize(("name", "feed"), [("saddle", 1000), ("butterfly", 1500)])
+def test_sample_regenerates_committed_file(runner, name, feed):
+    res = _ok(runner.invoke(main, ["sample", name, "--feed", str(feed)]))
+    assert res.stdout == (SAMPLES / f"{name}.nc").read_text()
+
+
+def test_inspect_saddle_length_is_analytic(runner):
+    res = _ok(runner.invoke(main, ["inspect", str(SAMPLES / "saddle.nc"), "--json"]))
+    d = json.loads(res.stdout)
+    # seed-notes §7: x = 40 cos θ, y = 40 sin θ, z = 10 cos 2θ → |r'| = sqrt(40² + (20 sin 2θ)²)
+    L, _ = quad(lambda t: np.sqrt(1600 + (20 * np.sin(2 * t)) ** 2), 0, 2 * np.pi,
+                epsabs=1e-12, epsrel=1e-12)
+    assert abs(d["tip_path_length_mm"] - L) / L < 1e-3
+    for key in ("motion_blocks", "rapid_blocks", "contours", "tip_path_length_mm",
+                "cycle_time_s", "axis_min", "axis_max", "warnings"):
+        assert key in d
+    assert d["contours"] == 1
+    assert d["rapid_blocks"] == 1
+    assert set(d["axis_min"]) == {"X", "Y", "Z", "B", "C"}
+    assert d["axis_max"]["C"] == pytest.approx(360.0, abs=1e-3)   # C turns once
+    assert d["axis_min"]["B"] == pytest.approx(np.degrees(np.arctan(0.5)), abs=1e-3)
+    assert d["warnings"] == []
+    assert 16.0 < d["cycle_time_s"] < 17.5    # 266 mm at 1000 mm/min, plus the S-curves
+
+
+def test_inspect_boat_tcp(runner):
+    boat = wild("boat-xyzbc.ngc")
+    res = _ok(runner.invoke(main, ["inspect", str(boat), "-c", str(CONFIGS / "xyzbc-trt.yaml"),
+                                   "--coords", "tcp", "--json"]))
+    d = json.loads(res.stdout)
+    assert d["coords"] == "tcp"
+    assert d["contours"] == 15
+    assert d["motion_blocks"] == 1720
+    assert d["tip_path_length_mm"] > 1000
+
+
+@pytest.mark.parametrize(("line", "needle"), [
+    ("G2 X1 Y1 I1 J0", "G02 circular interpolation is not supported"),
+    ("G5.2 X1", "G5.2 spline interpolation is not supported"),
+    ("G82 X1 Y1 Z-1 R1 P1", "G82 canned cycle is not supported"),
+    ("O200 call", "O-word subroutines are not supported"),
+    ("#5=1.0", "'#' parameters are not supported"),
+    ("G1 A3", "axis word A is not supported"),
+])
+def test_refusal_exit_code_2_one_line(runner, tmp_path, line, needle):
+    p = tmp_path / "bad.nc"
+    p.write_text(f"G21 G90 G94\nG0 X0 Y0 Z0 B10 C0\nG1 X1 F100\n{line}\nM30\n")
+    res = runner.invoke(main, ["inspect", str(p), "--json"])
+    assert res.exit_code == 2
+    assert res.stdout == ""
+    err = res.stderr.strip()
+    assert "\n" not in err
+    assert "Traceback" not in err
+    assert f"{p}:4: " in err
+    assert needle in err
+
+
+def test_bad_config_exit_2(runner, tmp_path):
+    cfgp = tmp_path / "m.yaml"
+    cfgp.write_text((CONFIGS / "bc5.yaml").read_text().replace("kv_1_s: 150", "kv_1_s: 9000"))
+    res = runner.invoke(main, ["inspect", str(SAMPLES / "saddle.nc"), "-c", str(cfgp)])
+    assert res.exit_code == 2
+    assert "axes.X.kv_1_s: 9000 is out of range; allowed (0, 2000]" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("cmd", ["sample", "inspect"])
+def test_help_has_example(runner, cmd):
+    res = _ok(runner.invoke(main, [cmd, "--help"]))
+    assert "Example" in res.stdout

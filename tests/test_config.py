@@ -1,0 +1,75 @@
+"""Config loading and validation: every bad key is named with what is allowed."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import yaml
+
+from cnc_ilc.config import default_config_text, load_config, parse_config
+from cnc_ilc.errors import ConfigError
+
+from .conftest import CONFIGS
+
+
+def _mutate(path, value):
+    data = yaml.safe_load(default_config_text())
+    node = data
+    for k in path[:-1]:
+        node = node[k]
+    if value is KeyError:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return yaml.safe_dump(data)
+
+
+def test_default_is_bc5_of_li(cfg):
+    # [L] §IV.A: Kv = 150, 199, 107 (X, Y, Z) and 75, 50 (B, C) 1/s; 500 Hz servo
+    assert [a.kv for a in cfg.axes] == [150, 199, 107, 75, 50]
+    assert cfg.feed.servo_period == pytest.approx(0.002)
+    assert cfg.kinematics.axes == ("X", "Y", "Z", "B", "C")
+    assert cfg.axis("B").travel == pytest.approx((-110 * math.pi / 180, 110 * math.pi / 180))
+    assert cfg.ilc.alpha == 0.5
+    assert cfg.ilc.iters == 7
+
+
+def test_configs_dir_matches_embedded():
+    assert (CONFIGS / "bc5.yaml").read_text() == default_config_text()
+    for p in CONFIGS.glob("*.yaml"):
+        load_config(p)   # every shipped config validates
+
+
+def test_frozen(cfg):
+    with pytest.raises(AttributeError):
+        cfg.axes[0].kv = 1.0
+
+
+@pytest.mark.parametrize(("path", "value", "needle"), [
+    (("axes", "X", "kv_1_s"), -3, "axes.X.kv_1_s: -3 is out of range; allowed (0, 2000]"),
+    (("axes", "X", "kvv"), 3, "axes.X.kvv: unknown key; allowed keys here:"),
+    (("axes", "Y", "vmax_mm_s"), "fast", "axes.Y.vmax_mm_s: expected a number"),
+    (("axes", "B", "travel_deg"), [10, -10], "axes.B.travel_deg"),
+    (("kinematics", "type"), "xyzab", "kinematics.type: 'xyzab' is not allowed; one of bc_trt"),
+    (("ilc", "alpha"), 5, "ilc.alpha: 5 is out of range; allowed (0, 2]"),
+    (("ilc", "iters"), 2.5, "ilc.iters: expected an integer"),
+    (("sim", "substep_s"), 0.0003, "sim.substep_s: 0.0003 must divide"),
+    (("bogus",), 1, "bogus: unknown key"),
+    (("axes", "Z", "inertia"), KeyError, "axes.Z.inertia: missing"),
+])
+def test_bad_keys_are_named(path, value, needle):
+    with pytest.raises(ConfigError) as ei:
+        parse_config(_mutate(path, value), "t.yaml")
+    assert needle in str(ei.value)
+
+
+def test_malformed_yaml():
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        parse_config("a: [1, 2\n", "t.yaml")
+
+
+def test_sha256_tracks_text(cfg):
+    other = parse_config(default_config_text() + "\n# comment\n", "x")
+    assert other.sha256 != cfg.sha256
+    assert parse_config(default_config_text(), "y").sha256 == cfg.sha256
