@@ -113,6 +113,73 @@ def inspect(program, config, coords, as_json):
         click.echo(rep.to_text())
 
 
+class _Progress:
+    """A click progress bar on stderr, silent with --quiet or when stderr is not a terminal."""
+
+    def __init__(self, total: int, label: str, quiet: bool):
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            self.bar = click.progressbar(length=max(int(total), 1), label=label, file=sys.stderr)
+            self.bar.__enter__()
+
+    def __call__(self, n: int) -> None:
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+
+
+@main.command()
+@click.argument("program", type=click.Path(exists=True, dir_okay=False))
+@_config_opt
+@_coords_opt
+@click.option("--feed-override", "feed_override", type=click.FloatRange(1, 1000), default=100.0,
+              show_default=True, help="Feed override, percent of every programmed F.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@click.option("--trace", "trace", type=click.Path(dir_okay=False), default=None,
+              help="Write one CSV row per servo sample (columns in the README).")
+@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+              help="Write a PNG of the contour errors against arc length.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def run(program, config, coords, feed_override, as_json, trace, plot, quiet):
+    """Simulate the servo loops on a program and report its contour errors ([L] §II).
+
+    \b
+    Example:
+      cncilc run gcode_samples/saddle.nc --trace saddle.csv --plot saddle.png
+    """
+    from .run import run_program
+
+    cfg, prog = _load(config, program, coords)
+    if feed_override != 100.0:
+        prog = prog.with_feed_scale(feed_override / 100.0)
+    bar = _Progress(0, "simulating", quiet)
+    try:
+        if bar.bar is not None:
+            from .feed import build_reference
+            from .machine import Machine
+
+            ref = build_reference(prog, cfg, Machine(cfg.kinematics))
+            bar.close()
+            bar = _Progress(ref.cycle_time_s / cfg.feed.servo_period, "simulating", quiet)
+        res = run_program(prog, cfg, progress=bar)
+    finally:
+        bar.close()
+    if trace:
+        res.to_csv(trace)
+    if plot:
+        from .plot import plot_run
+
+        plot_run(res, plot, protect=(program,))
+    if as_json:
+        _echo_json(res.to_dict())
+    else:
+        click.echo(res.to_text())
+
+
 def run_main(argv=None):  # pragma: no cover - console entry for python -m
     main(argv)
 

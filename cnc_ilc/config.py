@@ -139,6 +139,7 @@ class LuGre:
     vs: float = 1.0      # Stribeck velocity v0
     sigma0: float = 0.0  # bristle stiffness, force per mm (or per rad)
     sigma1: float = 0.0  # bristle damping, force per mm/s (or per rad/s)
+    a3: float = 0.0      # asymmetric term of [Z] eq 38: F −= sat(v) a3
 
 
 @dataclass(frozen=True)
@@ -184,10 +185,12 @@ class Axis:
     lugre: LuGre = field(default_factory=LuGre)
     ripple: Ripple = field(default_factory=Ripple)
     disturbance: Disturbance = field(default_factory=Disturbance)
+    force_unit: str = "N"         # "N" (kg, N, mm) or "V" (normalised drive volts, [Z] eq 14)
 
     @property
     def unit_scale(self) -> float:
-        return 1.0 if self.rotary else 1000.0
+        """Axis acceleration per force/inertia: 1000 for N/kg → mm/s², else 1."""
+        return 1000.0 if (not self.rotary and self.force_unit == "N") else 1.0
 
 
 @dataclass(frozen=True)
@@ -309,6 +312,7 @@ def _axis(name: str, sec: _Section) -> Axis:
     kff = sec.num("kff", 0.0, lo=0, hi=1.5)
     vel_kp = sec.num("vel_kp", lo=0, lo_open=True)
     vel_ti = sec.num("vel_ti_s", lo=0, hi=10, lo_open=True)
+    force_unit = "N" if rotary else sec.choice("force_unit", ("N", "V"), "N")
     inertia = sec.num("inertia", lo=0, lo_open=True)
     viscous = sec.num("viscous", 0.0, lo=0)
     force_max = sec.num("force_max", lo=0, lo_open=True)
@@ -321,6 +325,7 @@ def _axis(name: str, sec: _Section) -> Axis:
         fc=lg.num("fc", 0.0, lo=0), fs=lg.num("fs", 0.0, lo=0),
         vs=lg.num("vs", 1.0, lo=0, lo_open=True),
         sigma0=lg.num("sigma0", 0.0, lo=0), sigma1=lg.num("sigma1", 0.0, lo=0),
+        a3=lg.num("a3", 0.0, lo=-1e6, hi=1e6),
     )
     lg.done()
     rp = sec.sub("ripple")
@@ -356,7 +361,7 @@ def _axis(name: str, sec: _Section) -> Axis:
         name=name, rotary=rotary, travel=(travel[0] * sc, travel[1] * sc), vmax=vmax, amax=amax,
         jmax=jmax, kv=kv, kff=kff, vel_kp=vel_kp, vel_ti=vel_ti, inertia=inertia, viscous=viscous,
         force_max=force_max, encoder_res=res, lugre=lugre, ripple=Ripple(pitch, tuple(h)),
-        disturbance=Disturbance(tuple(t)),
+        disturbance=Disturbance(tuple(t)), force_unit=force_unit,
     )
 
 

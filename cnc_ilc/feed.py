@@ -19,7 +19,9 @@ block's mean programmed speed as its feed, and a warning says so; this is
 what a controller that honours its limits does. (Jerk is not checked on the
 G93 law: on rounded knots it is dominated by the rounding.)
 
-Per-axis limits are shared out conservatively: half of each axis's
+The tangential acceleration limit is local (it follows |q'(s)|), the jerk
+limit is one value per contour. Per-axis limits are shared out
+conservatively: half of each axis's
 acceleration to the tangential term q'·s̈ and half to the centripetal term
 q''·ṡ²; a third of each jerk limit to each of q'·s⃛, 3q''·ṡ·s̈ and q'''·ṡ³.
 """
@@ -37,6 +39,10 @@ from scipy.ndimage import minimum_filter1d
 from .config import Config
 from .machine import Machine
 from .spline import PathSpline
+
+
+#: longest FIR (jerk) filter, s: bounds how far a slow-down spreads along the path
+FIR_MAX_S = 0.2
 
 
 @dataclass
@@ -107,25 +113,37 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     lens = np.diff(spline.s_knots)
     fb = np.where(inverse_time, lens * feed_block, feed_block)
     v_lim = fb[blk]
+    # local tangential acceleration limit, and a global jerk limit
+    with np.errstate(divide="ignore"):
+        A_loc = np.min(amax / (2.0 * np.abs(d1)), axis=1)
     a1 = np.abs(d1).max(axis=0)
-    A = float(np.min(amax / (2.0 * np.maximum(a1, 1e-12))))
     J = float(np.min(jmax / (3.0 * np.maximum(a1, 1e-12))))
     with np.errstate(divide="ignore"):
         v_lim = np.minimum(v_lim, np.min(vmax / np.abs(d1), axis=1))
         v_lim = np.minimum(v_lim, np.min(np.sqrt(amax / (2.0 * np.abs(d2))), axis=1))
         v_lim = np.minimum(v_lim, np.min(np.cbrt(jmax / (3.0 * np.abs(d3))), axis=1))
-        v_lim = np.minimum(v_lim, np.min(jmax / (9.0 * np.abs(d2) * A), axis=1))
-    Vmax = float(v_lim.max())
-    n_f = max(int(np.ceil(2.0 * A / (J * Ts))), 1)
-    T_f = n_f * Ts
     h = sg[1] - sg[0]
-    w = int(np.ceil(Vmax * T_f / h)) + 1
+    # the FIR window length needs the largest acceleration the profile may use,
+    # and the erosion the distance that window spans: iterate once on both
+    # cap the FIR length (and so the erosion distance) at FIR_MAX_S
+    A_cap = min(float(np.minimum(A_loc, 1e9).max()), 0.5 * J * FIR_MAX_S)
+    A_loc = np.minimum(A_loc, A_cap)
+    A = A_cap
+    for _ in range(2):
+        Vmax = float(np.minimum(v_lim, np.min(jmax / (9.0 * np.abs(d2) * A + 1e-300), axis=1)).max())
+        n_f = max(int(np.ceil(2.0 * A / (J * Ts))), 1)
+        T_f = n_f * Ts
+        w = int(np.ceil(Vmax * T_f / h)) + 1
+        A_e = minimum_filter1d(A_loc, size=2 * w + 1, mode="nearest")
+        A = float(A_e.max())
+    with np.errstate(divide="ignore"):
+        v_lim = np.minimum(v_lim, np.min(jmax / (9.0 * np.abs(d2) * A_e[:, None]), axis=1))
     v_e = minimum_filter1d(v_lim, size=2 * w + 1, mode="nearest")
-    # forward–backward acceleration pass: v_i² ≤ v_{i-1}² + 2 A h
+    # forward–backward acceleration pass: v_i² ≤ v_{i-1}² + 2 A_i h
     v2 = v_e**2
     v2[0] = 0.0
     v2[-1] = 0.0
-    v2 = _fb_pass(v2, 2.0 * A * h)
+    v2 = _fb_pass(v2, 2.0 * A_e * h)
     v = np.sqrt(v2)
     # time at each grid point; within an interval the acceleration is constant
     dt = 2.0 * h / np.maximum(v[:-1] + v[1:], 1e-300)
@@ -149,14 +167,16 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
 
 @numba.njit(cache=True)
 def _fb_pass(v2, c):  # pragma: no cover - compiled
-    """Forward then backward pass: v2[i] <= v2[i-1] + c and v2[i] <= v2[i+1] + c."""
+    """Forward then backward pass: v2[i] <= v2[i±1] + c[i] (c per grid point)."""
     out = v2.copy()
     for i in range(1, len(out)):
-        if out[i] > out[i - 1] + c:
-            out[i] = out[i - 1] + c
+        ci = min(c[i - 1], c[i])
+        if out[i] > out[i - 1] + ci:
+            out[i] = out[i - 1] + ci
     for i in range(len(out) - 2, -1, -1):
-        if out[i] > out[i + 1] + c:
-            out[i] = out[i + 1] + c
+        ci = min(c[i], c[i + 1])
+        if out[i] > out[i + 1] + ci:
+            out[i] = out[i + 1] + ci
     return out
 
 

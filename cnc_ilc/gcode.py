@@ -147,6 +147,14 @@ class Program:
         inv = np.array([self.blocks[i].inverse_time for i in c.blocks])
         return q, f, inv
 
+    def with_feed_scale(self, factor: float) -> Program:
+        """The same program with every feed scaled (a feed override; G93 blocks get shorter)."""
+        from dataclasses import replace
+
+        blocks = tuple(replace(b, feed=b.feed * factor) if b.motion == "feed" else b
+                       for b in self.blocks)
+        return replace(self, blocks=blocks)
+
     def __repr__(self) -> str:
         return (f"Program(path={self.path!r}, coords={self.coords!r}, lines={len(self.blocks)}, "
                 f"feed_blocks={self.motion_blocks}, contours={len(self.contours)})")

@@ -1,0 +1,254 @@
+"""Contour-error estimation: [L] §II, and the exact and tangent-line errors of [Z] §1.3.
+
+[L] measures from each desired point P_d to the actual path:
+
+1. the temporary search point P_a is the actual sample logged at the same
+   servo tick as P_d (the actual sample nearest P_d along the path index);
+2. the adaptive moving window n = ⌈|P_d P_a| / |P_a P_{a−1}|⌉ ≥ 1 samples
+   either side of it (capped to ``window_mm`` of actual arc length), where the
+   nearest actual sample P_{a+j} is searched. The window follows the path
+   index, not Euclidean space, so a path that comes back near itself
+   ([L] Fig. 3) cannot lend its other branch;
+3. the foot point P_c on the two segments at P_{a+j}, by the corrected case
+   analysis of seed-notes §2: project on both, keep projections inside their
+   segment, take the nearer, else P_{a+j} itself ([L] eq 1–2);
+4. the tool axis at P_c by linear interpolation between the segment's axes,
+   normalised ([L] eq 3 with its typo corrected), and ε_o = ∠(O_c, O_d)
+   ([L] eq 4, computed as atan2(|O_c × O_d|, O_c · O_d), which keeps its
+   accuracy at µrad angles where arccos does not).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from scipy.interpolate import PPoly
+
+#: default cap of the adaptive window, mm of actual arc length either side
+WINDOW_MM = 2.0
+
+
+@dataclass
+class ContourErrors:
+    """Contour errors at each desired sample.
+
+    Attributes
+    ----------
+    eps_p : ndarray (N,), mm — tool-tip position contour error |P_c − P_d|.
+    eps_o : ndarray (N,), rad — tool-orientation contour error ∠(O_c, O_d).
+    Pc : ndarray (N, 3), mm — foot points on the actual path, workpiece frame.
+    Oc : ndarray (N, 3) — unit tool axes at the foot points.
+    seg : ndarray (N,) — index of the actual sample starting the foot segment.
+    r : ndarray (N,) — position of the foot on that segment, in [0, 1].
+    """
+
+    eps_p: np.ndarray
+    eps_o: np.ndarray
+    Pc: np.ndarray
+    Oc: np.ndarray
+    seg: np.ndarray
+    r: np.ndarray
+
+    def vectors(self, Pd: np.ndarray, Od: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Error vectors ε = x_c − x_d: position (N, 3) mm and axis (N, 3)."""
+        return self.Pc - Pd, self.Oc - Od
+
+
+@numba.njit(cache=True)
+def _estimate(Pd, Od, Pa, Oa, sa, start, window_mm, out_p, out_o, Pc, Oc, seg, rr):  # pragma: no cover
+    Nd = Pd.shape[0]
+    Na = Pa.shape[0]
+    for k in range(Nd):
+        a = start[k]
+        if a > Na - 1:
+            a = Na - 1
+        if a < 0:
+            a = 0
+        dx = Pd[k, 0] - Pa[a, 0]
+        dy = Pd[k, 1] - Pa[a, 1]
+        dz = Pd[k, 2] - Pa[a, 2]
+        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+        b = a - 1 if a > 0 else a + 1
+        step = np.sqrt((Pa[a, 0] - Pa[b, 0]) ** 2 + (Pa[a, 1] - Pa[b, 1]) ** 2
+                       + (Pa[a, 2] - Pa[b, 2]) ** 2)
+        if step > 1e-300:
+            nf = np.ceil(d / step)
+            n = int(min(nf, Na))
+        else:
+            n = Na
+        if n < 1:
+            n = 1
+        lo = max(a - n, 0)
+        hi = min(a + n, Na - 1)
+        # cap the window to window_mm of actual arc length either side of P_a
+        while lo < a and sa[a] - sa[lo] > window_mm:
+            lo += 1
+        while hi > a and sa[hi] - sa[a] > window_mm:
+            hi -= 1
+        best = a
+        bd = np.inf
+        for j in range(lo, hi + 1):
+            e = ((Pd[k, 0] - Pa[j, 0]) ** 2 + (Pd[k, 1] - Pa[j, 1]) ** 2
+                 + (Pd[k, 2] - Pa[j, 2]) ** 2)
+            if e < bd:
+                bd = e
+                best = j
+        # foot point on the segments (best-1, best) and (best, best+1)
+        fd = np.inf
+        fs = best
+        fr = 0.0
+        for s0 in (best - 1, best):
+            s1 = s0 + 1
+            if s0 < 0 or s1 > Na - 1:
+                continue
+            ux = Pa[s1, 0] - Pa[s0, 0]
+            uy = Pa[s1, 1] - Pa[s0, 1]
+            uz = Pa[s1, 2] - Pa[s0, 2]
+            L2 = ux * ux + uy * uy + uz * uz
+            if L2 <= 0.0:
+                continue
+            t = ((Pd[k, 0] - Pa[s0, 0]) * ux + (Pd[k, 1] - Pa[s0, 1]) * uy
+                 + (Pd[k, 2] - Pa[s0, 2]) * uz) / L2
+            if t < 0.0 or t > 1.0:
+                continue                       # the perpendicular foot is off this segment
+            cx = Pa[s0, 0] + t * ux
+            cy = Pa[s0, 1] + t * uy
+            cz = Pa[s0, 2] + t * uz
+            e = (Pd[k, 0] - cx) ** 2 + (Pd[k, 1] - cy) ** 2 + (Pd[k, 2] - cz) ** 2
+            if e < fd:
+                fd = e
+                fs = s0
+                fr = t
+        if fd == np.inf:                       # neither foot lies on its segment: P_c = P_{a+j}
+            fs = best
+            fr = 0.0
+            fd = bd
+        s1 = fs + 1 if fs + 1 < Na else fs
+        for c in range(3):
+            Pc[k, c] = Pa[fs, c] + fr * (Pa[s1, c] - Pa[fs, c])
+        ox = Oa[fs, 0] + fr * (Oa[s1, 0] - Oa[fs, 0])   # [L] eq 3, corrected
+        oy = Oa[fs, 1] + fr * (Oa[s1, 1] - Oa[fs, 1])
+        oz = Oa[fs, 2] + fr * (Oa[s1, 2] - Oa[fs, 2])
+        on = np.sqrt(ox * ox + oy * oy + oz * oz)
+        ox /= on
+        oy /= on
+        oz /= on
+        Oc[k, 0] = ox
+        Oc[k, 1] = oy
+        Oc[k, 2] = oz
+        cxp = oy * Od[k, 2] - oz * Od[k, 1]
+        cyp = oz * Od[k, 0] - ox * Od[k, 2]
+        czp = ox * Od[k, 1] - oy * Od[k, 0]
+        dot = ox * Od[k, 0] + oy * Od[k, 1] + oz * Od[k, 2]
+        out_o[k] = np.arctan2(np.sqrt(cxp * cxp + cyp * cyp + czp * czp), dot)   # [L] eq 4
+        out_p[k] = np.sqrt(fd)
+        seg[k] = fs
+        rr[k] = fr
+
+
+def estimate(Pd: np.ndarray, Od: np.ndarray, Pa: np.ndarray, Oa: np.ndarray,
+             start: np.ndarray | None = None, window_mm: float = WINDOW_MM) -> ContourErrors:
+    """Contour errors of an actual path against desired samples, [L] §II.
+
+    Parameters
+    ----------
+    Pd, Od : ndarray (N, 3)
+        Desired tool tips (mm) and unit tool axes, workpiece frame.
+    Pa, Oa : ndarray (M, 3)
+        Actual tool tips (mm) and unit tool axes, workpiece frame, in path order.
+    start : ndarray (N,) of int, optional
+        Temporary search point for each desired sample; default the sample
+        logged at the same servo tick (index k).
+    window_mm : float
+        Cap of the adaptive window, mm of actual arc length either side.
+    """
+    Pd = np.ascontiguousarray(Pd, float)
+    Od = np.ascontiguousarray(Od, float)
+    Pa = np.ascontiguousarray(Pa, float)
+    Oa = np.ascontiguousarray(Oa, float)
+    N = len(Pd)
+    if start is None:
+        start = np.arange(N)
+    start = np.ascontiguousarray(start, np.int64)
+    sa = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Pa, axis=0), axis=1))])
+    ep = np.empty(N)
+    eo = np.empty(N)
+    Pc = np.empty((N, 3))
+    Oc = np.empty((N, 3))
+    seg = np.empty(N, np.int64)
+    rr = np.empty(N)
+    _estimate(Pd, Od, Pa, Oa, sa, start, float(window_mm), ep, eo, Pc, Oc, seg, rr)
+    return ContourErrors(ep, eo, Pc, Oc, seg, rr)
+
+
+# --------------------------------------------------------------------------- [Z] §1.3
+def exact_error_span(coef: np.ndarray, Q: np.ndarray, u0: float, u1: float) -> tuple[float, float]:
+    """Exact distance from Q to one polynomial span, [Z] eq 9.
+
+    Minimises D(u)² = |x(u) − Q|² on [u0, u1]: its derivative is a polynomial
+    (degree 9 for a quintic), whose real roots in the interval and the two
+    ends are the candidates.
+
+    Parameters
+    ----------
+    coef : ndarray (deg+1, d)
+        Power-basis coefficients, highest power first (A, B, C, D, E, F of [Z] eq 2).
+    Q : ndarray (d,)
+        The point.
+    u0, u1 : float
+        The parameter interval.
+
+    Returns
+    -------
+    dist, u : float
+        The minimum distance and where it is reached.
+    """
+    coef = np.asarray(coef, float)
+    polys = [np.poly1d(coef[:, c] - (np.r_[np.zeros(len(coef) - 1), Q[c]])) for c in range(coef.shape[1])]
+    D2 = sum((p * p for p in polys), np.poly1d([0.0]))
+    cand = [u0, u1]
+    for r in D2.deriv().roots:
+        if abs(r.imag) < 1e-9 and u0 <= r.real <= u1:
+            cand.append(r.real)
+    vals = [D2(u) for u in cand]
+    i = int(np.argmin(vals))
+    return float(np.sqrt(max(vals[i], 0.0))), float(cand[i])
+
+
+def tangent_error(coef: np.ndarray, D: np.ndarray, Q: np.ndarray, u0: float, u1: float) -> float:
+    """Tangent-line estimate, [Z] eq 11: distance from Q to the tangent at D.
+
+    D is located on the span by :func:`exact_error_span` (its foot parameter).
+    """
+    _, uD = exact_error_span(coef, D, u0, u1)
+    deriv = np.array([np.polyval(np.polyder(coef[:, c]), uD) for c in range(coef.shape[1])])
+    t = deriv / np.linalg.norm(deriv)
+    w = np.asarray(Q, float) - np.asarray(D, float)
+    return float(np.linalg.norm(w - (w @ t) * t))
+
+
+def exact_error_to_spline(spline, Q: np.ndarray) -> np.ndarray:
+    """Exact distance (N,) mm from points Q (N, 3) to a :class:`PathSpline`, [Z] eq 9.
+
+    The candidate spans are the two at the nearest knot and their
+    neighbours; each is minimised exactly by polynomial roots.
+    """
+    from scipy.spatial import cKDTree
+
+    pp = PPoly.from_bernstein_basis(spline.pos)
+    x = pp.x
+    knots = spline.pos(x)
+    tree = cKDTree(knots)
+    _, idx = tree.query(Q)
+    out = np.empty(len(Q))
+    nspan = len(x) - 1
+    for k, (q, i) in enumerate(zip(np.asarray(Q, float), idx)):
+        best = np.inf
+        for sp in range(max(i - 2, 0), min(i + 2, nspan)):
+            # PPoly coefficients are in (u − x_sp), highest power first
+            d, _ = exact_error_span(pp.c[:, sp, :], q, 0.0, x[sp + 1] - x[sp])
+            best = min(best, d)
+        out[k] = best
+    return out

@@ -1,0 +1,76 @@
+"""Figures in the manner of [L] Fig. 9, 10 and 14 (matplotlib, Agg, PNG)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path, protect=()):
+    from .gcode import write_atomic  # noqa: F401  (same atomic rule as every output)
+    from .errors import OutputError
+
+    p = Path(path)
+    for q in protect:
+        if p.exists() and Path(q).exists() and p.resolve() == Path(q).resolve():
+            raise OutputError(f"{p}: refusing to overwrite an input file")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".png", dir=str(p.parent))
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120, metadata={"Software": None})
+        os.replace(tmp, p)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def plot_curves(curves, path, title="", protect=()):
+    """ε_p (µm) and ε_o (rad) against arc length (mm), one curve per (label, s, ep_um, eo_rad)."""
+    plt = _figure()
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for label, s, ep, eo in curves:
+        a1.plot(s, ep, lw=0.8, label=label)
+        a2.plot(s, eo, lw=0.8, label=label)
+    a1.set_ylabel("tool-tip contour error ε_p [µm]")
+    a2.set_ylabel("orientation contour error ε_o [rad]")
+    a2.set_xlabel("arc length s [mm]")
+    a1.grid(alpha=0.3)
+    a2.grid(alpha=0.3)
+    if len(curves) > 1:
+        a1.legend(fontsize=7, ncol=min(len(curves), 8))
+    if title:
+        a1.set_title(title)
+    fig.tight_layout()
+    _save(fig, path, protect)
+    plt.close(fig)
+
+
+def run_curve(res, label="run"):
+    """(label, s, ε_p µm, ε_o rad) of a RunResult, contours laid end to end."""
+    s_all, ep, eo = [], [], []
+    s0 = 0.0
+    for c in res.contours:
+        n = c.n_des
+        s_all.append(c.s[:n] + s0)
+        ep.append(c.err.eps_p[:n] * 1e3)
+        eo.append(c.err.eps_o[:n])
+        s0 += c.s[n - 1]
+    return label, np.concatenate(s_all), np.concatenate(ep), np.concatenate(eo)
+
+
+def plot_run(res, path, protect=()):
+    """The contour errors of one run, [L] Fig. 9 style."""
+    plot_curves([run_curve(res)], path, title=str(res.program.path), protect=protect)

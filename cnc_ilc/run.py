@@ -1,0 +1,215 @@
+"""One run of a program: reference → servo simulation (or a measured log) → contour errors.
+
+The result is a :class:`RunResult` with its arrays, its metrics ([L] §IV.A:
+MAX and RMS of ε_p and ε_o over the whole path) and ``to_csv``.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import Config
+from .contour import ContourErrors, estimate
+from .feed import ContourRef, Reference, build_reference
+from .gcode import Program, write_atomic
+from .machine import Machine
+from .servo import simulate
+
+
+@dataclass
+class ContourRun:
+    """One contour's run: the reference, what the axes did, and the errors.
+
+    Rows are servo periods. The first ``n_des`` rows carry the desired
+    samples; later rows are the run-out, where the desired point is held at
+    the contour's end. All positions are in the workpiece frame.
+
+    Attributes
+    ----------
+    t : ndarray (K2,), s
+    s : ndarray (K2,), mm — desired arc length.
+    Pd, Od : ndarray (K2, 3) — desired tool tip (mm) and axis.
+    q_ref, q_act : ndarray (K2, 5), mm and rad — reference and actual joints.
+    Pa, Oa : ndarray (K2, 3) — actual tool tip (mm) and axis.
+    err : ContourErrors — for every row.
+    n_des : int — number of desired samples (rows that count in the metrics).
+    """
+
+    ref: ContourRef
+    t: np.ndarray
+    s: np.ndarray
+    Pd: np.ndarray
+    Od: np.ndarray
+    q_ref: np.ndarray
+    q_act: np.ndarray
+    Pa: np.ndarray
+    Oa: np.ndarray
+    err: ContourErrors
+    n_des: int
+
+
+@dataclass
+class RunResult:
+    """A whole program's run: per-contour arrays and program-wide metrics."""
+
+    program: Program
+    cfg: Config
+    reference: Reference
+    contours: list[ContourRun]
+    sim_steps: int = 0
+    warnings: list[str] = field(default_factory=list)
+
+    # ---------------------------------------------------------------- metrics
+    def _cat(self, name: str) -> np.ndarray:
+        return np.concatenate([getattr(c.err, name)[:c.n_des] for c in self.contours])
+
+    @property
+    def metrics(self) -> dict:
+        """The four metrics of [L] (ε_p in µm, ε_o in rad), axis tracking maxima, cycle time."""
+        ep = self._cat("eps_p") * 1e3
+        eo = self._cat("eps_o")
+        track = {}
+        for j, a in enumerate(self.cfg.axes):
+            sc = 180.0 / math.pi if a.rotary else 1.0
+            m = max(float(np.abs(c.q_ref[:, j] - c.q_act[:, j]).max()) for c in self.contours)
+            track[a.name] = m * sc
+        return {
+            "eps_p_max_um": float(ep.max()),
+            "eps_p_rms_um": float(np.sqrt(np.mean(ep**2))),
+            "eps_o_max_rad": float(eo.max()),
+            "eps_o_rms_rad": float(np.sqrt(np.mean(eo**2))),
+            "tracking_max": track,
+            "cycle_time_s": self.reference.cycle_time_s,
+            "samples": int(len(ep)),
+        }
+
+    def to_dict(self) -> dict:
+        d = {"program": self.program.path, **self.metrics,
+             "tracking_units": {a.name: ("deg" if a.rotary else "mm") for a in self.cfg.axes},
+             "config": self.cfg.source, "config_sha256": self.cfg.sha256,
+             "warnings": self.warnings}
+        return d
+
+    def to_text(self) -> str:
+        m = self.metrics
+        lines = [
+            f"program    {self.program.path}  ({len(self.contours)} contour(s), {m['samples']} samples)",
+            f"config     {self.cfg.source}  sha256 {self.cfg.sha256}",
+            "",
+            "               MAX          RMS",
+            f"eps_p [um]  {m['eps_p_max_um']:9.3f}    {m['eps_p_rms_um']:9.3f}",
+            f"eps_o [rad] {m['eps_o_max_rad']:9.3e}    {m['eps_o_rms_rad']:9.3e}",
+            "",
+            "max tracking error: " + "  ".join(
+                f"{a} {v:.4f} {'deg' if a in 'ABC' else 'mm'}" for a, v in m["tracking_max"].items()),
+            f"cycle time {m['cycle_time_s']:.3f} s",
+        ]
+        lines += [f"warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+    # ---------------------------------------------------------------- trace
+    def trace_columns(self) -> list[str]:
+        ax = self.cfg.kinematics.axes
+        cols = ["contour", "t_s", "s_mm", "xd_mm", "yd_mm", "zd_mm", "oxd", "oyd", "ozd",
+                "xa_mm", "ya_mm", "za_mm", "oxa", "oya", "oza"]
+        for kind in ("ref", "act"):
+            cols += [f"{a}_{kind}_{'deg' if a in 'ABC' else 'mm'}" for a in ax]
+        return cols + ["eps_p_um", "eps_o_rad"]
+
+    def trace_array(self) -> np.ndarray:
+        rows = []
+        t0 = 0.0
+        for i, c in enumerate(self.contours):
+            sc = np.array([180.0 / math.pi if a.rotary else 1.0 for a in self.cfg.axes])
+            rows.append(np.column_stack([
+                np.full(len(c.t), i), c.t + t0, c.s, c.Pd, c.Od, c.Pa, c.Oa,
+                c.q_ref * sc, c.q_act * sc, c.err.eps_p * 1e3, c.err.eps_o]))
+            t0 += c.t[-1] + self.cfg.feed.servo_period
+        return np.vstack(rows)
+
+    def to_csv(self, path=None) -> str:
+        """The trace as CSV text (one row per servo sample); written atomically to ``path`` if given."""
+        buf = io.StringIO()
+        buf.write(",".join(self.trace_columns()) + "\n")
+        arr = self.trace_array()
+        fmt = ["%d"] + ["%.12g"] * (arr.shape[1] - 1)
+        np.savetxt(buf, arr, fmt=fmt, delimiter=",")
+        text = buf.getvalue()
+        if path is not None:
+            write_atomic(path, text, protect=(self.program.path,))
+        return text
+
+
+def measure_contour(ref: ContourRef, q_act: np.ndarray, q_ref: np.ndarray, machine: Machine,
+                    window_mm: float) -> ContourRun:
+    """Contour errors of logged joints q_act (K2, 5) against a contour's desired samples.
+
+    The desired samples are always those of ``ref`` — the original program's
+    path when learning — with the last one held over any run-out rows.
+    """
+    K = len(ref.t)
+    K2 = len(q_act)
+    pad = max(K2 - K, 0)
+    idx = np.minimum(np.arange(max(K, K2)), K - 1)
+    Pd = ref.P[idx]
+    Od = ref.O[idx]
+    Ts = ref.t[1] - ref.t[0] if K > 1 else 0.0
+    t = np.concatenate([ref.t, ref.t[-1] + Ts * np.arange(1, pad + 1)])
+    s = ref.s[idx]
+    Pa, Oa = machine.fk(q_act)
+    if K2 < K:   # a log shorter than the reference: actual held at its end
+        Pa = np.vstack([Pa, np.repeat(Pa[-1:], K - K2, axis=0)])
+        Oa = np.vstack([Oa, np.repeat(Oa[-1:], K - K2, axis=0)])
+        q_act = np.vstack([q_act, np.repeat(q_act[-1:], K - K2, axis=0)])
+    if len(q_ref) < len(Pd):
+        q_ref = np.vstack([q_ref, np.repeat(q_ref[-1:], len(Pd) - len(q_ref), axis=0)])
+    err = estimate(Pd, Od, Pa, Oa, window_mm=window_mm)
+    return ContourRun(ref, t, s, Pd, Od, q_ref, q_act, Pa, Oa, err, K)
+
+
+def run_program(program: Program, cfg: Config, machine: Machine | None = None,
+                progress=None, original: Reference | None = None) -> RunResult:
+    """Simulate a program on the configured machine and measure its contour errors.
+
+    Parameters
+    ----------
+    program : Program
+        What the controller runs (the original or a compensated program).
+    cfg : Config
+    machine : Machine, optional
+    progress : callable(int), optional
+        Called with servo periods done; the total is about
+        ``reference.cycle_time_s / servo_period``.
+    original : Reference, optional
+        The desired path to measure against (default: the program's own).
+        Learning always measures against the original program's path.
+    """
+    machine = machine or Machine(cfg.kinematics)
+    ref = build_reference(program, cfg, machine)
+    desired = original or ref
+    if len(desired.contours) != len(ref.contours):
+        from .errors import CncIlcError
+
+        raise CncIlcError("the program and the original have different numbers of contours")
+    runs = []
+    steps = 0
+    warnings = list(ref.warnings)
+    for k, (c, d) in enumerate(zip(ref.contours, desired.contours)):
+        sim = simulate(c.q, cfg, progress=progress, rng_offset=k)
+        steps += sim.steps
+        if not sim.settled:
+            warnings.append(f"contour {k}: axes did not settle within {cfg.sim.settle_max:g} s")
+        runs.append(measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW))
+    return RunResult(program, cfg, desired, runs, steps, warnings)
+
+
+WINDOW = 2.0   # mm, adaptive-window cap (see contour.WINDOW_MM)
+
+
+def reference_of(program: Program, cfg: Config, machine: Machine | None = None) -> Reference:
+    """The reference of a program (re-exported for callers that only need it)."""
+    return build_reference(program, cfg, machine or Machine(cfg.kinematics))
