@@ -2,16 +2,21 @@
 
 [L] measures from each desired point P_d to the actual path:
 
-1. the temporary search point P_a is the actual sample logged at the same
-   servo tick as P_d (the actual sample nearest P_d along the path index);
+1. the temporary search point P_a is the actual sample nearest P_d among
+   those within ``window_mm`` (2 mm) of actual arc length of the sample
+   logged at the same servo tick. The neighbourhood follows the path, not
+   Euclidean space, so a path that comes back near itself ([L] Fig. 3)
+   cannot lend its other branch;
 2. the adaptive moving window n = ⌈|P_d P_a| / |P_a P_{a−1}|⌉ ≥ 1 samples
-   either side of it (capped to ``window_mm`` of actual arc length), where the
-   nearest actual sample P_{a+j} is searched. The window follows the path
-   index, not Euclidean space, so a path that comes back near itself
-   ([L] Fig. 3) cannot lend its other branch;
+   either side of P_a, in which the nearest actual sample P_{a+j} is taken;
 3. the foot point P_c on the two segments at P_{a+j}, by the corrected case
    analysis of seed-notes §2: project on both, keep projections inside their
    segment, take the nearer, else P_{a+j} itself ([L] eq 1–2);
+   Refinement: a foot on any other segment of the neighbourhood of step 1
+   that lies nearer is taken instead. It never changes a result where
+   [L]'s two segments hold the nearest foot, and makes ε_p the exact
+   distance to the local actual polyline (encoder steps and a settling axis
+   can put the foot on a segment whose ends are not the nearest samples);
 4. the tool axis at P_c by linear interpolation between the segment's axes,
    normalised ([L] eq 3 with its typo corrected), and ε_o = ∠(O_c, O_d)
    ([L] eq 4, computed as atan2(|O_c × O_d|, O_c · O_d), which keeps its
@@ -57,19 +62,32 @@ class ContourErrors:
 
 
 @numba.njit(cache=True)
-def _estimate(Pd, Od, Pa, Oa, sa, start, window_mm, out_p, out_o, Pc, Oc, seg, rr):  # pragma: no cover
+def _estimate(Pd, Od, Pa, Oa, sa, start, window_mm, fixed, out_p, out_o, Pc, Oc, seg, rr):  # pragma: no cover
     Nd = Pd.shape[0]
     Na = Pa.shape[0]
     for k in range(Nd):
-        a = start[k]
-        if a > Na - 1:
-            a = Na - 1
-        if a < 0:
-            a = 0
-        dx = Pd[k, 0] - Pa[a, 0]
-        dy = Pd[k, 1] - Pa[a, 1]
-        dz = Pd[k, 2] - Pa[a, 2]
-        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+        a0 = start[k]
+        if a0 > Na - 1:
+            a0 = Na - 1
+        if a0 < 0:
+            a0 = 0
+        # the arc-length neighbourhood of the synchronous sample: ±window_mm
+        wlo = np.searchsorted(sa, sa[a0] - window_mm)
+        whi = np.searchsorted(sa, sa[a0] + window_mm, side="right") - 1
+        if whi < a0:
+            whi = a0
+        if wlo > a0:
+            wlo = a0
+        # temporary search point P_a: the nearest actual sample in that neighbourhood
+        a = a0
+        bd = np.inf
+        for j in range(wlo, whi + 1):
+            e = ((Pd[k, 0] - Pa[j, 0]) ** 2 + (Pd[k, 1] - Pa[j, 1]) ** 2
+                 + (Pd[k, 2] - Pa[j, 2]) ** 2)
+            if e < bd:
+                bd = e
+                a = j
+        d = np.sqrt(bd)
         b = a - 1 if a > 0 else a + 1
         step = np.sqrt((Pa[a, 0] - Pa[b, 0]) ** 2 + (Pa[a, 1] - Pa[b, 1]) ** 2
                        + (Pa[a, 2] - Pa[b, 2]) ** 2)
@@ -80,13 +98,11 @@ def _estimate(Pd, Od, Pa, Oa, sa, start, window_mm, out_p, out_o, Pc, Oc, seg, r
             n = Na
         if n < 1:
             n = 1
-        lo = max(a - n, 0)
-        hi = min(a + n, Na - 1)
-        # cap the window to window_mm of actual arc length either side of P_a
-        while lo < a and sa[a] - sa[lo] > window_mm:
-            lo += 1
-        while hi > a and sa[hi] - sa[a] > window_mm:
-            hi -= 1
+        if fixed[k] > 0:
+            n = fixed[k]
+        # adaptive moving window P_{a-n} .. P_{a+n}, kept inside the neighbourhood
+        lo = max(a - n, wlo)
+        hi = min(a + n, whi)
         best = a
         bd = np.inf
         for j in range(lo, hi + 1):
@@ -95,12 +111,27 @@ def _estimate(Pd, Od, Pa, Oa, sa, start, window_mm, out_p, out_o, Pc, Oc, seg, r
             if e < bd:
                 bd = e
                 best = j
-        # foot point on the segments (best-1, best) and (best, best+1)
+        # foot point on the segments to the previous and the next *distinct*
+        # actual samples (a machine at rest logs the same point many times)
+        pj = best - 1
+        while pj >= 0 and Pa[pj, 0] == Pa[best, 0] and Pa[pj, 1] == Pa[best, 1] \
+                and Pa[pj, 2] == Pa[best, 2]:
+            pj -= 1
+        nj = best + 1
+        while nj < Na and Pa[nj, 0] == Pa[best, 0] and Pa[nj, 1] == Pa[best, 1] \
+                and Pa[nj, 2] == Pa[best, 2]:
+            nj += 1
         fd = np.inf
         fs = best
+        fe = best
         fr = 0.0
-        for s0 in (best - 1, best):
-            s1 = s0 + 1
+        for side in range(2):
+            if side == 0:
+                s0 = pj
+                s1 = best
+            else:
+                s0 = best
+                s1 = nj
             if s0 < 0 or s1 > Na - 1:
                 continue
             ux = Pa[s1, 0] - Pa[s0, 0]
@@ -120,12 +151,36 @@ def _estimate(Pd, Od, Pa, Oa, sa, start, window_mm, out_p, out_o, Pc, Oc, seg, r
             if e < fd:
                 fd = e
                 fs = s0
+                fe = s1
                 fr = t
         if fd == np.inf:                       # neither foot lies on its segment: P_c = P_{a+j}
             fs = best
+            fe = best
             fr = 0.0
             fd = bd
-        s1 = fs + 1 if fs + 1 < Na else fs
+        # refinement (beyond [L]): any segment of the neighbourhood whose foot is
+        # nearer. It only differs where sub-µm jitter (a settling axis, encoder
+        # steps) puts the foot on a segment whose ends are not the nearest samples.
+        for s0 in range(wlo, whi):
+            s1 = s0 + 1
+            ux = Pa[s1, 0] - Pa[s0, 0]
+            uy = Pa[s1, 1] - Pa[s0, 1]
+            uz = Pa[s1, 2] - Pa[s0, 2]
+            L2 = ux * ux + uy * uy + uz * uz
+            if L2 <= 0.0:
+                continue
+            t = ((Pd[k, 0] - Pa[s0, 0]) * ux + (Pd[k, 1] - Pa[s0, 1]) * uy
+                 + (Pd[k, 2] - Pa[s0, 2]) * uz) / L2
+            if t < 0.0 or t > 1.0:
+                continue
+            e = ((Pd[k, 0] - Pa[s0, 0] - t * ux) ** 2 + (Pd[k, 1] - Pa[s0, 1] - t * uy) ** 2
+                 + (Pd[k, 2] - Pa[s0, 2] - t * uz) ** 2)
+            if e < fd:
+                fd = e
+                fs = s0
+                fe = s1
+                fr = t
+        s1 = fe
         for c in range(3):
             Pc[k, c] = Pa[fs, c] + fr * (Pa[s1, c] - Pa[fs, c])
         ox = Oa[fs, 0] + fr * (Oa[s1, 0] - Oa[fs, 0])   # [L] eq 3, corrected
@@ -149,7 +204,8 @@ def _estimate(Pd, Od, Pa, Oa, sa, start, window_mm, out_p, out_o, Pc, Oc, seg, r
 
 
 def estimate(Pd: np.ndarray, Od: np.ndarray, Pa: np.ndarray, Oa: np.ndarray,
-             start: np.ndarray | None = None, window_mm: float = WINDOW_MM) -> ContourErrors:
+             start: np.ndarray | None = None, window_mm: float = WINDOW_MM,
+             fixed_window: int | np.ndarray = 0) -> ContourErrors:
     """Contour errors of an actual path against desired samples, [L] §II.
 
     Parameters
@@ -163,6 +219,10 @@ def estimate(Pd: np.ndarray, Od: np.ndarray, Pa: np.ndarray, Oa: np.ndarray,
         logged at the same servo tick (index k).
     window_mm : float
         Cap of the adaptive window, mm of actual arc length either side.
+    fixed_window : int or ndarray (N,) of int
+        Where > 0, a fixed window of this many samples either side replaces
+        the adaptive one: used for desired points held after the path's end
+        (the whole ``window_mm`` then applies), and to compare with [L] Fig. 3.
     """
     Pd = np.ascontiguousarray(Pd, float)
     Od = np.ascontiguousarray(Od, float)
@@ -179,7 +239,8 @@ def estimate(Pd: np.ndarray, Od: np.ndarray, Pa: np.ndarray, Oa: np.ndarray,
     Oc = np.empty((N, 3))
     seg = np.empty(N, np.int64)
     rr = np.empty(N)
-    _estimate(Pd, Od, Pa, Oa, sa, start, float(window_mm), ep, eo, Pc, Oc, seg, rr)
+    fixed = np.ascontiguousarray(np.broadcast_to(np.asarray(fixed_window, np.int64), (N,)))
+    _estimate(Pd, Od, Pa, Oa, sa, start, float(window_mm), fixed, ep, eo, Pc, Oc, seg, rr)
     return ContourErrors(ep, eo, Pc, Oc, seg, rr)
 
 

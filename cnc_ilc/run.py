@@ -167,7 +167,10 @@ def measure_contour(ref: ContourRef, q_act: np.ndarray, q_ref: np.ndarray, machi
         q_act = np.vstack([q_act, np.repeat(q_act[-1:], K - K2, axis=0)])
     if len(q_ref) < len(Pd):
         q_ref = np.vstack([q_ref, np.repeat(q_ref[-1:], len(Pd) - len(q_ref), axis=0)])
-    err = estimate(Pd, Od, Pa, Oa, window_mm=window_mm)
+    # desired points held after the end have no time-synchronous partner:
+    # they search the whole window_mm of actual path around their row
+    fixed = np.where(np.arange(len(Pd)) >= K, len(Pa), 0)
+    err = estimate(Pd, Od, Pa, Oa, window_mm=window_mm, fixed_window=fixed)
     return ContourRun(ref, t, s, Pd, Od, q_ref, q_act, Pa, Oa, err, K)
 
 

@@ -1,0 +1,103 @@
+"""cncilc run end to end: calibration windows, the trace check, JSON, plot, progress."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cnc_ilc.cli import main
+
+from .conftest import SAMPLES
+
+
+@pytest.fixture(scope="module")
+def runner():
+    return CliRunner()
+
+
+def _run_json(runner, *args):
+    res = runner.invoke(main, ["run", *args, "--json"])
+    assert res.exit_code == 0, (res.stdout, res.stderr)
+    assert res.stderr == ""              # no progress bar when stderr is not a terminal
+    return json.loads(res.stdout)
+
+
+def test_calibration_windows(runner):
+    # within a factor 2 of the initial rows of [L] Tables I and II
+    s = _run_json(runner, str(SAMPLES / "saddle.nc"))
+    b = _run_json(runner, str(SAMPLES / "butterfly.nc"))
+    assert 4.3 <= s["eps_p_max_um"] <= 17.3
+    assert 1.6e-4 <= s["eps_o_max_rad"] <= 6.6e-4
+    assert 25 <= b["eps_p_max_um"] <= 99
+    for d in (s, b):
+        for key in ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad",
+                    "tracking_max", "cycle_time_s", "samples", "config_sha256"):
+            assert key in d
+        assert set(d["tracking_max"]) == {"X", "Y", "Z", "B", "C"}
+        assert d["eps_p_rms_um"] <= d["eps_p_max_um"]
+
+
+def _seg_dist(p, A, B):
+    u = B - A
+    L2 = np.einsum("ij,ij->i", u, u)
+    t = np.clip(np.einsum("ij,ij->i", p - A, u) / np.where(L2 > 0, L2, 1), 0, 1)
+    return np.linalg.norm(A + t[:, None] * u - p, axis=1)
+
+
+@pytest.mark.parametrize("name", ["saddle", "butterfly"])
+def test_trace_eps_is_the_local_polyline_distance(runner, tmp_path, name):
+    tr = tmp_path / f"{name}.csv"
+    png = tmp_path / f"{name}.png"
+    res = runner.invoke(main, ["run", str(SAMPLES / f"{name}.nc"), "--trace", str(tr),
+                               "--plot", str(png), "--quiet"])
+    assert res.exit_code == 0, res.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with tr.open() as fh:
+        header = next(csv.reader(fh))
+    for col in ("t_s", "s_mm", "xd_mm", "yd_mm", "zd_mm", "oxd", "oyd", "ozd", "xa_mm", "ya_mm",
+                "za_mm", "oxa", "oya", "oza", "X_ref_mm", "Y_ref_mm", "Z_ref_mm", "B_ref_deg",
+                "C_ref_deg", "X_act_mm", "Y_act_mm", "Z_act_mm", "B_act_deg", "C_act_deg",
+                "eps_p_um", "eps_o_rad"):
+        assert col in header
+    data = np.loadtxt(tr, delimiter=",", skiprows=1)
+    col = {c: data[:, i] for i, c in enumerate(header)}
+    Pd = np.column_stack([col["xd_mm"], col["yd_mm"], col["zd_mm"]])
+    Pa = np.column_stack([col["xa_mm"], col["ya_mm"], col["za_mm"]])
+    sa = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(Pa, axis=0), axis=1))])
+    exact = np.empty(len(Pd))
+    for k in range(len(Pd)):
+        lo = np.searchsorted(sa, sa[k] - 2.0)
+        hi = np.searchsorted(sa, sa[k] + 2.0, side="right")
+        idx = np.arange(max(lo - 1, 0), min(hi, len(Pa) - 1))
+        exact[k] = _seg_dist(Pd[k], Pa[idx], Pa[idx + 1]).min() * 1e3
+    got = col["eps_p_um"]
+    assert np.all(np.abs(got - exact) <= np.maximum(0.01 * exact, 1e-3))
+    # and the trace's own time base is the servo period
+    np.testing.assert_allclose(np.diff(col["t_s"]), 0.002, atol=1e-9)
+
+
+def test_run_is_deterministic(runner, tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    for p in (a, b):
+        assert runner.invoke(main, ["run", str(SAMPLES / "saddle.nc"), "--trace", str(p),
+                                    "--quiet"]).exit_code == 0
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_run_refuses_to_overwrite_its_input(runner, tmp_path):
+    prog = tmp_path / "p.nc"
+    prog.write_text((SAMPLES / "saddle.nc").read_text())
+    res = runner.invoke(main, ["run", str(prog), "--trace", str(prog), "--quiet"])
+    assert res.exit_code == 2
+    assert "refusing to overwrite an input file" in res.stderr
+    assert prog.read_text() == (SAMPLES / "saddle.nc").read_text()
+
+
+def test_feed_override_scales_cycle_time(runner):
+    a = _run_json(runner, str(SAMPLES / "saddle.nc"))
+    b = _run_json(runner, str(SAMPLES / "saddle.nc"), "--feed-override", "50")
+    assert b["cycle_time_s"] == pytest.approx(2 * a["cycle_time_s"], rel=0.02)
