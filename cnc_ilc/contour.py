@@ -2,9 +2,9 @@
 
 [L] measures from each desired point P_d to the actual path:
 
-1. the temporary search point P_a is the actual sample nearest P_d among
-   those within ``window_mm`` (2 mm) of actual arc length of the sample
-   logged at the same servo tick. The neighbourhood follows the path, not
+1. the temporary search point P_a is the actual sample logged at the same
+   servo tick as P_d; everything below stays within ``window_mm`` (2 mm) of
+   actual arc length of it. The neighbourhood follows the path, not
    Euclidean space, so a path that comes back near itself ([L] Fig. 3)
    cannot lend its other branch;
 2. the adaptive moving window n = ⌈|P_d P_a| / |P_a P_{a−1}|⌉ ≥ 1 samples
@@ -62,130 +62,107 @@ class ContourErrors:
 
 
 @numba.njit(cache=True)
-def _estimate(Pd, Od, Pa, Oa, sa, start, window_mm, fixed, out_p, out_o, Pc, Oc, seg, rr):  # pragma: no cover
+def _d2(Pd, k, Pa, j):  # pragma: no cover - compiled
+    return (Pd[k, 0] - Pa[j, 0]) ** 2 + (Pd[k, 1] - Pa[j, 1]) ** 2 + (Pd[k, 2] - Pa[j, 2]) ** 2
+
+
+@numba.njit(cache=True)
+def _foot(Pd, k, Pa, s0, s1):  # pragma: no cover - compiled
+    """Squared distance from P_d to segment s0–s1 and the foot parameter, clamped to [0, 1]."""
+    ux = Pa[s1, 0] - Pa[s0, 0]
+    uy = Pa[s1, 1] - Pa[s0, 1]
+    uz = Pa[s1, 2] - Pa[s0, 2]
+    L2 = ux * ux + uy * uy + uz * uz
+    if L2 <= 0.0:
+        return _d2(Pd, k, Pa, s0), 0.0
+    t = ((Pd[k, 0] - Pa[s0, 0]) * ux + (Pd[k, 1] - Pa[s0, 1]) * uy
+         + (Pd[k, 2] - Pa[s0, 2]) * uz) / L2
+    if t < 0.0:
+        t = 0.0
+    elif t > 1.0:
+        t = 1.0
+    e = ((Pd[k, 0] - Pa[s0, 0] - t * ux) ** 2 + (Pd[k, 1] - Pa[s0, 1] - t * uy) ** 2
+         + (Pd[k, 2] - Pa[s0, 2] - t * uz) ** 2)
+    return e, t
+
+
+@numba.njit(cache=True)
+def _estimate(Pd, Od, Pa, Oa, sa, segl, start, window_mm, fixed,
+              out_p, out_o, Pc, Oc, seg, rr):  # pragma: no cover - compiled
     Nd = Pd.shape[0]
     Na = Pa.shape[0]
     for k in range(Nd):
-        a0 = start[k]
-        if a0 > Na - 1:
-            a0 = Na - 1
-        if a0 < 0:
-            a0 = 0
+        a = min(max(start[k], 0), Na - 1)
         # the arc-length neighbourhood of the synchronous sample: ±window_mm
-        wlo = np.searchsorted(sa, sa[a0] - window_mm)
-        whi = np.searchsorted(sa, sa[a0] + window_mm, side="right") - 1
-        if whi < a0:
-            whi = a0
-        if wlo > a0:
-            wlo = a0
-        # temporary search point P_a: the nearest actual sample in that neighbourhood
-        a = a0
-        bd = np.inf
-        for j in range(wlo, whi + 1):
-            e = ((Pd[k, 0] - Pa[j, 0]) ** 2 + (Pd[k, 1] - Pa[j, 1]) ** 2
-                 + (Pd[k, 2] - Pa[j, 2]) ** 2)
-            if e < bd:
-                bd = e
-                a = j
-        d = np.sqrt(bd)
-        b = a - 1 if a > 0 else a + 1
+        wlo = min(np.searchsorted(sa, sa[a] - window_mm), a)
+        whi = max(np.searchsorted(sa, sa[a] + window_mm, side="right") - 1, a)
+        # [L] §II.A: adaptive window n = ceil(|P_d P_a| / |P_a P_a-1|) around P_a
+        b = a - 1 if a > 0 else min(a + 1, Na - 1)
+        d = np.sqrt(_d2(Pd, k, Pa, a))
         step = np.sqrt((Pa[a, 0] - Pa[b, 0]) ** 2 + (Pa[a, 1] - Pa[b, 1]) ** 2
                        + (Pa[a, 2] - Pa[b, 2]) ** 2)
-        if step > 1e-300:
-            nf = np.ceil(d / step)
-            n = int(min(nf, Na))
-        else:
-            n = Na
+        n = Na if step <= 1e-300 else int(min(np.ceil(d / step), Na))
         if n < 1:
             n = 1
         if fixed[k] > 0:
             n = fixed[k]
-        # adaptive moving window P_{a-n} .. P_{a+n}, kept inside the neighbourhood
         lo = max(a - n, wlo)
         hi = min(a + n, whi)
         best = a
         bd = np.inf
-        for j in range(lo, hi + 1):
-            e = ((Pd[k, 0] - Pa[j, 0]) ** 2 + (Pd[k, 1] - Pa[j, 1]) ** 2
-                 + (Pd[k, 2] - Pa[j, 2]) ** 2)
+        for j in range(lo, hi + 1):              # nearest actual sample P_{a+j}
+            e = _d2(Pd, k, Pa, j)
             if e < bd:
                 bd = e
                 best = j
-        # foot point on the segments to the previous and the next *distinct*
-        # actual samples (a machine at rest logs the same point many times)
+        # foot point on the segments to the previous and next *distinct* samples
+        # (a machine at rest logs one point many times); corrected case analysis
         pj = best - 1
-        while pj >= 0 and Pa[pj, 0] == Pa[best, 0] and Pa[pj, 1] == Pa[best, 1] \
-                and Pa[pj, 2] == Pa[best, 2]:
+        while pj >= 0 and segl[pj] == 0.0:
             pj -= 1
         nj = best + 1
-        while nj < Na and Pa[nj, 0] == Pa[best, 0] and Pa[nj, 1] == Pa[best, 1] \
-                and Pa[nj, 2] == Pa[best, 2]:
+        while nj < Na and segl[nj - 1] == 0.0:
             nj += 1
-        fd = np.inf
+        fd = bd
         fs = best
         fe = best
         fr = 0.0
         for side in range(2):
-            if side == 0:
-                s0 = pj
-                s1 = best
-            else:
-                s0 = best
-                s1 = nj
-            if s0 < 0 or s1 > Na - 1:
+            s0 = pj if side == 0 else best
+            s1 = best if side == 0 else nj
+            if s0 < 0 or s1 > Na - 1 or s0 == s1:
                 continue
-            ux = Pa[s1, 0] - Pa[s0, 0]
-            uy = Pa[s1, 1] - Pa[s0, 1]
-            uz = Pa[s1, 2] - Pa[s0, 2]
-            L2 = ux * ux + uy * uy + uz * uz
-            if L2 <= 0.0:
-                continue
-            t = ((Pd[k, 0] - Pa[s0, 0]) * ux + (Pd[k, 1] - Pa[s0, 1]) * uy
-                 + (Pd[k, 2] - Pa[s0, 2]) * uz) / L2
-            if t < 0.0 or t > 1.0:
-                continue                       # the perpendicular foot is off this segment
-            cx = Pa[s0, 0] + t * ux
-            cy = Pa[s0, 1] + t * uy
-            cz = Pa[s0, 2] + t * uz
-            e = (Pd[k, 0] - cx) ** 2 + (Pd[k, 1] - cy) ** 2 + (Pd[k, 2] - cz) ** 2
-            if e < fd:
+            e, t = _foot(Pd, k, Pa, s0, s1)
+            if 0.0 < t < 1.0 and e < fd:         # the perpendicular foot is on this segment
                 fd = e
                 fs = s0
                 fe = s1
                 fr = t
-        if fd == np.inf:                       # neither foot lies on its segment: P_c = P_{a+j}
-            fs = best
-            fe = best
-            fr = 0.0
-            fd = bd
-        # refinement (beyond [L]): any segment of the neighbourhood whose foot is
-        # nearer. It only differs where sub-µm jitter (a settling axis, encoder
-        # steps) puts the foot on a segment whose ends are not the nearest samples.
+        # refinement (beyond [L]): the exact distance to the neighbourhood's
+        # polyline. A segment can only hold a nearer point if one of its ends is
+        # within sqrt(fd) + length/2, so most are skipped. It changes nothing
+        # where [L]'s two segments hold the foot; it differs where sub-µm jitter
+        # (encoder steps, a settling axis) or a slow start puts the foot on a
+        # segment whose ends are not the nearest samples.
+        D = np.sqrt(fd)
+        e0 = _d2(Pd, k, Pa, wlo)
         for s0 in range(wlo, whi):
-            s1 = s0 + 1
-            ux = Pa[s1, 0] - Pa[s0, 0]
-            uy = Pa[s1, 1] - Pa[s0, 1]
-            uz = Pa[s1, 2] - Pa[s0, 2]
-            L2 = ux * ux + uy * uy + uz * uz
-            if L2 <= 0.0:
-                continue
-            t = ((Pd[k, 0] - Pa[s0, 0]) * ux + (Pd[k, 1] - Pa[s0, 1]) * uy
-                 + (Pd[k, 2] - Pa[s0, 2]) * uz) / L2
-            if t < 0.0 or t > 1.0:
-                continue
-            e = ((Pd[k, 0] - Pa[s0, 0] - t * ux) ** 2 + (Pd[k, 1] - Pa[s0, 1] - t * uy) ** 2
-                 + (Pd[k, 2] - Pa[s0, 2] - t * uz) ** 2)
-            if e < fd:
-                fd = e
-                fs = s0
-                fe = s1
-                fr = t
-        s1 = fe
+            e1 = _d2(Pd, k, Pa, s0 + 1)
+            lim = D + 0.5 * segl[s0]
+            if min(e0, e1) < lim * lim and segl[s0] > 0.0:
+                e, t = _foot(Pd, k, Pa, s0, s0 + 1)
+                if e < fd:
+                    fd = e
+                    D = np.sqrt(fd)
+                    fs = s0
+                    fe = s0 + 1
+                    fr = t
+            e0 = e1
         for c in range(3):
-            Pc[k, c] = Pa[fs, c] + fr * (Pa[s1, c] - Pa[fs, c])
-        ox = Oa[fs, 0] + fr * (Oa[s1, 0] - Oa[fs, 0])   # [L] eq 3, corrected
-        oy = Oa[fs, 1] + fr * (Oa[s1, 1] - Oa[fs, 1])
-        oz = Oa[fs, 2] + fr * (Oa[s1, 2] - Oa[fs, 2])
+            Pc[k, c] = Pa[fs, c] + fr * (Pa[fe, c] - Pa[fs, c])
+        ox = Oa[fs, 0] + fr * (Oa[fe, 0] - Oa[fs, 0])   # [L] eq 3, corrected
+        oy = Oa[fs, 1] + fr * (Oa[fe, 1] - Oa[fs, 1])
+        oz = Oa[fs, 2] + fr * (Oa[fe, 2] - Oa[fs, 2])
         on = np.sqrt(ox * ox + oy * oy + oz * oz)
         ox /= on
         oy /= on
@@ -232,7 +209,8 @@ def estimate(Pd: np.ndarray, Od: np.ndarray, Pa: np.ndarray, Oa: np.ndarray,
     if start is None:
         start = np.arange(N)
     start = np.ascontiguousarray(start, np.int64)
-    sa = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Pa, axis=0), axis=1))])
+    segl = np.linalg.norm(np.diff(Pa, axis=0), axis=1)
+    sa = np.concatenate([[0.0], np.cumsum(segl)])
     ep = np.empty(N)
     eo = np.empty(N)
     Pc = np.empty((N, 3))
@@ -240,7 +218,7 @@ def estimate(Pd: np.ndarray, Od: np.ndarray, Pa: np.ndarray, Oa: np.ndarray,
     seg = np.empty(N, np.int64)
     rr = np.empty(N)
     fixed = np.ascontiguousarray(np.broadcast_to(np.asarray(fixed_window, np.int64), (N,)))
-    _estimate(Pd, Od, Pa, Oa, sa, start, float(window_mm), fixed, ep, eo, Pc, Oc, seg, rr)
+    _estimate(Pd, Od, Pa, Oa, sa, segl, start, float(window_mm), fixed, ep, eo, Pc, Oc, seg, rr)
     return ContourErrors(ep, eo, Pc, Oc, seg, rr)
 
 
@@ -305,7 +283,7 @@ def exact_error_to_spline(spline, Q: np.ndarray) -> np.ndarray:
     _, idx = tree.query(Q)
     out = np.empty(len(Q))
     nspan = len(x) - 1
-    for k, (q, i) in enumerate(zip(np.asarray(Q, float), idx)):
+    for k, (q, i) in enumerate(zip(np.asarray(Q, float), idx, strict=False)):
         best = np.inf
         for sp in range(max(i - 2, 0), min(i + 2, nspan)):
             # PPoly coefficients are in (u − x_sp), highest power first

@@ -40,7 +40,6 @@ from .config import Config
 from .machine import Machine
 from .spline import PathSpline
 
-
 #: longest FIR (jerk) filter, s: bounds how far a slow-down spreads along the path
 FIR_MAX_S = 0.2
 

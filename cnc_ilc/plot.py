@@ -19,8 +19,8 @@ def _figure():
 
 
 def _save(fig, path, protect=()):
-    from .gcode import write_atomic  # noqa: F401  (same atomic rule as every output)
     from .errors import OutputError
+    from .gcode import write_atomic  # noqa: F401  (same atomic rule as every output)
 
     p = Path(path)
     for q in protect:

@@ -84,7 +84,7 @@ class RunResult:
             "eps_o_rms_rad": float(np.sqrt(np.mean(eo**2))),
             "tracking_max": track,
             "cycle_time_s": self.reference.cycle_time_s,
-            "samples": int(len(ep)),
+            "samples": len(ep),
         }
 
     def to_dict(self) -> dict:
@@ -118,7 +118,7 @@ class RunResult:
                 "xa_mm", "ya_mm", "za_mm", "oxa", "oya", "oza"]
         for kind in ("ref", "act"):
             cols += [f"{a}_{kind}_{'deg' if a in 'ABC' else 'mm'}" for a in ax]
-        return cols + ["eps_p_um", "eps_o_rad"]
+        return [*cols, "eps_p_um", "eps_o_rad"]
 
     def trace_array(self) -> np.ndarray:
         rows = []
@@ -201,7 +201,7 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     runs = []
     steps = 0
     warnings = list(ref.warnings)
-    for k, (c, d) in enumerate(zip(ref.contours, desired.contours)):
+    for k, (c, d) in enumerate(zip(ref.contours, desired.contours, strict=False)):
         sim = simulate(c.q, cfg, progress=progress, rng_offset=k)
         steps += sim.steps
         if not sim.settled:

@@ -199,7 +199,7 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
         ``sim.settle_max_s``).
     """
     Ts = cfg.feed.servo_period
-    n_sub = int(round(Ts / cfg.sim.substep))
+    n_sub = round(Ts / cfg.sim.substep)
     par, rip, dist = axis_params(cfg)
     K, n = q_ref.shape
     n_extra = int(np.ceil(cfg.sim.settle_max / Ts))

@@ -23,7 +23,8 @@ def test_zhao_worked_example():
     e = tangent_error(Z_COEF, Z_D, Z_Q, 0.0268, 1.0370)
     assert eps == pytest.approx(0.0472, abs=1e-3)
     assert e == pytest.approx(0.0512, abs=1e-3)
-    assert abs(eps - 0.0468) < 1e-3 and abs(e - 0.0517) < 1e-3
+    assert abs(eps - 0.0468) < 1e-3
+    assert abs(e - 0.0517) < 1e-3
     assert e > eps      # the tangent line overestimates here, as [Z] says
 
 

@@ -86,7 +86,8 @@ def test_runs_on_until_settled(cfg):
     q = _ramp(cfg, v, 1.0)
     q[int(0.6 / cfg.feed.servo_period):] = q[int(0.6 / cfg.feed.servo_period)]   # stop hard
     r = simulate(q, cfg)
-    assert r.settled and len(r.q_act) > len(q)
+    assert r.settled
+    assert len(r.q_act) > len(q)
     res = np.array([a.encoder_res for a in cfg.axes])
     assert np.all(np.abs(r.q_act[-1] - q[-1]) <= np.maximum(2 * res, 1e-4))
 
