@@ -180,6 +180,95 @@ def run(program, config, coords, feed_override, as_json, trace, plot, quiet):
         click.echo(res.to_text())
 
 
+@main.command()
+@click.argument("program", type=click.Path(exists=True, dir_okay=False))
+@_config_opt
+@_coords_opt
+@click.option("--iters", type=click.IntRange(0, 100), default=None,
+              help="Learning iterations after the first run (default: ilc.iters, 7 in bc5.yaml).")
+@click.option("--method", type=click.Choice(["silc", "tracking"]), default=None,
+              help="sILC (contour errors, spatial) or tracking-error ILC (per axis, in time).")
+@click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None,
+              help="Learning rate (default: ilc.alpha, 0.5).")
+@click.option("--out-dir", "out_dir", type=click.Path(file_okay=False), default=None,
+              help="Where the programs go (default: ./<stem>.cncilc/).")
+@click.option("--target-um", "target_um", type=click.FloatRange(0, min_open=True), default=None,
+              help="Stop once the tool-tip contour error MAX is at most this, µm.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+              help="PNG of the contour errors of every iteration against arc length.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def compensate(program, config, coords, iters, method, alpha, out_dir, target_um, as_json, plot,
+               quiet):
+    """Learn a compensated program by sILC and write one G-code program per iteration.
+
+    Iteration K simulates the program of iteration K-1 (iteration 0: the
+    original), measures it against the original path and writes
+    DIR/<stem>.iter<K>.nc. The input file is never touched.
+
+    \b
+    Example:
+      cncilc compensate gcode_samples/saddle.nc --iters 7 --plot saddle-silc.png
+      cncilc compensate gcode_samples/butterfly.nc --method tracking --iters 6
+    """
+    from .compensate import compensate as run_compensate
+    from .config import load_config
+
+    cfg = load_config(config)
+    n = (cfg.ilc.iters if iters is None else iters) + 1
+    bar = _Progress(n, "learning", quiet)
+    try:
+        res = run_compensate(program, cfg, method=method, iters=iters, alpha=alpha,
+                             out_dir=out_dir, target_um=target_um, coords=coords, progress=bar)
+    finally:
+        bar.close()
+    if plot:
+        from .plot import plot_curves
+
+        plot_curves(res.curves, plot, title=f"{program}: {res.method}, alpha {res.alpha:g}",
+                    protect=(program,))
+    if as_json:
+        _echo_json(res.to_dict())
+    else:
+        click.echo(res.to_text())
+
+
+@main.command()
+@click.argument("original", type=click.Path(exists=True, dir_okay=False))
+@click.option("--current", "current", type=click.Path(exists=True, dir_okay=False), required=True,
+              help="The program that was run on the machine (iteration K).")
+@click.option("--trace", "trace", type=click.Path(exists=True, dir_okay=False), required=True,
+              help="The controller's log of that run (CSV or halsampler text).")
+@_config_opt
+@_coords_opt
+@click.option("--method", type=click.Choice(["silc", "tracking"]), default=None)
+@click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None)
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
+              help="The next program (iteration K+1).")
+@click.option("--json", "as_json", is_flag=True, help="Print the run's metrics as JSON.")
+def learn(original, current, trace, config, coords, method, alpha, output, as_json):
+    """One learning iteration from a real machine's log: measure it, write the next program.
+
+    The log's columns are named in the config (trace.columns, trace.time);
+    it may be sampled at another rate than the servo period and start early.
+
+    \b
+    Example:
+      cncilc learn saddle.nc --current saddle.iter2.nc --trace run3.csv -o saddle.iter3.nc
+    """
+    from .compensate import learn as run_learn
+    from .config import load_config
+
+    cfg = load_config(config)
+    _, run = run_learn(original, current, trace, cfg, output, method=method, alpha=alpha,
+                       coords=coords)
+    if as_json:
+        _echo_json({**run.to_dict(), "output": output})
+    else:
+        click.echo(run.to_text())
+        click.echo(f"wrote {output}")
+
+
 def run_main(argv=None):  # pragma: no cover - console entry for python -m
     main(argv)
 

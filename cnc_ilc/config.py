@@ -246,7 +246,7 @@ class IlcCfg:
     method: str
     iters: int
     alpha: float
-    L: float                  # 1/mm, derivative weight of e_v = ∇ε + Lε (0 = P-type)
+    d_gain_mm: float          # λ of e = ε + λ∇ε, mm (0 = P-type; λ = v/L of [L] eq 13)
     q_cutoff_mm: float        # zero-phase spatial low-pass wavelength, mm (0 = off)
     step_clamp_um: float
     total_clamp_um: float
@@ -427,7 +427,7 @@ def parse_config(text: str, source: str) -> Config:
         method=il.choice("method", ("silc", "tracking"), "silc"),
         iters=il.num("iters", 7, lo=0, hi=100, integer=True),
         alpha=il.num("alpha", 0.5, lo=0, hi=2, lo_open=True),
-        L=il.num("L_1_mm", 0.0, lo=0, hi=1e3),
+        d_gain_mm=il.num("d_gain_mm", 0.0, lo=0, hi=100),
         q_cutoff_mm=il.num("q_filter_cutoff_mm", 0.0, lo=0, hi=1e3),
         step_clamp_um=il.num("step_clamp_um", 100.0, lo=0, hi=1e4, lo_open=True),
         total_clamp_um=il.num("total_clamp_um", 500.0, lo=0, hi=1e5, lo_open=True),

@@ -144,12 +144,25 @@ class RunResult:
         return text
 
 
+def sync_index(desired: ContourRef, ran: ContourRef) -> np.ndarray:
+    """For each desired sample, the sample of the program that ran at the same arc-length fraction.
+
+    The axes follow the program that ran, so its logged sample at that index
+    is near the desired point even when a compensated program is re-timed.
+    """
+    frac = desired.s / max(desired.s[-1], 1e-300)
+    return np.clip(np.searchsorted(ran.s / max(ran.s[-1], 1e-300), frac), 0, len(ran.s) - 1)
+
+
 def measure_contour(ref: ContourRef, q_act: np.ndarray, q_ref: np.ndarray, machine: Machine,
-                    window_mm: float) -> ContourRun:
+                    window_mm: float, ran: ContourRef | None = None) -> ContourRun:
     """Contour errors of logged joints q_act (K2, 5) against a contour's desired samples.
 
     The desired samples are always those of ``ref`` — the original program's
     path when learning — with the last one held over any run-out rows.
+    ``ran`` is the contour of the program that produced q_act, when that is
+    not ``ref`` itself: its timing gives each desired sample its temporary
+    search point.
     """
     K = len(ref.t)
     K2 = len(q_act)
@@ -170,12 +183,17 @@ def measure_contour(ref: ContourRef, q_act: np.ndarray, q_ref: np.ndarray, machi
     # desired points held after the end have no time-synchronous partner:
     # they search the whole window_mm of actual path around their row
     fixed = np.where(np.arange(len(Pd)) >= K, len(Pa), 0)
-    err = estimate(Pd, Od, Pa, Oa, window_mm=window_mm, fixed_window=fixed)
+    start = np.arange(len(Pd))
+    if ran is not None and ran is not ref:
+        start[:K] = sync_index(ref, ran)
+        start[K:] = np.arange(K, len(Pd)) - K + len(ran.s)
+    err = estimate(Pd, Od, Pa, Oa, start=start, window_mm=window_mm, fixed_window=fixed)
     return ContourRun(ref, t, s, Pd, Od, q_ref, q_act, Pa, Oa, err, K)
 
 
 def run_program(program: Program, cfg: Config, machine: Machine | None = None,
-                progress=None, original: Reference | None = None) -> RunResult:
+                progress=None, original: Reference | None = None,
+                ref: Reference | None = None) -> RunResult:
     """Simulate a program on the configured machine and measure its contour errors.
 
     Parameters
@@ -190,9 +208,11 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     original : Reference, optional
         The desired path to measure against (default: the program's own).
         Learning always measures against the original program's path.
+    ref : Reference, optional
+        The program's own reference, if already built.
     """
     machine = machine or Machine(cfg.kinematics)
-    ref = build_reference(program, cfg, machine)
+    ref = ref or build_reference(program, cfg, machine)
     desired = original or ref
     if len(desired.contours) != len(ref.contours):
         from .errors import CncIlcError
@@ -206,7 +226,7 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
         steps += sim.steps
         if not sim.settled:
             warnings.append(f"contour {k}: axes did not settle within {cfg.sim.settle_max:g} s")
-        runs.append(measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW))
+        runs.append(measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW, ran=c))
     return RunResult(program, cfg, desired, runs, steps, warnings)
 
 

@@ -115,7 +115,7 @@ axes:
     viscous: 1.0
     force_max: 1000
     encoder_counts_rev: 2949120
-    lugre: {fc: 15.0, fs: 9.0, vs: 0.005, sigma0: 3.0e+6, sigma1: 1000.0}
+    lugre: {fc: 5.0, fs: 2.0, vs: 0.005, sigma0: 3.0e+6, sigma1: 1000.0}   # a low-friction table bearing
     disturbance: {terms: [[3.0, 4.0, 0.5]]}
 
 sim:
@@ -128,15 +128,15 @@ ilc:
   method: silc
   iters: 7
   alpha: 0.5                  # [L] §IV: every experiment
-  L_1_mm: 0.0
-  q_filter_cutoff_mm: 0.0
-  step_clamp_um: 100
-  total_clamp_um: 500
+  d_gain_mm: 0.0             # λ of e = ε + λ dε/ds (0: the P-type law of [L])
+  q_filter_cutoff_mm: 0.5     # zero-phase low-pass of the update, wavelength mm (0: off)
+  step_clamp_um: 100          # per-iteration step saturation
+  total_clamp_um: 500         # safety: a program needing more is not written
   step_clamp_o_rad: 0.01
   total_clamp_o_rad: 0.05
   divergence: stop
-  reduce_tol_um: 0.05
-  reduce_tol_o_rad: 1.0e-7
+  reduce_tol_um: 0.05         # knots dropped while the polyline stays within this
+  reduce_tol_o_rad: 5.0e-7
 
 trace:
   time: t_s

@@ -1,0 +1,297 @@
+"""Learning laws and the compensated programs they write.
+
+sILC ([L] §III.E, in the spatial domain). At each arc length s of the
+*original* desired path the reference moves against the measured
+contour-error vector, with the contractive sign of seed-notes §2:
+
+    x_r,i+1(s) = x_r,i(s) − α · e_i(s),     e_i = ε_i + λ ∇ε_i           ([L] eq 19–20)
+
+ε_i(s) = x_c(s) − x_d(s) is the error vector of run i measured against the
+original path: foot point minus desired point for the tool tip, and the
+difference of the unit axes for the orientation (the reference axis is
+renormalised after the step). λ (``ilc.d_gain_mm``) is the optional
+derivative term of e_v = ε̇ + Lε divided by L, with ε̇ = v ∇ε, so λ = v/L;
+λ = 0 is the P-type law used in every experiment of [L]. The update can be
+low-passed along s by a zero-phase Butterworth filter (``q_filter_cutoff_mm``,
+the Q-filter) and saturated per iteration (``step_clamp_*``).
+
+Tracking-error ILC, the baseline of [L], per axis and in time:
+
+    q_r,i+1(t_k) = q_r,i(t_k) + α (q_d(t_k) − q_a,i(t_k))
+
+A G-code file carries geometry, not time; this correction only survives the
+trip through G-code if the time base is kept, so tracking-ILC programs are
+written as G93 inverse-time blocks, one every ``TRACKING_KNOT_STEP`` servo
+periods, each lasting exactly that long.
+
+The total correction (``total_clamp_*``) is a safety limit, not a saturation:
+a program that would need more is not written (:class:`LimitError`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .config import Config
+from .errors import LimitError
+from .feed import ContourRef, Reference, pose_to_program
+from .gcode import ContourText, Program
+from .machine import Machine
+from .run import RunResult
+
+#: tracking-ILC programs: one G93 block per this many servo periods
+TRACKING_KNOT_STEP = 4
+#: knots closer than this (mm of tool-tip chord) are merged: with coordinates
+#: rounded to 0.1 µm, closer knots make the spline's curvature noisy
+MIN_CHORD_MM = 0.02
+
+
+def _spaced(P: np.ndarray, idx: np.ndarray, min_chord: float = MIN_CHORD_MM) -> np.ndarray:
+    """Subset of knot indices idx whose tool tips P are at least min_chord apart (last kept)."""
+    keep = [int(idx[0])]
+    for i in idx[1:-1]:
+        if np.linalg.norm(P[i] - P[keep[-1]]) >= min_chord:
+            keep.append(int(i))
+    last = int(idx[-1])
+    if len(keep) > 1 and np.linalg.norm(P[last] - P[keep[-1]]) < min_chord:
+        keep[-1] = last
+    elif last != keep[-1]:
+        keep.append(last)
+    return np.array(keep)
+
+
+@dataclass
+class ContourState:
+    """The learned reference of one contour, on the original desired samples.
+
+    P : ndarray (K, 3), mm — reference tool tip, workpiece frame (sILC).
+    O : ndarray (K, 3) — unit reference tool axis (sILC).
+    q : ndarray (K, 5), mm and rad — reference joints at the original times (tracking ILC).
+    """
+
+    P: np.ndarray
+    O: np.ndarray
+    q: np.ndarray
+
+
+def initial_state(ref: Reference) -> list[ContourState]:
+    """The uncompensated reference: the original desired samples."""
+    return [ContourState(c.P.copy(), c.O.copy(), c.q.copy()) for c in ref.contours]
+
+
+def _lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float) -> np.ndarray:
+    """Zero-phase low-pass of x (K, d) along arc length s (K,), cutoff wavelength in mm."""
+    from scipy.signal import butter, filtfilt
+
+    ds = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
+    if cutoff_mm <= 0 or ds <= 0 or len(s) < 16:
+        return x
+    n = int(np.ceil(s[-1] / ds)) + 1
+    su = np.linspace(s[0], s[-1], n)
+    xu = np.column_stack([np.interp(su, s, x[:, j]) for j in range(x.shape[1])])
+    wn = min(2.0 * ds / cutoff_mm, 0.99)     # Nyquist = 1/(2 ds) cycles per mm
+    b, a = butter(2, wn)
+    yu = filtfilt(b, a, xu, axis=0, padlen=min(3 * max(len(a), len(b)), n - 1))
+    return np.column_stack([np.interp(s, su, yu[:, j]) for j in range(x.shape[1])])
+
+
+def _clamp_rows(v: np.ndarray, limit: float) -> np.ndarray:
+    n = np.linalg.norm(v, axis=1)
+    scale = np.where(n > limit, limit / np.maximum(n, 1e-300), 1.0)
+    return v * scale[:, None]
+
+
+def silc_update(state: ContourState, run_c, cfg: Config, alpha: float) -> ContourState:
+    """One sILC step for one contour; see the module docstring ([L] eq 19–20)."""
+    K = run_c.n_des
+    ep, eo = run_c.err.vectors(run_c.Pd, run_c.Od)
+    ep, eo = ep[:K], eo[:K]
+    s = run_c.s[:K]
+    il = cfg.ilc
+    if il.d_gain_mm > 0:      # e = ε + λ ∇ε, ∇ = d/ds ([L] eq 16)
+        ds = np.gradient(s)
+        ok = ds > 1e-9
+        grad_p = np.zeros_like(ep)
+        grad_o = np.zeros_like(eo)
+        grad_p[ok] = (np.gradient(ep, axis=0)[ok] / ds[ok, None])
+        grad_o[ok] = (np.gradient(eo, axis=0)[ok] / ds[ok, None])
+        ep = ep + il.d_gain_mm * grad_p
+        eo = eo + il.d_gain_mm * grad_o
+    dP = -alpha * ep
+    dO = -alpha * eo
+    if il.q_cutoff_mm > 0:
+        dP = _lowpass(dP, s, il.q_cutoff_mm)
+        dO = _lowpass(dO, s, il.q_cutoff_mm)
+    dP = _clamp_rows(dP, il.step_clamp_um * 1e-3)
+    dO = _clamp_rows(dO, il.step_clamp_o_rad)
+    P = state.P + dP
+    O = state.O + dO
+    O /= np.linalg.norm(O, axis=1)[:, None]
+    return ContourState(P, O, state.q)
+
+
+def tracking_update(state: ContourState, run_c, alpha: float) -> ContourState:
+    """One tracking-ILC step: q_r ← q_r + α (q_d − q_a) at the original sample times."""
+    K = len(state.q)
+    qd = run_c.ref.q                        # original desired joints
+    qa = run_c.q_act[:K]
+    if len(qa) < K:
+        qa = np.vstack([qa, np.repeat(qa[-1:], K - len(qa), axis=0)])
+    return ContourState(state.P, state.O, state.q + alpha * (qd - qa))
+
+
+# --------------------------------------------------------------------------- knots
+@numba.njit(cache=True)
+def reduce_knots(P, O, tol_mm, tol_rad, max_span):  # pragma: no cover - compiled
+    """Indices of knots such that the polyline through them stays within tol of every sample.
+
+    P : (K, 3) mm; O : (K, 3) unit axes. A sample between two knots must lie
+    within ``tol_mm`` of their chord and its axis within ``tol_rad`` of the
+    normalised linear interpolation of theirs. Greedy, at most ``max_span``
+    samples per span.
+    """
+    K = P.shape[0]
+    keep = np.zeros(K, np.bool_)
+    keep[0] = True
+    keep[K - 1] = True
+    i = 0
+    while i < K - 1:
+        j = i + 1
+        while j + 1 < K and j + 1 - i <= max_span:
+            jj = j + 1
+            ux = P[jj, 0] - P[i, 0]
+            uy = P[jj, 1] - P[i, 1]
+            uz = P[jj, 2] - P[i, 2]
+            L2 = ux * ux + uy * uy + uz * uz
+            ok = True
+            for m in range(i + 1, jj):
+                wx = P[m, 0] - P[i, 0]
+                wy = P[m, 1] - P[i, 1]
+                wz = P[m, 2] - P[i, 2]
+                t = (wx * ux + wy * uy + wz * uz) / L2 if L2 > 0 else 0.0
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+                dx = wx - t * ux
+                dy = wy - t * uy
+                dz = wz - t * uz
+                if dx * dx + dy * dy + dz * dz > tol_mm * tol_mm:
+                    ok = False
+                    break
+                ox = O[i, 0] + t * (O[jj, 0] - O[i, 0])
+                oy = O[i, 1] + t * (O[jj, 1] - O[i, 1])
+                oz = O[i, 2] + t * (O[jj, 2] - O[i, 2])
+                on = np.sqrt(ox * ox + oy * oy + oz * oz)
+                cx = (oy * O[m, 2] - oz * O[m, 1]) / on
+                cy = (oz * O[m, 0] - ox * O[m, 2]) / on
+                cz = (ox * O[m, 1] - oy * O[m, 0]) / on
+                if cx * cx + cy * cy + cz * cz > tol_rad * tol_rad:
+                    ok = False
+                    break
+            if not ok:
+                break
+            j = jj
+        keep[j] = True
+        i = j
+    return np.nonzero(keep)[0]
+
+
+def _block_line(program: Program, ref: ContourRef, s: float) -> int:
+    """Source line of the original block that contains arc length s of contour ``ref``."""
+    b = int(ref.spline.block_of(np.array([s]))[0])
+    blk = ref.knot_block[min(b + 1, len(ref.knot_block) - 1)]
+    return program.blocks[blk].line_no
+
+
+def _check_correction(program, ref: ContourRef, P, O, cfg: Config, what: str):
+    dP = np.linalg.norm(P - ref.P, axis=1) * 1e3
+    cosang = np.clip(np.einsum("ij,ij->i", O, ref.O), -1.0, 1.0)
+    dO = np.arccos(cosang)
+    il = cfg.ilc
+    k = int(np.argmax(dP))
+    if dP[k] > il.total_clamp_um:
+        raise LimitError(
+            f"{program.path}:{_block_line(program, ref, ref.s[k])}: {what} needs a tool-tip "
+            f"correction of {dP[k]:.3f} µm, beyond ilc.total_clamp_um = {il.total_clamp_um:g} µm; "
+            f"nothing written")
+    k = int(np.argmax(dO))
+    if dO[k] > il.total_clamp_o_rad:
+        raise LimitError(
+            f"{program.path}:{_block_line(program, ref, ref.s[k])}: {what} needs a tool-axis "
+            f"correction of {dO[k]:.3e} rad, beyond ilc.total_clamp_o_rad = "
+            f"{il.total_clamp_o_rad:g} rad; nothing written")
+
+
+def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: Config, what: str):
+    for j, ax in enumerate(cfg.axes):
+        lo, hi = ax.travel
+        bad = np.nonzero((q[:, j] < lo - 1e-12) | (q[:, j] > hi + 1e-12))[0]
+        if len(bad):
+            k = int(bad[0])
+            sc, u = (180 / np.pi, "deg") if ax.rotary else (1.0, "mm")
+            raise LimitError(
+                f"{program.path}:{_block_line(program, ref, s[k])}: {what} would move axis "
+                f"{ax.name} to {q[k, j] * sc:.4f} {u}, beyond its travel [{lo * sc:g}, {hi * sc:g}] "
+                f"{u}; nothing written")
+
+
+def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: Config,
+                      machine: Machine, what: str) -> ContourText:
+    """The G01 blocks that carry a learned sILC reference for one contour (G94 feeds).
+
+    Knots are the learned samples reduced to ``ilc.reduce_tol_um`` /
+    ``ilc.reduce_tol_o_rad``; each block keeps the feed of the original
+    block it falls in (a G93 original block gives its mean speed).
+    """
+    _check_correction(program, ref, st.P, st.O, cfg, what)
+    idx = reduce_knots(st.P, st.O, cfg.ilc.reduce_tol_um * 1e-3, cfg.ilc.reduce_tol_o_rad, 400)
+    idx = _spaced(st.P, idx)[1:]              # the contour start stays where the rapid put it
+    q = machine.ik(st.P[idx], st.O[idx], q_prev=ref.knots_q[0])
+    _check_travel(program, ref, q, ref.s[idx], cfg, what)
+    qprog = pose_to_program(program, machine, q)
+    # feed of the original block each new block ends in
+    qk, feed, inv = program.contour_knots(ref.index)
+    lens = np.diff(ref.spline.s_knots)
+    blk = ref.spline.block_of(ref.s[idx] - 1e-9)
+    kb = ref.knot_block[1:]
+    fb = np.array([program.blocks[b].feed for b in kb])
+    ib = np.array([program.blocks[b].inverse_time for b in kb])
+    speed = np.where(ib, lens * fb, fb)
+    return ContourText(qprog, speed[np.clip(blk, 0, len(speed) - 1)], False)
+
+
+def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: Config,
+                          machine: Machine, what: str) -> ContourText:
+    """G93 blocks that keep the original time base, for a tracking-ILC reference."""
+    K = len(st.q)
+    m = TRACKING_KNOT_STEP
+    idx = np.arange(0, K, m)
+    if idx[-1] != K - 1:
+        idx = np.append(idx, K - 1)
+    P, O = machine.fk(st.q)
+    _check_correction(program, ref, P, O, cfg, what)
+    idx = _spaced(P, idx)[1:]
+    q = st.q[idx]
+    _check_travel(program, ref, q, ref.s[idx], cfg, what)
+    Ts = cfg.feed.servo_period
+    dur = np.diff(np.concatenate([[0], idx])) * Ts
+    return ContourText(pose_to_program(program, machine, q), 1.0 / dur, True)
+
+
+def contour_texts(method: str, program: Program, original: Reference, states, cfg, machine,
+                  what: str) -> dict[int, ContourText]:
+    """Replacement blocks for every contour of the original program."""
+    fn = silc_contour_text if method == "silc" else tracking_contour_text
+    return {c.index: fn(program, c, st, cfg, machine, what)
+            for c, st in zip(original.contours, states, strict=True)}
+
+
+def update(method: str, states, run: RunResult, cfg: Config, alpha: float):
+    """Apply one learning step to every contour."""
+    if method == "silc":
+        return [silc_update(st, rc, cfg, alpha) for st, rc in zip(states, run.contours, strict=True)]
+    return [tracking_update(st, rc, alpha) for st, rc in zip(states, run.contours, strict=True)]

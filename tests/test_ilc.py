@@ -1,0 +1,194 @@
+"""Learning through G-code: contraction, outputs that read back, learn == compensate, safety."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cnc_ilc.cli import main
+from cnc_ilc.compensate import compensate
+from cnc_ilc.config import LuGre, load_config
+from cnc_ilc.gcode import read_program
+
+from .conftest import CONFIGS, SAMPLES
+
+SADDLE = str(SAMPLES / "saddle.nc")
+
+
+def _linear(cfg):
+    """bc5 with its nonlinearities removed: no friction, disturbance or quantisation."""
+    axes = tuple(dataclasses.replace(a, lugre=LuGre(), encoder_res=0.0,
+                                     disturbance=dataclasses.replace(a.disturbance, terms=()))
+                 for a in cfg.axes)
+    return dataclasses.replace(cfg, axes=axes)
+
+
+@pytest.mark.parametrize("method", ["silc", "tracking"])
+def test_both_laws_contract_on_a_linear_plant(cfg, tmp_path, method):
+    res = compensate(SADDLE, _linear(cfg), method=method, iters=4, out_dir=tmp_path)
+    rms = [it.metrics["eps_p_rms_um"] for it in res.iterations]
+    orms = [it.metrics["eps_o_rms_rad"] for it in res.iterations]
+    assert len(rms) == 5
+    for a, b in zip(rms, rms[1:]):
+        assert b < 0.75 * a            # α = 0.5: about halves each time
+    for a, b in zip(orms, orms[1:]):
+        assert b < 0.75 * a
+
+
+def test_outputs_read_back_and_keep_pre_and_postamble(cfg, tmp_path):
+    res = compensate(SADDLE, cfg, iters=2, out_dir=tmp_path)
+    assert [p.rsplit("/", 1)[1] for p in res.outputs] == [
+        "saddle.iter0.nc", "saddle.iter1.nc", "saddle.iter2.nc"]
+    orig = read_program(SADDLE, cfg.kinematics.axes)
+    for k, p in enumerate(res.outputs):
+        prog = read_program(p, cfg.kinematics.axes)
+        assert len(prog.contours) == 1
+        text = open(p).read()
+        assert f"iteration {k}, method silc, alpha 0.5" in text
+        assert cfg.sha256 in text and "eps_p MAX" in text
+        for line in ("G21 G90 G94 G17 G40 G54", "M3 S8000", "M5", "M30"):
+            assert line in text.splitlines()
+        # the contour starts where the original's rapid put it, and ends near its end
+        q, _, _ = prog.contour_knots(0)
+        q0, _, _ = orig.contour_knots(0)
+        np.testing.assert_allclose(q[0], q0[0])
+        assert np.abs(q[-1, :3] - q0[-1, :3]).max() < 0.01
+        assert 1000 < prog.motion_blocks < 6000   # reduced from the 8000 servo samples
+    # deterministic: the same inputs give byte-identical programs
+    again = compensate(SADDLE, cfg, iters=2, out_dir=tmp_path / "again")
+    for a, b in zip(res.outputs, again.outputs):
+        assert open(a, "rb").read() == open(b, "rb").read()
+
+
+@pytest.mark.parametrize("method", ["silc", "tracking"])
+def test_learn_matches_compensate(cfg, tmp_path, method):
+    runner = CliRunner()
+    out = tmp_path / "c"
+    res = runner.invoke(main, ["compensate", SADDLE, "--iters", "2", "--method", method,
+                               "--out-dir", str(out), "--quiet", "--json"])
+    assert res.exit_code == 0, res.stderr
+    d = json.loads(res.stdout)
+    assert [it["iter"] for it in d["iterations"]] == [0, 1, 2]
+    cur = out / "saddle.iter0.nc"                 # run by compensate's iteration 1
+    trace = tmp_path / "iter1.csv"
+    assert runner.invoke(main, ["run", str(cur), "--trace", str(trace), "--quiet"]).exit_code == 0
+    nxt = tmp_path / "saddle.iter1.nc"
+    res = runner.invoke(main, ["learn", SADDLE, "--current", str(cur), "--trace", str(trace),
+                               "--method", method, "-o", str(nxt)])
+    assert res.exit_code == 0, res.stderr
+    assert nxt.read_text() == (out / "saddle.iter1.nc").read_text()
+
+
+def test_learn_accepts_other_rates_offsets_and_halsampler(cfg, tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "c"
+    assert runner.invoke(main, ["compensate", SADDLE, "--iters", "0", "--out-dir", str(out),
+                                "--quiet"]).exit_code == 0
+    trace = tmp_path / "t.csv"
+    assert runner.invoke(main, ["run", SADDLE, "--trace", str(trace), "--quiet"]).exit_code == 0
+    data = np.genfromtxt(trace, delimiter=",", names=True)
+    t = data["t_s"]
+    axes = ["X_act_mm", "Y_act_mm", "Z_act_mm", "B_act_deg", "C_act_deg"]
+    q = np.column_stack([data[a] for a in axes])
+    # 1 kHz, with 0.25 s of standstill logged before the program started
+    t1 = np.arange(0, t[-1] + 1e-9, 0.001)
+    q1 = np.column_stack([np.interp(t1, t, q[:, j]) for j in range(5)])
+    pre = np.repeat(q1[:1], 250, axis=0)
+    tt = np.concatenate([np.arange(250) * 0.001, 0.25 + t1]) + 12.0
+    hal = tmp_path / "hal.txt"
+    with hal.open("w") as fh:
+        for ti, row in zip(tt, np.vstack([pre, q1])):
+            fh.write(f"{ti:.6f} " + " ".join(f"{v:.7f}" for v in row) + "\n")
+    nxt = tmp_path / "next.nc"
+    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--trace", str(hal),
+                               "-o", str(nxt), "--json"])
+    assert res.exit_code == 0, res.stderr
+    got = json.loads(res.stdout)
+    ref = json.loads(runner.invoke(main, ["run", SADDLE, "--json"]).stdout)
+    assert got["eps_p_rms_um"] == pytest.approx(ref["eps_p_rms_um"], rel=0.05)
+    assert got["eps_o_rms_rad"] == pytest.approx(ref["eps_o_rms_rad"], rel=0.05)
+    a = read_program(nxt, cfg.kinematics.axes).contour_knots(0)[0]
+    b = read_program(out / "saddle.iter0.nc", cfg.kinematics.axes).contour_knots(0)[0]
+    assert abs(len(a) - len(b)) < 0.2 * len(b)
+
+
+def _set_field(line, i, value):
+    f = line.split(",")
+    f[i] = value
+    return ",".join(f)
+
+
+@pytest.mark.parametrize(("mutate", "needle"), [
+    (lambda L: [L[0].replace("X_act_mm", "X_pos")] + L[1:], "missing column(s) X_act_mm"),
+    (lambda L: L[:10] + [L[12]] + L[10:], "time is not strictly increasing"),
+    (lambda L: L[:5] + [_set_field(L[5], L[0].split(",").index("X_act_mm"), "nan")] + L[6:],
+     "NaN"),
+    (lambda L: L[:2000], "does not cover"),
+])
+def test_bad_logs_are_refused(tmp_path, mutate, needle):
+    runner = CliRunner()
+    trace = tmp_path / "t.csv"
+    assert runner.invoke(main, ["run", SADDLE, "--trace", str(trace), "--quiet"]).exit_code == 0
+    lines = trace.read_text().splitlines()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(mutate(lines)) + "\n")
+    out = tmp_path / "next.nc"
+    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--trace", str(bad),
+                               "-o", str(out)])
+    assert res.exit_code == 2
+    assert needle in res.stderr and "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+def test_correction_beyond_clamp_is_refused(tmp_path):
+    cfgp = tmp_path / "tight.yaml"
+    cfgp.write_text((CONFIGS / "bc5.yaml").read_text().replace(
+        "total_clamp_um: 500 ", "total_clamp_um: 1.0 "))
+    src = tmp_path / "saddle.nc"
+    src.write_text((SAMPLES / "saddle.nc").read_text())
+    before = src.read_bytes()
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["compensate", str(src), "-c", str(cfgp), "--out-dir", str(out),
+                                    "--quiet"])
+    assert res.exit_code == 2
+    err = res.stderr.strip()
+    assert "\n" not in err and "beyond ilc.total_clamp_um = 1 µm" in err
+    assert f"{src}:" in err                # names the block
+    assert not out.exists() or not list(out.iterdir())
+    assert src.read_bytes() == before
+
+
+def test_travel_limit_is_refused(tmp_path):
+    cfgp = tmp_path / "short.yaml"
+    cfgp.write_text((CONFIGS / "bc5.yaml").read_text().replace(
+        "travel_mm: [-300, 300]", "travel_mm: [-300, 70.0]"))
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["compensate", SADDLE, "-c", str(cfgp), "--out-dir", str(out),
+                                    "--quiet"])
+    assert res.exit_code == 2
+    assert "would move axis X to" in res.stderr and "beyond its travel [-300, 70] mm" in res.stderr
+    assert not out.exists() or not list(out.iterdir())
+
+
+def test_divergence_guard_stops_and_keeps_the_best(tmp_path):
+    cfg = load_config(None)
+    cfg = dataclasses.replace(cfg, ilc=dataclasses.replace(cfg.ilc, q_cutoff_mm=0.0))
+    res = compensate(SADDLE, cfg, alpha=2.0, iters=8, out_dir=tmp_path)
+    assert res.stop.startswith("divergence")
+    rms = [it.metrics["eps_p_rms_um"] for it in res.iterations]
+    assert rms[-1] > 1.1 * rms[-2]
+    assert res.best_iter == int(np.argmin(rms))
+    assert len(res.outputs) == len(res.iterations) - 1    # the diverged step is not written
+    best = res.best_program
+    assert best == SADDLE or best in res.outputs
+
+
+def test_target_stops_early(cfg, tmp_path):
+    res = compensate(SADDLE, cfg, iters=7, target_um=3.5, out_dir=tmp_path)
+    assert res.stop.startswith("target met")
+    assert res.iterations[-1].metrics["eps_p_max_um"] <= 3.5
+    assert all(it.metrics["eps_p_max_um"] > 3.5 for it in res.iterations[:-1])
