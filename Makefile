@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/cncilc inspect gcode_samples/saddle.nc
+	$(BIN)/cncilc compensate gcode_samples/saddle.nc --iters 7
 
 test: $(STAMP)
 	$(BIN)/pytest
@@ -32,3 +32,15 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache
+
+reproduce-table1: $(STAMP)
+	$(BIN)/python -m cnc_ilc.reproduce table1
+
+reproduce-table2: $(STAMP)
+	$(BIN)/python -m cnc_ilc.reproduce table2
+
+reproduce-table3: $(STAMP)
+	$(BIN)/python -m cnc_ilc.reproduce table3
+
+reproduce-paper: $(STAMP)
+	$(BIN)/python -m cnc_ilc.reproduce paper

@@ -89,7 +89,8 @@ def repeated_saddle(k: int, path: Path) -> None:
     loop = [ln.replace("G1 ", "").replace(" F1000", "") for ln in lines[i0:i1]]
     out = lines[:i1]
     for j in range(1, k):
-        out += [re.sub(r"C(-?[\d.]+)", lambda m: f"C{float(m.group(1)) + 360 * j:.4f}", ln)
+        turn = 360.0 * j
+        out += [re.sub(r"C(-?[\d.]+)", lambda m, t=turn: f"C{float(m.group(1)) + t:.4f}", ln)
                 for ln in loop]
     path.write_text("\n".join(out + lines[i1:]) + "\n")
 

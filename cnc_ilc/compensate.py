@@ -155,6 +155,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     alpha = cfg.ilc.alpha if alpha is None else alpha
     src = Path(program_path)
     out_dir = Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc")
+    t0 = time.perf_counter()
     machine = Machine(cfg.kinematics)
     original = read_program(src, cfg.kinematics.axes, coords or cfg.coords)
     orig_ref = build_reference(original, cfg, machine)
@@ -165,7 +166,8 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     a = alpha
     k = 0
     while True:
-        t0 = time.perf_counter()
+        if cur_ref is None:
+            cur_ref = build_reference(current, cfg, machine)
         run = run_program(current, cfg, machine, original=orig_ref, ref=cur_ref)
         m = run.metrics
         res.curves.append((f"iter {k}", *_curve(run)))
@@ -207,8 +209,9 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                 res.stop = "iterations done"
             break
         current = parse_text(text, str(out), cfg.kinematics.axes, original.coords)
-        cur_ref = build_reference(current, cfg, machine)
+        cur_ref = None
         k += 1
+        t0 = time.perf_counter()
     _remove_stale(out_dir, src.stem, len(res.outputs))
     return res
 

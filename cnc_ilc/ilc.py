@@ -254,7 +254,7 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     _check_travel(program, ref, q, ref.s[idx], cfg, what)
     qprog = pose_to_program(program, machine, q)
     # feed of the original block each new block ends in
-    qk, feed, inv = program.contour_knots(ref.index)
+    _qk, _feed, _inv = program.contour_knots(ref.index)
     lens = np.diff(ref.spline.s_knots)
     blk = ref.spline.block_of(ref.s[idx] - 1e-9)
     kb = ref.knot_block[1:]

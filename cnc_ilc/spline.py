@@ -2,8 +2,8 @@
 
 Knot derivatives come from the cubic through four consecutive knots ([Z] eq 1),
 the spans are quintic Hermite polynomials in the chord-length parameter
-([Z] eq 2–3, built with scipy's ``BPoly.from_derivatives``), which makes the
-curve C2 at every knot.
+([Z] eq 2–3, evaluated as scipy ``BPoly`` Bernstein polynomials), which
+makes the curve C2 at every knot.
 
 End conditions (the document leaves them open): knots 0 and 1 take their
 derivatives from the cubic through knots 0–3, the last knot from the cubic
@@ -57,6 +57,27 @@ def knot_derivatives(u: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return d1, d2
 
 
+def quintic_hermite(u: np.ndarray, y: np.ndarray, d1: np.ndarray, d2: np.ndarray) -> BPoly:
+    """C2 quintic Hermite spline through values and 1st/2nd derivatives, [Z] eq 2–3.
+
+    The same polynomial as ``BPoly.from_derivatives(u, [[y, d1, d2], ...])``
+    (a test pins them together), with its Bernstein coefficients written down
+    directly — scipy builds them one interval at a time in Python, 50× slower:
+    on [0, h], c0 = y0, c1 = y0 + h y0'/5, c2 = y0 + 2h y0'/5 + h² y0''/20,
+    and symmetrically from the right end.
+    """
+    h = np.diff(u)[:, None]
+    y0, y1 = y[:-1], y[1:]
+    c = np.empty((6, len(h), y.shape[1]))
+    c[0] = y0
+    c[1] = y0 + h * d1[:-1] / 5.0
+    c[2] = y0 + 2.0 * h * d1[:-1] / 5.0 + h**2 * d2[:-1] / 20.0
+    c[3] = y1 - 2.0 * h * d1[1:] / 5.0 + h**2 * d2[1:] / 20.0
+    c[4] = y1 - h * d1[1:] / 5.0
+    c[5] = y1
+    return BPoly(c, u)
+
+
 @dataclass(frozen=True)
 class PathSpline:
     """C2 quintic tool-tip spline with a matching tool-axis interpolation.
@@ -96,12 +117,12 @@ class PathSpline:
             raise GcodeError(path, line_no, "contour needs at least two distinct tool-tip points")
         u = np.concatenate([[0.0], np.cumsum(chord)])
         d1, d2 = knot_derivatives(u, P)
-        pos = BPoly.from_derivatives(u, np.stack([P, d1, d2], axis=1))   # [Z] eq 2–3
+        pos = quintic_hermite(u, P, d1, d2)                               # [Z] eq 2–3
         ori = None
         if O is not None:
             O = np.asarray(O, float)
             e1, e2 = knot_derivatives(u, O)
-            ori = BPoly.from_derivatives(u, np.stack([O, e1, e2], axis=1))
+            ori = quintic_hermite(u, O, e1, e2)
         # arc-length table: Gauss–Legendre on sub-intervals of every span
         nsub = np.clip(np.ceil(chord / _SUB_MM).astype(int), _SUB, 512)
         span = np.repeat(np.arange(len(chord)), nsub)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -33,9 +35,9 @@ def test_both_laws_contract_on_a_linear_plant(cfg, tmp_path, method):
     rms = [it.metrics["eps_p_rms_um"] for it in res.iterations]
     orms = [it.metrics["eps_o_rms_rad"] for it in res.iterations]
     assert len(rms) == 5
-    for a, b in zip(rms, rms[1:]):
+    for a, b in itertools.pairwise(rms):
         assert b < 0.75 * a            # α = 0.5: about halves each time
-    for a, b in zip(orms, orms[1:]):
+    for a, b in itertools.pairwise(orms):
         assert b < 0.75 * a
 
 
@@ -47,9 +49,10 @@ def test_outputs_read_back_and_keep_pre_and_postamble(cfg, tmp_path):
     for k, p in enumerate(res.outputs):
         prog = read_program(p, cfg.kinematics.axes)
         assert len(prog.contours) == 1
-        text = open(p).read()
+        text = Path(p).read_text()
         assert f"iteration {k}, method silc, alpha 0.5" in text
-        assert cfg.sha256 in text and "eps_p MAX" in text
+        assert cfg.sha256 in text
+        assert "eps_p MAX" in text
         for line in ("G21 G90 G94 G17 G40 G54", "M3 S8000", "M5", "M30"):
             assert line in text.splitlines()
         # the contour starts where the original's rapid put it, and ends near its end
@@ -60,8 +63,8 @@ def test_outputs_read_back_and_keep_pre_and_postamble(cfg, tmp_path):
         assert 1000 < prog.motion_blocks < 6000   # reduced from the 8000 servo samples
     # deterministic: the same inputs give byte-identical programs
     again = compensate(SADDLE, cfg, iters=2, out_dir=tmp_path / "again")
-    for a, b in zip(res.outputs, again.outputs):
-        assert open(a, "rb").read() == open(b, "rb").read()
+    for a, b in zip(res.outputs, again.outputs, strict=False):
+        assert Path(a).read_bytes() == Path(b).read_bytes()
 
 
 @pytest.mark.parametrize("method", ["silc", "tracking"])
@@ -101,7 +104,7 @@ def test_learn_accepts_other_rates_offsets_and_halsampler(cfg, tmp_path):
     tt = np.concatenate([np.arange(250) * 0.001, 0.25 + t1]) + 12.0
     hal = tmp_path / "hal.txt"
     with hal.open("w") as fh:
-        for ti, row in zip(tt, np.vstack([pre, q1])):
+        for ti, row in zip(tt, np.vstack([pre, q1]), strict=False):
             fh.write(f"{ti:.6f} " + " ".join(f"{v:.7f}" for v in row) + "\n")
     nxt = tmp_path / "next.nc"
     res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--trace", str(hal),
@@ -123,9 +126,9 @@ def _set_field(line, i, value):
 
 
 @pytest.mark.parametrize(("mutate", "needle"), [
-    (lambda L: [L[0].replace("X_act_mm", "X_pos")] + L[1:], "missing column(s) X_act_mm"),
-    (lambda L: L[:10] + [L[12]] + L[10:], "time is not strictly increasing"),
-    (lambda L: L[:5] + [_set_field(L[5], L[0].split(",").index("X_act_mm"), "nan")] + L[6:],
+    (lambda L: [L[0].replace("X_act_mm", "X_pos"), *L[1:]], "missing column(s) X_act_mm"),
+    (lambda L: [*L[:10], L[12], *L[10:]], "time is not strictly increasing"),
+    (lambda L: [*L[:5], _set_field(L[5], L[0].split(",").index("X_act_mm"), "nan"), *L[6:]],
      "NaN"),
     (lambda L: L[:2000], "does not cover"),
 ])
@@ -140,7 +143,8 @@ def test_bad_logs_are_refused(tmp_path, mutate, needle):
     res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--trace", str(bad),
                                "-o", str(out)])
     assert res.exit_code == 2
-    assert needle in res.stderr and "Traceback" not in res.stderr
+    assert needle in res.stderr
+    assert "Traceback" not in res.stderr
     assert not out.exists()
 
 
@@ -156,7 +160,8 @@ def test_correction_beyond_clamp_is_refused(tmp_path):
                                     "--quiet"])
     assert res.exit_code == 2
     err = res.stderr.strip()
-    assert "\n" not in err and "beyond ilc.total_clamp_um = 1 µm" in err
+    assert "\n" not in err
+    assert "beyond ilc.total_clamp_um = 1 µm" in err
     assert f"{src}:" in err                # names the block
     assert not out.exists() or not list(out.iterdir())
     assert src.read_bytes() == before
@@ -170,7 +175,8 @@ def test_travel_limit_is_refused(tmp_path):
     res = CliRunner().invoke(main, ["compensate", SADDLE, "-c", str(cfgp), "--out-dir", str(out),
                                     "--quiet"])
     assert res.exit_code == 2
-    assert "would move axis X to" in res.stderr and "beyond its travel [-300, 70] mm" in res.stderr
+    assert "would move axis X to" in res.stderr
+    assert "beyond its travel [-300, 70] mm" in res.stderr
     assert not out.exists() or not list(out.iterdir())
 
 

@@ -83,8 +83,7 @@ def test_deterministic_and_seeded_noise(cfg):
 
 def test_runs_on_until_settled(cfg):
     v = np.array([20.0, 20.0, 20.0, 0.1, 0.1])
-    q = _ramp(cfg, v, 1.0)
-    q[int(0.6 / cfg.feed.servo_period):] = q[int(0.6 / cfg.feed.servo_period)]   # stop hard
+    q = _ramp(cfg, v, 1.0)      # the reference ends at full speed: the axes must run out
     r = simulate(q, cfg)
     assert r.settled
     assert len(r.q_act) > len(q)

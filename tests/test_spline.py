@@ -49,6 +49,20 @@ def test_interpolates_and_is_c2(seed):
             np.testing.assert_allclose(left, right, rtol=1e-9, atol=1e-9)
 
 
+def test_quintic_hermite_is_scipys_from_derivatives():
+    from cnc_ilc.spline import quintic_hermite
+
+    rng = np.random.default_rng(3)
+    u = np.cumsum(np.r_[0, rng.uniform(0.1, 2, 12)])
+    y, d1, d2 = (rng.normal(size=(13, 3)) for _ in range(3))
+    ours = quintic_hermite(u, y, d1, d2)
+    ref = BPoly.from_derivatives(u, np.stack([y, d1, d2], axis=1))
+    x = np.linspace(u[0], u[-1], 997)
+    for d in range(3):
+        np.testing.assert_allclose(ours.derivative(d)(x) if d else ours(x),
+                                   ref.derivative(d)(x) if d else ref(x), rtol=1e-10, atol=1e-10)
+
+
 def test_straight_line_exact_length():
     P = np.outer(np.r_[0, 0.3, 1.7, 2.0, 4.5, 7.0], [3.0, -4.0, 12.0])  # |dir| = 13
     sp = PathSpline.through(P)
