@@ -350,6 +350,7 @@ def align_log(log_t, log_q, log_ref, ref_q: np.ndarray, Ts: float, path: str, k:
         raise TraceError(f"{path}: the log ({len(probe) * Ts:.3f} s) does not cover contour {k} "
                          f"of the program ({K * Ts:.3f} s)")
     floor = np.array([0.01 if j >= 3 else 1.0 for j in range(ref_q.shape[1])])  # rad, mm
+    # (axes 3 and 4 are the rotary ones of a five-axis machine)
     scale = np.maximum(np.ptp(ref_q, axis=0), floor)
     best, best_e = 0, math.inf
     for sh in range(0, len(probe) - K + 1):

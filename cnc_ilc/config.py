@@ -197,8 +197,8 @@ class Axis:
 class Kinematics:
     """Table-tilting five-axis chain (LinuxCNC ``xyzbc-trt`` style).
 
-    ``type`` is ``bc_trt`` (B cradle about Y carrying C about Z) or ``ac_trt``
-    (A cradle about X carrying C). ``pivot`` is a point on the tilt axis and
+    ``type`` is ``bc_trt`` (B cradle about Y carrying C about Z), ``ac_trt``
+    (A cradle about X carrying C) or ``xyz`` (three linear axes, tool along +Z). ``pivot`` is a point on the tilt axis and
     ``c_offset`` the vector from it to a point on the C axis, both in the
     machine frame at all joints zero, in mm. The workpiece frame coincides with
     the machine frame at all joints zero.
@@ -209,12 +209,16 @@ class Kinematics:
     c_offset: tuple[float, float, float]
 
     @property
+    def five_axis(self) -> bool:
+        return self.type != "xyz"
+
+    @property
     def tilt_axis(self) -> str:
-        return "B" if self.type == "bc_trt" else "A"
+        return {"bc_trt": "B", "ac_trt": "A"}.get(self.type, "")
 
     @property
     def axes(self) -> tuple[str, ...]:
-        return ("X", "Y", "Z", self.tilt_axis, "C")
+        return ("X", "Y", "Z", self.tilt_axis, "C") if self.five_axis else ("X", "Y", "Z")
 
 
 @dataclass(frozen=True)
@@ -383,7 +387,7 @@ def parse_config(text: str, source: str) -> Config:
     name = root.text("name", "machine")
     km = root.sub("kinematics")
     kin = Kinematics(
-        type=km.choice("type", ("bc_trt", "ac_trt")),
+        type=km.choice("type", ("bc_trt", "ac_trt", "xyz")),
         pivot=km.vec("pivot_mm", 3, (0.0, 0.0, 0.0)),
         c_offset=km.vec("c_offset_mm", 3, (0.0, 0.0, 0.0)),
     )

@@ -195,8 +195,8 @@ def _plan_inverse_time(spline, inv_feed, Ts, machine, q0, vmax, amax):
     s[-1] = spline.length
     P, O = spline.at(s)
     q = machine.ik(P, O, q_prev=q0)
-    v = np.abs(np.diff(q, axis=0)).max(axis=0) / Ts if len(q) > 1 else np.zeros(5)
-    a = np.abs(np.diff(q, 2, axis=0)).max(axis=0) / Ts**2 if len(q) > 2 else np.zeros(5)
+    v = np.abs(np.diff(q, axis=0)).max(axis=0) / Ts if len(q) > 1 else np.zeros(q.shape[1])
+    a = np.abs(np.diff(q, 2, axis=0)).max(axis=0) / Ts**2 if len(q) > 2 else np.zeros(q.shape[1])
     if np.any(v > vmax * 1.01) or np.any(a > amax * 1.01):
         return None
     return FeedPlan(t, s, float("nan"), float("nan"), None, None)
@@ -260,7 +260,7 @@ def program_to_pose(program, machine: Machine, qprog: np.ndarray, q_hint=None):
     tip in workpiece frame and the angles are joints.
     """
     qprog = np.atleast_2d(qprog)
-    if program.coords == "axis":
+    if program.coords == "axis" or qprog.shape[1] == 3:
         P, O = machine.fk(qprog)
         return P, O, qprog.copy()
     O = machine.tool_axis(qprog[:, 3], qprog[:, 4])
@@ -271,7 +271,7 @@ def program_to_pose(program, machine: Machine, qprog: np.ndarray, q_hint=None):
 
 def pose_to_program(program, machine: Machine, q: np.ndarray) -> np.ndarray:
     """Program coordinates (N, 5) for joints q (N, 5), inverse of :func:`program_to_pose`."""
-    if program.coords == "axis":
+    if program.coords == "axis" or np.shape(q)[1] == 3:
         return np.array(q, float)
     P, _ = machine.fk(q)
     out = np.array(q, float)
@@ -324,7 +324,7 @@ def build_reference(program, cfg: Config, machine: Machine) -> Reference:
     for r in refs:
         warnings.extend(r.plan.warnings)
     rapid_t = 0.0
-    prev = np.zeros(5)
+    prev = np.zeros(len(cfg.axes))
     vmax = np.array([a.vmax for a in cfg.axes])
     for b in program.blocks:
         if b.motion is None:

@@ -203,7 +203,7 @@ def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis"
     if coords not in ("axis", "tcp"):
         raise ValueError(coords)
     rotary = {a for a in axes if a in "ABC"}
-    pos = [0.0] * 5
+    pos = [0.0] * len(axes)
     idx = {a: i for i, a in enumerate(axes)}
     metric = None
     units_mm = True
@@ -359,7 +359,7 @@ def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis"
     contours = []
     run: list[int] = []
     start = None
-    prev_target = (0.0,) * 5
+    prev_target = (0.0,) * len(axes)
     for i, b in enumerate(blocks):
         if b.motion == "feed":
             if not run:

@@ -73,20 +73,28 @@ class Machine:
         self._pB, self._off, self._pC = pB, off, pB + off
         tilt_axis = np.array([0.0, 1.0, 0.0]) if kin.type == "bc_trt" else np.array([1.0, 0.0, 0.0])
         self._tilt_axis = tilt_axis
+        self.n = len(kin.axes)
         ez = np.array([0.0, 0.0, 1.0])
         I3 = np.eye(3)
         # chain from the workpiece root to the tool tip; joint values are the
         # negated table angles because the table, not the tool, rotates
-        self._links = (
-            _Link("R", -ez, I3, self._pC, 4, 1.0),
-            _Link("R", -tilt_axis, I3, -off, 3, 1.0),
+        linear = (
             _Link("P", np.array([1.0, 0, 0]), I3, -pB, 0, 1.0),
             _Link("P", np.array([0, 1.0, 0]), I3, np.zeros(3), 1, 1.0),
             _Link("P", np.array([0, 0, 1.0]), I3, np.zeros(3), 2, 1.0),
         )
+        if kin.five_axis:
+            self._links = (
+                _Link("R", -ez, I3, self._pC, 4, 1.0),
+                _Link("R", -tilt_axis, I3, -off, 3, 1.0),
+                *linear,
+            )
+            names = ("C", kin.tilt_axis, "X", "Y", "Z")
+        else:   # three linear axes: the tool tip in the workpiece frame is (X, Y, Z)
+            self._links = (_Link("P", np.array([1.0, 0, 0]), I3, np.zeros(3), 0, 1.0), *linear[1:])
+            names = ("X", "Y", "Z")
         model = pin.Model()
         parent = 0
-        names = ("C", kin.tilt_axis, "X", "Y", "Z")
         for link, name in zip(self._links, names, strict=False):
             jm = (pin.JointModelRevoluteUnaligned(link.axis) if link.kind == "R"
                   else pin.JointModelPrismaticUnaligned(link.axis))
@@ -192,6 +200,10 @@ class Machine:
         if np.any(~np.isfinite(n)) or np.any(n < 1e-12):
             raise KinematicsError("tool axis of zero length or not finite")
         O = O / n[:, None]
+        if not self.kin.five_axis:
+            if np.any(O[:, 2] < 1.0 - 1e-9):
+                raise KinematicsError("a three-axis machine cannot tilt the tool away from +Z")
+            return P.copy()
         t0 = 0.0 if q_prev is None else float(q_prev[3])
         c0 = 0.0 if q_prev is None else float(q_prev[4])
         bc = self.kin.type == "bc_trt"
@@ -206,12 +218,16 @@ class Machine:
 
         P_M = p_B + Rot_tilt(t) · (Rot_C(c) · (P_W − p_C) + off), the inverse of T_WM.
         """
+        if not self.kin.five_axis:
+            return np.array(P, float)
         ez = np.array([0.0, 0.0, 1.0])
         v = np.einsum("nij,nj->ni", _rot(ez, c), P - self._pC) + self._off
         return self._pB + np.einsum("nij,nj->ni", _rot(self._tilt_axis, t), v)
 
     def tool_axis(self, t: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Tool axis (N, 3) in workpiece frame for tilt and C angles (rad)."""
+        if not self.kin.five_axis:
+            return np.tile([0.0, 0.0, 1.0], (len(t), 1))
         q = np.zeros((len(t), 5))
         q[:, 3] = t
         q[:, 4] = c

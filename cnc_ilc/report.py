@@ -99,6 +99,8 @@ def limit_warnings(program: Program, ref: Reference, cfg: Config) -> list[str]:
             if len(a) and np.abs(a[:, j]).max() > ax.amax * (1 + 1e-6):
                 out.append(f"contour at line {line}: axis {ax.name} acceleration "
                            f"{np.abs(a[:, j]).max() * sc:.2f} {u}/s² exceeds {ax.amax * sc:g}")
+        if not cfg.kinematics.five_axis:
+            continue
         tilt = np.abs(c.q[:, 3])
         if tilt.min() < SINGULAR_WARN_RAD:
             k = int(np.argmin(tilt))
@@ -113,7 +115,7 @@ def inspect_report(program: Program, ref: Reference, cfg: Config) -> InspectRepo
     """Build the :class:`InspectReport` of a program and its reference."""
     names = cfg.axis_names
     targets = np.array([b.target for b in program.blocks if b.motion is not None]
-                       or [np.zeros(5)])
+                       or [np.zeros(len(names))])
     if program.coords == "tcp":
         targets = targets.copy()
         from .feed import program_to_pose

@@ -109,7 +109,10 @@ def sample_program(name: str, cfg: Config, feed_mm_min: float, step_mm: float = 
     """
     machine = Machine(cfg.kinematics)
     P, O = sample_path(name, step_mm)
-    q = machine.ik(P, O, q_prev=np.array([0, 0, 0, 0.1, 0.0]))
+    if cfg.kinematics.five_axis:
+        q = machine.ik(P, O, q_prev=np.array([0, 0, 0, 0.1, 0.0]))
+    else:   # a three-axis machine follows the tool tip only
+        q = P.copy()
     axes = cfg.kinematics.axes
     d = cfg.decimals
     lines = [
