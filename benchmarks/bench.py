@@ -110,8 +110,10 @@ def main():
             repeated_saddle(k, p)
             scaling[str(k)] = round(_wall(["run", str(p), "--quiet"], repeat=1 if k == 16 else 2), 3)
         out["run_scaling"] = scaling
-        out["run_scaling_s_per_loop_16_vs_1"] = round(
-            (scaling["16"] - scaling["1"]) / 15, 3)
+        # linear growth: the same cost per added loop from 1 to 4 and from 4 to 16
+        out["run_scaling_s_per_loop"] = {
+            "1_to_4": round((scaling["4"] - scaling["1"]) / 3, 4),
+            "4_to_16": round((scaling["16"] - scaling["4"]) / 12, 4)}
     comp = ROOT / "gcode_samples" / "saddle.nc"
     with tempfile.TemporaryDirectory() as d:
         try:

@@ -111,22 +111,28 @@ class CompensateResult:
 
     def to_dict(self) -> dict:
         return {"method": self.method, "alpha": self.alpha,
-                "iterations": [it.row() for it in self.iterations],
+                "iterations": [{**it.row(), "reduction_pct": self.reductions(it)}
+                               for it in self.iterations],
                 "outputs": self.outputs, "best_iter": self.best_iter,
                 "best_program": self.best_program, "stop": self.stop}
 
+    def reductions(self, it: Iteration) -> dict:
+        """% reduction of each metric from iteration 0."""
+        m0 = self.iterations[0].metrics
+        return {k: (100.0 * (1.0 - it.metrics[k] / m0[k]) if m0[k] else 0.0) for k in METRICS}
+
     def to_text(self) -> str:
-        it0 = self.iterations[0].metrics
         lines = [f"{self.program}: {self.method}, alpha {self.alpha:g}", "",
-                 "iter  eps_p MAX um  eps_p RMS um  eps_o MAX rad  eps_o RMS rad   "
-                 "red. p RMS  red. o RMS   time s"]
+                 "iter   eps_p MAX um (-%)    eps_p RMS um (-%)    eps_o MAX rad (-%)     "
+                 "eps_o RMS rad (-%)     time s"]
         for it in self.iterations:
             m = it.metrics
-            rp = 100 * (1 - m["eps_p_rms_um"] / it0["eps_p_rms_um"]) if it0["eps_p_rms_um"] else 0
-            ro = 100 * (1 - m["eps_o_rms_rad"] / it0["eps_o_rms_rad"]) if it0["eps_o_rms_rad"] else 0
-            lines.append(f"{it.iter:4d}  {m['eps_p_max_um']:12.4f}  {m['eps_p_rms_um']:12.4f}  "
-                         f"{m['eps_o_max_rad']:13.4e}  {m['eps_o_rms_rad']:13.4e}  {rp:9.1f} %  "
-                         f"{ro:9.1f} %  {it.seconds:7.2f}")
+            r = self.reductions(it)
+            lines.append(
+                f"{it.iter:4d}  {m['eps_p_max_um']:9.4f} ({r['eps_p_max_um']:5.1f})  "
+                f"{m['eps_p_rms_um']:9.4f} ({r['eps_p_rms_um']:5.1f})  "
+                f"{m['eps_o_max_rad']:10.4e} ({r['eps_o_max_rad']:5.1f})  "
+                f"{m['eps_o_rms_rad']:10.4e} ({r['eps_o_rms_rad']:5.1f})  {it.seconds:7.2f}")
         lines += ["", f"stopped: {self.stop}", f"best iteration: {self.best_iter} "
                   f"(program {self.best_program})"]
         lines += [f"wrote {o}" for o in self.outputs]

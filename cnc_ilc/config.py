@@ -198,8 +198,8 @@ class Kinematics:
     """Table-tilting five-axis chain (LinuxCNC ``xyzbc-trt`` style).
 
     ``type`` is ``bc_trt`` (B cradle about Y carrying C about Z), ``ac_trt``
-    (A cradle about X carrying C) or ``xyz`` (three linear axes, tool along +Z). ``pivot`` is a point on the tilt axis and
-    ``c_offset`` the vector from it to a point on the C axis, both in the
+    (A cradle about X carrying C) or ``xyz`` (three linear axes, tool along +Z).
+    ``pivot`` is a point on the tilt axis and ``c_offset`` the vector from it to a point on the C axis, both in the
     machine frame at all joints zero, in mm. The workpiece frame coincides with
     the machine frame at all joints zero.
     """
