@@ -77,7 +77,8 @@ def next_program(method: str, original: Program, original_ref: Reference, curren
 
 @dataclass
 class Iteration:
-    """One row of the per-iteration table."""
+    """One row of the per-iteration table: the run of iteration ``iter`` and the
+    learning rate of the update that followed it."""
 
     iter: int
     metrics: dict
@@ -171,6 +172,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     prev_rms = math.inf
     a = alpha
     k = 0
+    halvings: list[str] = []
     while True:
         if cur_ref is None:
             cur_ref = build_reference(current, cfg, machine)
@@ -189,7 +191,8 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                 rec.seconds = time.perf_counter() - t0
                 break
             a *= 0.5
-            res.stop = f"divergence at iteration {k}: alpha halved to {a:g}"
+            rec.alpha = a
+            halvings.append(f"{k} (to {a:g})")
             # go on from the best program so far
             best = res.best_program
             current = original if res.best_iter == 0 else read_program(
@@ -211,13 +214,14 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             res.stop = f"target met: eps_p MAX {m['eps_p_max_um']:.4f} <= {target_um:g} um"
             break
         if k >= iters:
-            if not res.stop.startswith("divergence"):
-                res.stop = "iterations done"
+            res.stop = "iterations done"
             break
         current = parse_text(text, str(out), cfg.kinematics.axes, original.coords)
         cur_ref = None
         k += 1
         t0 = time.perf_counter()
+    if halvings:
+        res.stop += "; divergence: alpha halved at iteration " + ", ".join(halvings)
     _remove_stale(out_dir, src.stem, len(res.outputs))
     return res
 

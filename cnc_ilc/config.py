@@ -432,14 +432,14 @@ def parse_config(text: str, source: str) -> Config:
         iters=il.num("iters", 7, lo=0, hi=100, integer=True),
         alpha=il.num("alpha", 0.5, lo=0, hi=2, lo_open=True),
         d_gain_mm=il.num("d_gain_mm", 0.0, lo=0, hi=100),
-        q_cutoff_mm=il.num("q_filter_cutoff_mm", 0.0, lo=0, hi=1e3),
+        q_cutoff_mm=il.num("q_filter_cutoff_mm", 0.5, lo=0, hi=1e3),
         step_clamp_um=il.num("step_clamp_um", 100.0, lo=0, hi=1e4, lo_open=True),
         total_clamp_um=il.num("total_clamp_um", 500.0, lo=0, hi=1e5, lo_open=True),
         step_clamp_o_rad=il.num("step_clamp_o_rad", 0.01, lo=0, hi=0.5, lo_open=True),
         total_clamp_o_rad=il.num("total_clamp_o_rad", 0.05, lo=0, hi=0.5, lo_open=True),
         divergence=il.choice("divergence", ("stop", "halve"), "stop"),
         reduce_tol_um=il.num("reduce_tol_um", 0.05, lo=0, hi=100),
-        reduce_tol_o_rad=il.num("reduce_tol_o_rad", 1e-7, lo=0, hi=0.01),
+        reduce_tol_o_rad=il.num("reduce_tol_o_rad", 5e-7, lo=0, hi=0.01),
     )
     il.done()
     tr = root.sub("trace")

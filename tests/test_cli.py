@@ -90,7 +90,7 @@ def test_bad_config_exit_2(runner, tmp_path):
     assert "Traceback" not in res.stderr
 
 
-@pytest.mark.parametrize("cmd", ["sample", "inspect"])
+@pytest.mark.parametrize("cmd", ["sample", "inspect", "run", "compensate", "learn"])
 def test_help_has_example(runner, cmd):
     res = _ok(runner.invoke(main, [cmd, "--help"]))
     assert "Example" in res.stdout

@@ -193,6 +193,19 @@ def test_divergence_guard_stops_and_keeps_the_best(tmp_path):
     assert best == SADDLE or best in res.outputs
 
 
+def test_divergence_guard_can_halve_alpha(tmp_path):
+    cfg = load_config(None)
+    cfg = dataclasses.replace(cfg, ilc=dataclasses.replace(cfg.ilc, q_cutoff_mm=0.0,
+                                                           divergence="halve"))
+    res = compensate(SADDLE, cfg, alpha=2.0, iters=6, out_dir=tmp_path)
+    alphas = [it.alpha for it in res.iterations]
+    assert "alpha halved at iteration" in res.stop
+    assert alphas[0] == 2.0
+    assert min(alphas) < 2.0                           # halved once the RMS rose by > 10 %
+    assert all(b in (a, a / 2) for a, b in itertools.pairwise(alphas))
+    assert len(res.outputs) == len(res.iterations)     # it goes on and writes every step
+
+
 def test_target_stops_early(cfg, tmp_path):
     res = compensate(SADDLE, cfg, iters=7, target_um=3.5, out_dir=tmp_path)
     assert res.stop.startswith("target met")
