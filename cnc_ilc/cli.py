@@ -186,8 +186,9 @@ def run(program, config, coords, feed_override, as_json, trace, plot, quiet):
 @_coords_opt
 @click.option("--iters", type=click.IntRange(0, 100), default=None,
               help="Learning iterations after the first run (default: ilc.iters, 7 in bc5.yaml).")
-@click.option("--method", type=click.Choice(["silc", "tracking"]), default=None,
-              help="sILC (contour errors, spatial) or tracking-error ILC (per axis, in time).")
+@click.option("--method", type=click.Choice(["silc", "tracking", "tracking-g94"]), default=None,
+              help="sILC (contour errors, spatial) or tracking-error ILC (per axis, in time, "
+                   "written as G93 to keep the time base; tracking-g94: as G94, for comparison).")
 @click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None,
               help="Learning rate (default: ilc.alpha, 0.5).")
 @click.option("--out-dir", "out_dir", type=click.Path(file_okay=False), default=None,
@@ -241,7 +242,7 @@ def compensate(program, config, coords, iters, method, alpha, out_dir, target_um
               help="The controller's log of that run (CSV or halsampler text).")
 @_config_opt
 @_coords_opt
-@click.option("--method", type=click.Choice(["silc", "tracking"]), default=None)
+@click.option("--method", type=click.Choice(["silc", "tracking", "tracking-g94"]), default=None)
 @click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None)
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
               help="The next program (iteration K+1).")

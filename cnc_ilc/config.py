@@ -428,7 +428,7 @@ def parse_config(text: str, source: str) -> Config:
             f"sim.substep_s: {sim.substep:g} must divide feed.servo_period_s = {feed.servo_period:g} exactly")
     il = root.sub("ilc")
     ilc = IlcCfg(
-        method=il.choice("method", ("silc", "tracking"), "silc"),
+        method=il.choice("method", ("silc", "tracking", "tracking-g94"), "silc"),
         iters=il.num("iters", 7, lo=0, hi=100, integer=True),
         alpha=il.num("alpha", 0.5, lo=0, hi=2, lo_open=True),
         d_gain_mm=il.num("d_gain_mm", 0.0, lo=0, hi=100),

@@ -264,9 +264,26 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     return ContourText(qprog, speed[np.clip(blk, 0, len(speed) - 1)], False)
 
 
+def _original_speed(program: Program, ref: ContourRef, s: np.ndarray) -> np.ndarray:
+    """Feed (mm/s) of the original block containing each arc length s (G93: its mean speed)."""
+    lens = np.diff(ref.spline.s_knots)
+    blk = ref.spline.block_of(s - 1e-9)
+    kb = ref.knot_block[1:]
+    fb = np.array([program.blocks[b].feed for b in kb])
+    ib = np.array([program.blocks[b].inverse_time for b in kb])
+    speed = np.where(ib, lens * fb, fb)
+    return speed[np.clip(blk, 0, len(speed) - 1)]
+
+
 def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: Config,
-                          machine: Machine, what: str) -> ContourText:
-    """G93 blocks that keep the original time base, for a tracking-ILC reference."""
+                          machine: Machine, what: str, keep_time: bool = True) -> ContourText:
+    """Blocks for a tracking-ILC reference: G93, keeping the original time base.
+
+    With ``keep_time=False`` (method ``tracking-g94``) the same points are
+    written as G94 blocks at the original feed, as a post-processor without
+    inverse time would: the controller then re-times them along the path, and
+    the time-domain correction slides back (seed-notes §2). For comparison.
+    """
     K = len(st.q)
     m = TRACKING_KNOT_STEP
     idx = np.arange(0, K, m)
@@ -277,6 +294,9 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
     idx = _spaced(P, idx)[1:]
     q = st.q[idx]
     _check_travel(program, ref, q, ref.s[idx], cfg, what)
+    if not keep_time:
+        return ContourText(pose_to_program(program, machine, q),
+                           _original_speed(program, ref, ref.s[idx]), False)
     Ts = cfg.feed.servo_period
     dur = np.diff(np.concatenate([[0], idx])) * Ts
     return ContourText(pose_to_program(program, machine, q), 1.0 / dur, True)
@@ -285,9 +305,14 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
 def contour_texts(method: str, program: Program, original: Reference, states, cfg, machine,
                   what: str) -> dict[int, ContourText]:
     """Replacement blocks for every contour of the original program."""
-    fn = silc_contour_text if method == "silc" else tracking_contour_text
-    return {c.index: fn(program, c, st, cfg, machine, what)
-            for c, st in zip(original.contours, states, strict=True)}
+    out = {}
+    for c, st in zip(original.contours, states, strict=True):
+        if method == "silc":
+            out[c.index] = silc_contour_text(program, c, st, cfg, machine, what)
+        else:
+            out[c.index] = tracking_contour_text(program, c, st, cfg, machine, what,
+                                                 keep_time=(method == "tracking"))
+    return out
 
 
 def update(method: str, states, run: RunResult, cfg: Config, alpha: float):

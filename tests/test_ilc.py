@@ -211,3 +211,15 @@ def test_target_stops_early(cfg, tmp_path):
     assert res.stop.startswith("target met")
     assert res.iterations[-1].metrics["eps_p_max_um"] <= 3.5
     assert all(it.metrics["eps_p_max_um"] > 3.5 for it in res.iterations[:-1])
+
+
+def test_tracking_without_time_base_slides_back(cfg, tmp_path):
+    # seed-notes §2: written as G94, the time-domain correction is re-timed along the path;
+    # the first re-timed run already asks for millimetres, which the clamp refuses
+    from cnc_ilc.errors import LimitError
+
+    with pytest.raises(LimitError, match="tracking-g94"):
+        compensate(SADDLE, cfg, method="tracking-g94", iters=3, out_dir=tmp_path)
+    kept = compensate(SADDLE, cfg, method="tracking", iters=1, out_dir=tmp_path / "g93")
+    assert kept.iterations[1].metrics["cycle_time_s"] == pytest.approx(
+        kept.iterations[0].metrics["cycle_time_s"], abs=2 * cfg.feed.servo_period)
