@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 import click
 
@@ -35,6 +34,8 @@ def main():
     Examples:
       cncilc sample saddle -o saddle.nc
       cncilc inspect saddle.nc --json
+      cncilc run saddle.nc --trace saddle.csv
+      cncilc compensate saddle.nc --iters 7
     """
 
 
@@ -270,12 +271,6 @@ def learn(original, current, trace, config, coords, method, alpha, output, as_js
         click.echo(f"wrote {output}")
 
 
-def run_main(argv=None):  # pragma: no cover - console entry for python -m
-    main(argv)
-
-
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
 
-
-__all__ = ["Path", "main"]

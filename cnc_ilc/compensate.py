@@ -19,7 +19,7 @@ import numpy as np
 
 from . import __version__
 from .config import Config
-from .contour import estimate
+from .contour import WINDOW_MM, estimate
 from .errors import CncIlcError, TraceError
 from .feed import Reference, build_reference
 from .gcode import Program, parse_text, read_program, render_program, write_atomic
@@ -407,7 +407,7 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
             raise TraceError(f"{trace_path}: no samples for contour {k}")
         q_act = align_log(log.t[sel], log.q[sel], None if log.q_ref is None else log.q_ref[sel],
                           c.q, Ts, trace_path, k)
-        runs.append(measure_contour(o, q_act, c.q, machine, 2.0, ran=c))
+        runs.append(measure_contour(o, q_act, c.q, machine, WINDOW_MM, ran=c))
     run = RunResult(current, cfg, orig_ref, runs)
     k = iteration if iteration is not None else _iteration_of(current_path)
     text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k)

@@ -30,9 +30,13 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import re
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from .errors import GcodeError, OutputError
 
@@ -138,9 +142,7 @@ class Program:
         return sum(1 for b in self.blocks if b.motion == "rapid")
 
     def contour_knots(self, k: int):
-        """Knots of contour k: ndarray (M+1, 5) mm and rad, and feeds (M,) and G93 flags (M,)."""
-        import numpy as np
-
+        """Knots of contour k: ndarray (M+1, n) mm and rad, and feeds (M,) and G93 flags (M,)."""
         c = self.contours[k]
         q = np.array([c.start] + [self.blocks[i].target for i in c.blocks])
         f = np.array([self.blocks[i].feed for i in c.blocks])
@@ -470,7 +472,6 @@ def render_program(program: Program, replacements: dict[int, ContourText], heade
             if not absolute:
                 out.append("G90")
             out.append("G93" if rep.inverse_time else "G94")
-            import numpy as np
             qs = np.asarray(rep.q)
             fs = np.asarray(rep.feed)
             prev_f = None
@@ -551,9 +552,6 @@ def write_atomic(path: str | Path, text: str, protect: tuple[str | Path, ...] = 
     OutputError
         If ``path`` is one of the protected input files, or cannot be written.
     """
-    import os
-    import tempfile
-
     p = Path(path)
     for q in protect:
         try:

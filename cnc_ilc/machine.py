@@ -246,7 +246,7 @@ def _ik_angles(O, t_prev, c_prev, bc):  # pragma: no cover - compiled
         oz = min(1.0, max(-1.0, oz))
         s = np.hypot(ox, oy)           # = |sin t|
         t1 = np.arctan2(s, oz)         # principal tilt in [0, π]
-        if s < SINGULAR_SIN_NB:
+        if s < SINGULAR_SIN:
             c1 = cp
         elif bc:
             c1 = np.arctan2(oy, -ox)   # O = (−sin t cos c, sin t sin c, cos t)
@@ -256,7 +256,7 @@ def _ik_angles(O, t_prev, c_prev, bc):  # pragma: no cover - compiled
         ca = c1 + two_pi * np.round((cp - c1) / two_pi)
         c2 = c1 + np.pi
         cb = c2 + two_pi * np.round((cp - c2) / two_pi)
-        if s < SINGULAR_SIN_NB:
+        if s < SINGULAR_SIN:
             ca = cp
             cb = cp
         da = (t1 - tp) ** 2 + (ca - cp) ** 2
@@ -269,8 +269,6 @@ def _ik_angles(O, t_prev, c_prev, bc):  # pragma: no cover - compiled
         out[k, 1] = cp
     return out
 
-
-SINGULAR_SIN_NB = SINGULAR_SIN
 
 
 def machine_for(cfg: Config) -> Machine:

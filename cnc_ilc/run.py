@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .config import Config
-from .contour import ContourErrors, estimate
+from .contour import WINDOW_MM, ContourErrors, estimate
 from .feed import ContourRef, Reference, build_reference
 from .gcode import Program, write_atomic
 from .machine import Machine
@@ -226,13 +226,6 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
         steps += sim.steps
         if not sim.settled:
             warnings.append(f"contour {k}: axes did not settle within {cfg.sim.settle_max:g} s")
-        runs.append(measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW, ran=c))
+        runs.append(measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c))
     return RunResult(program, cfg, desired, runs, steps, warnings)
 
-
-WINDOW = 2.0   # mm, adaptive-window cap (see contour.WINDOW_MM)
-
-
-def reference_of(program: Program, cfg: Config, machine: Machine | None = None) -> Reference:
-    """The reference of a program (re-exported for callers that only need it)."""
-    return build_reference(program, cfg, machine or Machine(cfg.kinematics))

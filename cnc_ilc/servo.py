@@ -124,7 +124,7 @@ def servo_chunk(ref, par, rip, dist, state, noise, n_sub, Ts, out):  # pragma: n
                         zss = g * v / (s0 * av)
                         z = zss + (z - zss) * np.exp(-s0 * av * h / g)
                     f = s0 * z + s1 * (z - z0) / h
-                    sat = v / A3_VSAT_NB
+                    sat = v / A3_VSAT
                     if sat > 1.0:
                         sat = 1.0
                     elif sat < -1.0:
@@ -148,8 +148,6 @@ def servo_chunk(ref, par, rip, dist, state, noise, n_sub, Ts, out):  # pragma: n
             state[i, 2] = z
             state[i, 3] = integ
 
-
-A3_VSAT_NB = A3_VSAT
 
 
 @dataclass
