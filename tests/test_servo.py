@@ -24,29 +24,27 @@ def _ramp(cfg, v, T=3.0):
     return x
 
 
-def test_ramp_lag_is_v_over_kv_without_feedforward(cfg):
-    # P position loop + PI velocity loop, no friction: steady ramp error = v / Kv
-    c = _cfg(cfg, kff=0.0, lugre=LuGre(), encoder_res=0.0, disturbance=dataclasses.replace(
+def _ramp_lag(cfg, kff):
+    """Steady lag (5,) on a constant-velocity ramp of a friction-free model, and v / Kv."""
+    c = _cfg(cfg, kff=kff, lugre=LuGre(), encoder_res=0.0, disturbance=dataclasses.replace(
         cfg.axes[0].disturbance, terms=()))
     v = np.array([10.0, 10.0, 10.0, 0.05, 0.05])
     r = simulate(_ramp(c, v), c)
     k = int(2.5 / c.feed.servo_period)
-    lag = r.q_ref[k] - r.q_act[k]
-    kv = np.array([a.kv for a in c.axes])
-    np.testing.assert_allclose(lag, v / kv, rtol=2e-3)
+    return r.q_ref[k] - r.q_act[k], v / np.array([a.kv for a in c.axes])
+
+
+def test_ramp_lag_is_v_over_kv_without_feedforward(cfg):
+    # P position loop + PI velocity loop, no friction: steady ramp error = v / Kv
+    lag, v_over_kv = _ramp_lag(cfg, 0.0)
+    np.testing.assert_allclose(lag, v_over_kv, rtol=2e-3)
 
 
 def test_full_feedforward_removes_the_ramp_lag(cfg):
-    c = _cfg(cfg, kff=1.0, lugre=LuGre(), encoder_res=0.0, disturbance=dataclasses.replace(
-        cfg.axes[0].disturbance, terms=()))
-    v = np.array([10.0, 10.0, 10.0, 0.05, 0.05])
-    r = simulate(_ramp(c, v), c)
-    k = int(2.5 / c.feed.servo_period)
-    lag = np.abs(r.q_ref[k] - r.q_act[k])
-    kv = np.array([a.kv for a in c.axes])
     # on a ramp the backward-difference feedforward is exact and the PI velocity
     # loop has no steady error, so the lag vanishes
-    assert np.all(lag < 1e-3 * v / kv)
+    lag, v_over_kv = _ramp_lag(cfg, 1.0)
+    assert np.all(np.abs(lag) < 1e-3 * v_over_kv)
 
 
 def test_stiff_lugre_is_stable_and_matches_a_finer_step(cfg):
