@@ -108,12 +108,22 @@ def main():
         for k in (1, 4, 16):
             p = Path(d) / f"saddle_x{k}.nc"
             repeated_saddle(k, p)
-            scaling[str(k)] = round(_wall(["run", str(p), "--quiet"], repeat=1 if k == 16 else 2), 3)
+            scaling[str(k)] = round(_wall(["run", str(p), "--quiet"], repeat=3), 3)
         out["run_scaling"] = scaling
-        # linear growth: the same cost per added loop from 1 to 4 and from 4 to 16
-        out["run_scaling_s_per_loop"] = {
-            "1_to_4": round((scaling["4"] - scaling["1"]) / 3, 4),
-            "4_to_16": round((scaling["16"] - scaling["4"]) / 12, 4)}
+        # the same runs in-process (read, reference, simulate, estimate), without the
+        # ~1 s of interpreter start-up whose jitter blurs the wall times above
+        from cnc_ilc.config import load_config
+        from cnc_ilc.gcode import read_program
+        from cnc_ilc.run import run_program
+
+        cfg = load_config(None)
+        inproc = {}
+        for k in (1, 4, 16):
+            p = Path(d) / f"saddle_x{k}.nc"
+            inproc[str(k)] = round(_best(lambda p=p: run_program(
+                read_program(p, cfg.kinematics.axes), cfg)), 3)
+        out["run_scaling_inprocess_s"] = inproc
+        out["run_scaling_inprocess_s_per_loop"] = {k: round(v / int(k), 4) for k, v in inproc.items()}
     comp = ROOT / "gcode_samples" / "saddle.nc"
     with tempfile.TemporaryDirectory() as d:
         try:
