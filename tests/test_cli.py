@@ -94,3 +94,13 @@ def test_bad_config_exit_2(runner, tmp_path):
 def test_help_has_example(runner, cmd):
     res = _ok(runner.invoke(main, [cmd, "--help"]))
     assert "Example" in res.stdout
+
+
+def test_inspect_warns_about_travel_and_singularity(runner, tmp_path):
+    # a contour that tilts B through 0 (C free there) and leaves X's travel
+    p = tmp_path / "w.nc"
+    p.write_text("G21 G90 G94\nG0 X280 Y0 Z0 B-5 C30\nG1 X290 B-1 F600\nX300 B0.001\nX310 B5\nM30\n")
+    d = json.loads(_ok(runner.invoke(main, ["inspect", str(p), "--json"])).stdout)
+    text = " ".join(d["warnings"])
+    assert "axis X leaves its travel [-300, 300] mm" in text
+    assert "of the B = 0 singularity near line" in text

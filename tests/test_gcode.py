@@ -137,3 +137,14 @@ def test_write_atomic_never_overwrites_input(tmp_path):
         write_atomic(src, "G0 X1\n", protect=(src,))
     assert src.read_text() == "G0 X0\n"
     assert not list(tmp_path.glob(".*tmp"))
+
+
+def test_inch_program_is_written_in_inch(tmp_path):
+    src = "G20 G90 G94\nG0 X0 Y0 Z1 B10 C0\nG1 X1 F20\nX2 Y0.5\nM30\n"
+    p = parse_text(src, "in.nc", AX)
+    q = np.array([[25.4 * 1.5, 2.54, 25.4, 0.2, 0.0], [50.8, 12.7, 25.4, 0.2, 0.01]])
+    text = render_program(p, {0: ContourText(q, np.full(2, 10.0), False)}, ["t"], 4)
+    assert "G1 X1.5 Y0.1 Z1. B11.4592 C0. F23.622" in text     # inch, inch/min, degrees
+    back = parse_text(text, "out.nc", AX).contour_knots(0)
+    np.testing.assert_allclose(back[0][1:], q, atol=0.5e-4 * 25.4 + 1e-6)
+    np.testing.assert_allclose(back[1], 10.0, rtol=1e-4)
