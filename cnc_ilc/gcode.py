@@ -163,6 +163,10 @@ class Program:
 
 
 def _strip_comments(line: str, path: str, no: int) -> str:
+    if "(" not in line and ";" not in line:
+        if ")" in line:
+            raise GcodeError(path, no, "')' without '('")
+        return line
     out = []
     depth = 0
     for ch in line:
