@@ -23,7 +23,7 @@ class GcodeError(CncIlcError):
     path : str
         The file the line comes from.
     line_no : int
-        1-based line number in that file.
+        1-based line number in that file; 0 when the error is about the whole file.
     message : str
         What is wrong, in a few words.
     """
@@ -32,7 +32,7 @@ class GcodeError(CncIlcError):
         self.path = path
         self.line_no = line_no
         self.message = message
-        super().__init__(f"{path}:{line_no}: {message}")
+        super().__init__(f"{path}:{line_no}: {message}" if line_no else f"{path}: {message}")
 
 
 class KinematicsError(CncIlcError):

@@ -279,8 +279,8 @@ def pose_to_program(program, machine: Machine, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def contour_reference(program, k: int, cfg: Config, machine: Machine) -> ContourRef:
-    """Spline, feed plan and sampled reference of contour k of a program."""
+def contour_reference(program, k: int, cfg: Config, machine: Machine) -> ContourRef | None:
+    """Spline, feed plan and sampled reference of contour k (None if the tool tip does not move)."""
     from .errors import GcodeError
 
     qk, feed, inv = program.contour_knots(k)
@@ -298,6 +298,8 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
                                                      "is not supported")
     keep = np.array(keep)
     line0 = program.blocks[program.contours[k].blocks[0]].line_no
+    if len(keep) < 2:
+        return None            # the feed moves do not move the tool tip
     spline = PathSpline.through(P[keep], O[keep], program.path, line0)
     # per-span feed: the block that ends at each kept knot (merged blocks: the last one)
     fb = feed[keep[1:] - 1]
@@ -319,8 +321,16 @@ def build_reference(program, cfg: Config, machine: Machine) -> Reference:
     Rapids are timed as a per-axis move at the configured rapid feed (limited
     by each axis's velocity), and are not simulated.
     """
-    refs = [contour_reference(program, k, cfg, machine) for k in range(len(program.contours))]
+    refs = []
     warnings: list[str] = []
+    for k in range(len(program.contours)):
+        r = contour_reference(program, k, cfg, machine)
+        if r is None:
+            line = program.blocks[program.contours[k].blocks[0]].line_no
+            warnings.append(f"contour at line {line}: its feed moves do not move the tool tip; "
+                            f"skipped")
+        else:
+            refs.append(r)
     for r in refs:
         warnings.extend(r.plan.warnings)
     rapid_t = 0.0

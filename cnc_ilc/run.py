@@ -213,6 +213,11 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     """
     machine = machine or Machine(cfg.kinematics)
     ref = ref or build_reference(program, cfg, machine)
+    if not ref.contours:
+        from .errors import GcodeError
+
+        raise GcodeError(program.path, 0, "no feed move (G01) moves the tool tip: nothing to "
+                                          "simulate")
     desired = original or ref
     if len(desired.contours) != len(ref.contours):
         from .errors import CncIlcError

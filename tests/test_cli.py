@@ -104,3 +104,21 @@ def test_inspect_warns_about_travel_and_singularity(runner, tmp_path):
     text = " ".join(d["warnings"])
     assert "axis X leaves its travel [-300, 300] mm" in text
     assert "of the B = 0 singularity near line" in text
+
+
+def test_programs_without_motion(runner, tmp_path):
+    rapid = tmp_path / "rapid.nc"
+    rapid.write_text("G21 G90\nG0 X1 Y2 Z3\nM30\n")
+    res = runner.invoke(main, ["run", str(rapid)])
+    assert res.exit_code == 2
+    assert res.stderr.strip() == f"cncilc: error: {rapid}: no feed move (G01) moves the tool tip: " \
+                                 "nothing to simulate"
+    d = json.loads(_ok(runner.invoke(main, ["inspect", str(rapid), "--json"])).stdout)
+    assert d["contours"] == 0
+    assert d["tip_path_length_mm"] == 0.0
+    # a zero-length contour is skipped with a warning, the rest still runs
+    mixed = tmp_path / "mixed.nc"
+    mixed.write_text("G21 G90\nG0 X1 Y2 Z3 B10 C0\nG1 X1 F600\nG0 Z10\nG1 X3\nX4\nM30\n")
+    d = json.loads(_ok(runner.invoke(main, ["run", str(mixed), "--json"])).stdout)
+    assert any("line 3" in w and "skipped" in w for w in d["warnings"])
+    assert d["samples"] > 0
