@@ -390,7 +390,7 @@ def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis") 
         raise GcodeError(str(p), 0, "file is not UTF-8/ASCII text") from None
     except OSError as exc:
         raise GcodeError(str(p), 0, f"cannot read ({exc.strerror})") from None
-    return parse_text(text, str(p), axes, coords)
+    return parse_text(text.lstrip("\ufeff"), str(p), axes, coords)   # a UTF-8 BOM is not G-code
 
 
 # --------------------------------------------------------------------------- writing
