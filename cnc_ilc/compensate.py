@@ -103,6 +103,8 @@ class CompensateResult:
     best_iter: int = 0
     stop: str = "iterations done"
     curves: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+    config_sha256: str = ""
 
     @property
     def best_program(self) -> str:
@@ -115,7 +117,8 @@ class CompensateResult:
                 "iterations": [{**it.row(), "reduction_pct": self.reductions(it)}
                                for it in self.iterations],
                 "outputs": self.outputs, "best_iter": self.best_iter,
-                "best_program": self.best_program, "stop": self.stop}
+                "best_program": self.best_program, "stop": self.stop,
+                "warnings": self.warnings, "config_sha256": self.config_sha256}
 
     def reductions(self, it: Iteration) -> dict:
         """% reduction of each metric from iteration 0."""
@@ -137,6 +140,7 @@ class CompensateResult:
         lines += ["", f"stopped: {self.stop}", f"best iteration: {self.best_iter} "
                   f"(program {self.best_program})"]
         lines += [f"wrote {o}" for o in self.outputs]
+        lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
 
@@ -166,7 +170,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     machine = Machine(cfg.kinematics)
     original = read_program(src, cfg.kinematics.axes, coords or cfg.coords)
     orig_ref = build_reference(original, cfg, machine)
-    res = CompensateResult(str(src), method, alpha)
+    res = CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256)
     current, cur_ref = original, orig_ref
     best_rms = math.inf
     prev_rms = math.inf
@@ -178,6 +182,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             cur_ref = build_reference(current, cfg, machine)
         run = run_program(current, cfg, machine, original=orig_ref, ref=cur_ref)
         m = run.metrics
+        res.warnings += [f"iteration {k}, {current.path}: {w}" for w in run.warnings]
         res.curves.append((f"iter {k}", *_curve(run)))
         rec = Iteration(k, m, 0.0, a)
         res.iterations.append(rec)
