@@ -121,6 +121,7 @@ def sample_program(name: str, cfg: Config, feed_mm_min: float, step_mm: float = 
         f"( tool tip on z = [x^2 - y^2]/160, tool axis along the surface normal; "
         f"chord step {step_mm:g} mm )",
         f"( axis coordinates for machine: {cfg.name.replace('(', '[').replace(')', ']')} )",
+        f"( config: {cfg.source.replace('(', '[').replace(')', ']')} sha256 {cfg.sha256} )",
         "G21 G90 G94 G17 G40 G54",
         "M3 S8000",
         format_move(axes, q[0], d, True, prefix="G0"),
