@@ -67,15 +67,32 @@ class FeedPlan:
     warnings: list[str] = field(default_factory=list)
 
 
+#: joint-space derivatives along s come from a local cubic least-squares fit
+#: (Savitzky–Golay) over this arc length, mm: the feed limits then follow the
+#: path's geometry at the scale the servo sees, and µm-level rounding of the
+#: knots (a compensated program) does not slow the feed down
+DERIV_WINDOW_MM = 1.0
+
+
 def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: float):
+    from scipy.signal import savgol_filter
+
     n = max(int(np.ceil(spline.length / ds)), 8)
     sg = np.linspace(0.0, spline.length, n + 1)
     P, O = spline.at(sg)
     q = machine.ik(P, O, q_prev=q0)
     h = sg[1] - sg[0]
-    d1 = np.gradient(q, h, axis=0)
-    d2 = np.gradient(d1, h, axis=0)
-    d3 = np.gradient(d2, h, axis=0)
+    win = int(np.ceil(DERIV_WINDOW_MM / h)) | 1          # odd number of samples
+    if win < 5 or win > len(sg):
+        d1 = np.gradient(q, h, axis=0)
+        d2 = np.gradient(d1, h, axis=0)
+        d3 = np.gradient(d2, h, axis=0)
+        return sg, q, d1, d2, d3
+    d1 = savgol_filter(q, win, 3, deriv=1, delta=h, axis=0, mode="interp")
+    d2 = savgol_filter(q, win, 3, deriv=2, delta=h, axis=0, mode="interp")
+    d3 = savgol_filter(q, win, 3, deriv=3, delta=h, axis=0, mode="interp")
+    # the fit must not hide a real peak of |q'|: keep the larger of fit and difference
+    d1 = np.where(np.abs(d1) >= np.abs(np.gradient(q, h, axis=0)), d1, np.gradient(q, h, axis=0))
     return sg, q, d1, d2, d3
 
 

@@ -58,8 +58,19 @@ def _table(title: str, rows: list[tuple[str, tuple, tuple]], base: tuple, base_o
 
 
 def _final(res) -> tuple:
-    m = res.iterations[-1].metrics
-    return tuple(m[k] for k in METRICS)
+    """The last iteration's metrics; the best one's if the divergence guard stopped the run."""
+    it = res.iterations[res.best_iter] if res.stop.startswith("divergence") else res.iterations[-1]
+    return tuple(it.metrics[k] for k in METRICS)
+
+
+def _stops(res_by_method: dict) -> str:
+    notes = []
+    for method, res in res_by_method.items():
+        if res.stop.startswith("divergence"):
+            notes.append(f"{method}: {res.stop}; the row shows its best iteration, "
+                         f"{res.best_iter}.")
+        notes += [f"{method}: {w}" for w in res.warnings]
+    return ("\n\n" + "\n".join(f"- {n}" for n in notes)) if notes else ""
 
 
 def _first(res) -> tuple:
@@ -84,7 +95,7 @@ def _two_methods(name: str, program: Path, iters: int, out: Path, title: str, cf
     for method in ("tracking", "silc"):
         rows_it = res[method].to_text()
         (out / f"{name}-{method}.txt").write_text(rows_it + "\n")
-    return _table(title, rows, paper["initial"], init)
+    return _table(title, rows, paper["initial"], init) + _stops(res)
 
 
 def table1(out: Path) -> str:
@@ -117,7 +128,7 @@ def table3(out: Path) -> str:
             ("F3000, after 6 sILC iterations", paper["F3000, after 6 sILC iterations"],
              _final(fast))]
     extra = (f"\n\ncncilc, F3000 uncompensated: ε_p MAX {_first(fast)[0]:.3f} µm, "
-             f"RMS {_first(fast)[1]:.3f} µm")
+             f"RMS {_first(fast)[1]:.3f} µm" + _stops({"silc": fast}))
     return _table("Table III: butterfly, F3000 after 6 sILC iterations vs F1500 uncompensated",
                   rows, paper["F1500, uncompensated"], _first(base)) + extra
 

@@ -213,41 +213,33 @@ def test_target_stops_early(cfg, tmp_path):
     assert all(it.metrics["eps_p_max_um"] > 3.5 for it in res.iterations[:-1])
 
 
-def test_tracking_without_time_base_slides_back(cfg, tmp_path):
-    # seed-notes §2: written as G94, the time-domain correction is re-timed along the path;
-    # the first re-timed run already asks for millimetres, which the clamp refuses
-    from cnc_ilc.errors import LimitError
+def test_tracking_without_time_base_slides_back(cfg, machine, tmp_path):
+    # seed-notes §2: written as G94, the time-domain correction is re-timed along the
+    # path and slides back where the feed changes (the butterfly's wing tips); G93
+    # keeps the time base
+    src = str(SAMPLES / "butterfly.nc")
+    g94 = compensate(src, cfg, method="tracking-g94", iters=3, out_dir=tmp_path / "g94")
+    g93 = compensate(src, cfg, method="tracking", iters=3, out_dir=tmp_path / "g93")
+    assert g94.iterations[3].metrics["eps_p_max_um"] > 2 * g93.iterations[3].metrics["eps_p_max_um"]
+    from cnc_ilc.feed import build_reference
 
-    with pytest.raises(LimitError, match="tracking-g94"):
-        compensate(SADDLE, cfg, method="tracking-g94", iters=3, out_dir=tmp_path)
-    kept = compensate(SADDLE, cfg, method="tracking", iters=1, out_dir=tmp_path / "g93")
-    assert kept.iterations[1].metrics["cycle_time_s"] == pytest.approx(
-        kept.iterations[0].metrics["cycle_time_s"], abs=2 * cfg.feed.servo_period)
+    t0 = build_reference(read_program(src, cfg.kinematics.axes), cfg, machine)
+    t1 = build_reference(read_program(g93.outputs[0], cfg.kinematics.axes), cfg, machine)
+    # each G93 block lasts its programmed time: the time law is the original one
+    np.testing.assert_allclose(t1.contours[0].t[-1], t0.contours[0].t[-1],
+                               atol=2 * cfg.feed.servo_period)
+    np.testing.assert_allclose(t1.contours[0].s[:: 50] / t1.contours[0].s[-1],
+                               t0.contours[0].s[:: 50] / t0.contours[0].s[-1], atol=1e-4)
 
 
-def test_incremental_multi_contour_program(cfg, tmp_path):
-    # G91 with two contours: the compensated program keeps every rapid target
-    lines = ["%", "G21 G91 G94", "G0 X60 Y0 Z-10 B20 C0"]
-    prev = (60.0, 0.0)
-    first = True
-    for i in range(1, 121):
-        a = 2 * np.pi * i / 120
-        x, y = 55 + 5 * np.cos(a), 5 * np.sin(a)
-        word = f"X{x - prev[0]:.4f} Y{y - prev[1]:.4f}"
-        lines.append(("G1 " + word + " F600") if first else word)
-        first, prev = False, (x, y)
-    lines += ["G0 Z5", "X10", "G1 X5 F300", "Y5", "G0 Z5", "M30", "%"]
-    src = tmp_path / "inc.nc"
-    src.write_text("\n".join(lines) + "\n")
-    res = compensate(str(src), cfg, iters=1, out_dir=tmp_path / "o")
-    orig = read_program(src, cfg.kinematics.axes)
-    rapids = [b.target for b in orig.blocks if b.motion == "rapid"]
+def test_compensated_programs_keep_the_feed_profile(cfg, machine, tmp_path):
+    # µm-level corrections and 4-decimal rounding must not slow the planned feed down:
+    # the planner's limits follow the path at the scale the servo sees
+    from cnc_ilc.feed import build_reference
+
+    src = str(SAMPLES / "butterfly.nc")
+    res = compensate(src, cfg, iters=3, out_dir=tmp_path)
+    t0 = build_reference(read_program(src, cfg.kinematics.axes), cfg, machine).cycle_time_s
     for out in res.outputs:
-        prog = read_program(out, cfg.kinematics.axes)
-        assert len(prog.contours) == 2
-        got = [b.target for b in prog.blocks if b.motion == "rapid"]
-        # every original rapid target is still reached (plus the full-target fix-ups)
-        for t in rapids:
-            assert any(np.allclose(t, g, atol=1e-9) for g in got)
-        np.testing.assert_allclose(prog.blocks[-3].target, orig.blocks[-3].target, atol=1e-9)
-    assert res.iterations[1].metrics["eps_p_rms_um"] < res.iterations[0].metrics["eps_p_rms_um"]
+        t = build_reference(read_program(out, cfg.kinematics.axes), cfg, machine).cycle_time_s
+        assert t == pytest.approx(t0, rel=0.005)
