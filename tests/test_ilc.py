@@ -243,3 +243,31 @@ def test_compensated_programs_keep_the_feed_profile(cfg, machine, tmp_path):
     for out in res.outputs:
         t = build_reference(read_program(out, cfg.kinematics.axes), cfg, machine).cycle_time_s
         assert t == pytest.approx(t0, rel=0.005)
+
+
+def test_incremental_multi_contour_program(cfg, tmp_path):
+    # G91 with two contours: the compensated program keeps every rapid target
+    lines = ["%", "G21 G91 G94", "G0 X60 Y0 Z-10 B20 C0"]
+    prev = (60.0, 0.0)
+    first = True
+    for i in range(1, 121):
+        a = 2 * np.pi * i / 120
+        x, y = 55 + 5 * np.cos(a), 5 * np.sin(a)
+        word = f"X{x - prev[0]:.4f} Y{y - prev[1]:.4f}"
+        lines.append(("G1 " + word + " F600") if first else word)
+        first, prev = False, (x, y)
+    lines += ["G0 Z5", "X10", "G1 X5 F300", "Y5", "G0 Z5", "M30", "%"]
+    src = tmp_path / "inc.nc"
+    src.write_text("\n".join(lines) + "\n")
+    res = compensate(str(src), cfg, iters=1, out_dir=tmp_path / "o")
+    orig = read_program(src, cfg.kinematics.axes)
+    rapids = [b.target for b in orig.blocks if b.motion == "rapid"]
+    for out in res.outputs:
+        prog = read_program(out, cfg.kinematics.axes)
+        assert len(prog.contours) == 2
+        got = [b.target for b in prog.blocks if b.motion == "rapid"]
+        # every original rapid target is still reached (plus the full-target fix-ups)
+        for t in rapids:
+            assert any(np.allclose(t, g, atol=1e-9) for g in got)
+        np.testing.assert_allclose(prog.blocks[-3].target, orig.blocks[-3].target, atol=1e-9)
+    assert res.iterations[1].metrics["eps_p_rms_um"] < res.iterations[0].metrics["eps_p_rms_um"]
