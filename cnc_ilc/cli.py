@@ -144,19 +144,39 @@ class _Progress:
               help="Write one CSV row per servo sample (columns in the README).")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
               help="Write a PNG of the contour errors against arc length.")
+@click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Measure a real machine's log of this program instead of simulating.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def run(program, config, coords, feed_override, as_json, trace, plot, quiet):
+def run(program, config, coords, feed_override, as_json, trace, plot, log, quiet):
     """Simulate the servo loops on a program and report its contour errors ([L] §II).
+
+    With --log, the axes' positions come from a controller log of a real run
+    (CSV or halsampler text, columns as for `learn`) and nothing is simulated.
 
     \b
     Example:
       cncilc run gcode_samples/saddle.nc --trace saddle.csv --plot saddle.png
+      cncilc run saddle.nc --log machine-run.csv --json
     """
     from .run import run_program
 
     cfg, prog = _load(config, program, coords)
     if feed_override != 100.0:
         prog = prog.with_feed_scale(feed_override / 100.0)
+    if log:
+        from .feed import build_reference
+        from .logs import measure_log
+        from .machine import Machine
+
+        machine = Machine(cfg.kinematics)
+        ref = build_reference(prog, cfg, machine)
+        if not ref.contours:
+            from .errors import GcodeError
+
+            raise GcodeError(program, 0, "no feed move (G01) moves the tool tip: nothing to measure")
+        res = measure_log(prog, ref, ref, log, cfg, machine)
+        _report_run(res, program, trace, plot, as_json)
+        return
     bar = _Progress(0, "simulating", quiet)
     try:
         if bar.bar is not None:
@@ -169,6 +189,10 @@ def run(program, config, coords, feed_override, as_json, trace, plot, quiet):
         res = run_program(prog, cfg, progress=bar)
     finally:
         bar.close()
+    _report_run(res, program, trace, plot, as_json)
+
+
+def _report_run(res, program, trace, plot, as_json) -> None:
     if trace:
         res.to_csv(trace)
     if plot:

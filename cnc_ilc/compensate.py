@@ -19,13 +19,14 @@ import numpy as np
 
 from . import __version__
 from .config import Config
-from .contour import WINDOW_MM, estimate
-from .errors import CncIlcError, TraceError
+from .contour import estimate
+from .errors import CncIlcError
 from .feed import Reference, build_reference
 from .gcode import Program, parse_text, read_program, render_program, write_atomic
 from .ilc import ContourState, contour_texts, update
+from .logs import measure_log
 from .machine import Machine
-from .run import RunResult, measure_contour, run_program, sync_index
+from .run import RunResult, run_program, sync_index
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
 
@@ -255,132 +256,6 @@ def _curve(run: RunResult):
     return s, ep, eo
 
 
-# --------------------------------------------------------------------------- measured logs
-@dataclass
-class Log:
-    """A controller log: time (s) and axis positions (mm and rad), optional reference columns."""
-
-    t: np.ndarray
-    q: np.ndarray
-    q_ref: np.ndarray | None
-    contour: np.ndarray | None
-
-
-def read_log(path: str | Path, cfg: Config) -> Log:
-    """Read a CSV (header row) or whitespace-separated halsampler log.
-
-    Column names come from ``trace`` in the config. A headerless file is read
-    by position: time (or sample number), then the axes in machine order;
-    ``trace.time_scale`` turns its time column into seconds.
-
-    Raises
-    ------
-    TraceError
-        Missing columns, non-numeric or NaN values, non-monotonic time.
-    """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TraceError(f"{p}: cannot read log ({getattr(exc, 'strerror', None) or exc})") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise TraceError(f"{p}: empty log")
-    sep = "," if "," in lines[0] else None
-    first = lines[0].split(sep)
-    try:
-        [float(x) for x in first]
-        header = None
-        body = lines
-    except ValueError:
-        header = [h.strip() for h in first]
-        body = lines[1:]
-    tc = cfg.trace
-    axes = cfg.kinematics.axes
-    if header is None:
-        names = [tc.time, *[c for _, c in tc.columns]]
-        need = len(names)
-    else:
-        names = header
-        need = len(header)
-    rows = []
-    for i, ln in enumerate(body, start=2 if header else 1):
-        parts = ln.split(sep)
-        if len(parts) < need:
-            raise TraceError(f"{p}:{i}: expected {need} columns, found {len(parts)}")
-        try:
-            rows.append([float(x) for x in parts[:need]])
-        except ValueError:
-            raise TraceError(f"{p}:{i}: non-numeric value") from None
-    if len(rows) < 4:
-        raise TraceError(f"{p}: too few samples ({len(rows)})")
-    arr = np.array(rows)
-    col = {n: arr[:, j] for j, n in enumerate(names)}
-    missing = [n for n in [tc.time, *[c for _, c in tc.columns]] if n not in col]
-    if missing:
-        raise TraceError(f"{p}: missing column(s) {', '.join(missing)} "
-                         f"(set trace.columns / trace.time in the config)")
-    ang = math.pi / 180.0 if tc.angle_unit == "deg" else 1.0
-    q = np.column_stack([col[c] * (ang if a in "ABC" else 1.0) for a, c in tc.columns])
-    t = col[tc.time] * tc.time_scale
-    if not np.all(np.isfinite(q)) or not np.all(np.isfinite(t)):
-        k = int(np.argmax(~np.isfinite(np.column_stack([t, q])).all(axis=1)))
-        raise TraceError(f"{p}: NaN or infinite value in sample {k + 1}")
-    if np.any(np.diff(t) <= 0):
-        k = int(np.argmax(np.diff(t) <= 0))
-        raise TraceError(f"{p}: time is not strictly increasing at sample {k + 2} "
-                         f"({t[k]:g} then {t[k + 1]:g} s)")
-    ref_names = [f"{a}_ref_{'deg' if a in 'ABC' else 'mm'}" for a in axes]
-    q_ref = None
-    if all(n in col for n in ref_names):
-        q_ref = np.column_stack([col[n] * (math.pi / 180 if a in "ABC" else 1.0)
-                                 for n, a in zip(ref_names, axes, strict=True)])
-    contour = col["contour"].astype(int) if "contour" in col else None
-    return Log(t, q, q_ref, contour)
-
-
-def align_log(log_t, log_q, log_ref, ref_q: np.ndarray, Ts: float, path: str, k: int):
-    """Resample a log to the servo period and align its start with the reference.
-
-    The shift is found by least squares between the logged reference columns
-    and cncilc's reference when the log has them (exact for cncilc's own
-    traces), else between the logged actual positions and the reference
-    (which leaves a bias of about the axes' lag time; the spatial estimator
-    does not mind). Integer sample shifts are kept exact.
-    """
-    t = log_t - log_t[0]
-    dt = np.diff(t)
-    same_rate = abs(np.median(dt) - Ts) < 1e-9 * max(Ts, 1) and np.allclose(dt, Ts, rtol=1e-6)
-    if same_rate:
-        qg = log_q
-        rg = log_ref
-    else:
-        tg = np.arange(0.0, t[-1] + 1e-12, Ts)
-        qg = np.column_stack([np.interp(tg, t, log_q[:, j]) for j in range(log_q.shape[1])])
-        rg = None if log_ref is None else np.column_stack(
-            [np.interp(tg, t, log_ref[:, j]) for j in range(log_ref.shape[1])])
-    probe = rg if rg is not None else qg
-    K = len(ref_q)
-    if len(probe) < K:
-        raise TraceError(f"{path}: the log ({len(probe) * Ts:.3f} s) does not cover contour {k} "
-                         f"of the program ({K * Ts:.3f} s)")
-    floor = np.array([0.01 if j >= 3 else 1.0 for j in range(ref_q.shape[1])])  # rad, mm
-    # (axes 3 and 4 are the rotary ones of a five-axis machine)
-    scale = np.maximum(np.ptp(ref_q, axis=0), floor)
-    best, best_e = 0, math.inf
-    for sh in range(0, len(probe) - K + 1):
-        e = float(np.mean(((probe[sh:sh + K] - ref_q) / scale) ** 2))
-        if e < best_e - 1e-15:
-            best, best_e = sh, e
-        if sh > 0 and e > 4 * best_e + 1e-6 and sh > best + 50:
-            break
-    q = qg[best:]
-    end_err = np.abs(q[-1] - ref_q[-1]) / scale
-    if np.max(end_err) > 0.01:   # more than 1 % of the axis's travel in the program short
-        raise TraceError(f"{path}: the log ends before the machine reached the end of contour {k}")
-    return q
-
-
 def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, out_path: str,
           method: str | None = None, alpha: float | None = None, coords: str | None = None,
           iteration: int | None = None) -> tuple[str, RunResult]:
@@ -399,21 +274,7 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
     if len(cur_ref.contours) != len(orig_ref.contours):
         raise CncIlcError(f"{current_path}: has {len(cur_ref.contours)} contour(s), the original "
                           f"{len(orig_ref.contours)}")
-    log = read_log(trace_path, cfg)
-    n = len(cur_ref.contours)
-    if n > 1 and log.contour is None:
-        raise TraceError(f"{trace_path}: the program has {n} contours; the log needs a 'contour' "
-                         f"column to tell them apart")
-    runs = []
-    Ts = cfg.feed.servo_period
-    for k, (c, o) in enumerate(zip(cur_ref.contours, orig_ref.contours, strict=True)):
-        sel = np.ones(len(log.t), bool) if log.contour is None else (log.contour == k)
-        if sel.sum() < 4:
-            raise TraceError(f"{trace_path}: no samples for contour {k}")
-        q_act = align_log(log.t[sel], log.q[sel], None if log.q_ref is None else log.q_ref[sel],
-                          c.q, Ts, trace_path, k)
-        runs.append(measure_contour(o, q_act, c.q, machine, WINDOW_MM, ran=c))
-    run = RunResult(current, cfg, orig_ref, runs)
+    run = measure_log(current, cur_ref, orig_ref, trace_path, cfg, machine)
     k = iteration if iteration is not None else _iteration_of(current_path)
     text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k)
     write_atomic(out_path, text, protect=(original_path, current_path, trace_path))

@@ -101,3 +101,17 @@ def test_feed_override_scales_cycle_time(runner):
     a = _run_json(runner, str(SAMPLES / "saddle.nc"))
     b = _run_json(runner, str(SAMPLES / "saddle.nc"), "--feed-override", "50")
     assert b["cycle_time_s"] == pytest.approx(2 * a["cycle_time_s"], rel=0.02)
+
+
+def test_run_log_measures_a_logged_run(runner, tmp_path):
+    # the errors of a logged run equal those cncilc computed when it simulated that run
+    trace = tmp_path / "t.csv"
+    sim = _run_json(runner, str(SAMPLES / "butterfly.nc"), "--trace", str(trace), "--quiet")
+    got = _run_json(runner, str(SAMPLES / "butterfly.nc"), "--log", str(trace))
+    for key in ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad", "samples"):
+        assert got[key] == pytest.approx(sim[key], rel=1e-9, abs=1e-12)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t_s,X_act_mm\n0,1\n0.002,1\n0.004,1\n0.006,1\n")
+    res = runner.invoke(main, ["run", str(SAMPLES / "butterfly.nc"), "--log", str(bad)])
+    assert res.exit_code == 2
+    assert "missing column(s) Y_act_mm" in res.stderr
