@@ -271,3 +271,28 @@ def test_incremental_multi_contour_program(cfg, tmp_path):
             assert any(np.allclose(t, g, atol=1e-9) for g in got)
         np.testing.assert_allclose(prog.blocks[-3].target, orig.blocks[-3].target, atol=1e-9)
     assert res.iterations[1].metrics["eps_p_rms_um"] < res.iterations[0].metrics["eps_p_rms_um"]
+
+
+def test_learn_matches_compensate_on_an_ac_machine(tmp_path):
+    # the same loop on an A-cradle machine (AC table-tilting kinematics)
+    text = (CONFIGS / "bc5.yaml").read_text().replace("type: bc_trt", "type: ac_trt")
+    text = text.replace("\n  B:\n", "\n  A:\n").replace("B: B_act_deg", "A: A_act_deg")
+    cfgp = tmp_path / "ac.yaml"
+    cfgp.write_text(text)
+    runner = CliRunner()
+    prog = tmp_path / "saddle_ac.nc"
+    assert runner.invoke(main, ["sample", "saddle", "-c", str(cfgp), "-o", str(prog)]).exit_code == 0
+    assert " A26.5651 " in prog.read_text()
+    out = tmp_path / "c"
+    res = runner.invoke(main, ["compensate", str(prog), "-c", str(cfgp), "--iters", "1",
+                               "--out-dir", str(out), "--quiet"])
+    assert res.exit_code == 0, res.stderr
+    cur = out / "saddle_ac.iter0.nc"
+    trace = tmp_path / "t.csv"
+    assert runner.invoke(main, ["run", str(cur), "-c", str(cfgp), "--trace", str(trace),
+                                "--quiet"]).exit_code == 0
+    nxt = tmp_path / "next.nc"
+    res = runner.invoke(main, ["learn", str(prog), "-c", str(cfgp), "--current", str(cur),
+                               "--trace", str(trace), "-o", str(nxt)])
+    assert res.exit_code == 0, res.stderr
+    assert nxt.read_text() == (out / "saddle_ac.iter1.nc").read_text()
