@@ -59,6 +59,14 @@ def _echo_json(obj) -> None:
     click.echo(json.dumps(obj, indent=2, sort_keys=False, allow_nan=False))
 
 
+def _emit(result, as_json: bool) -> None:
+    """A result object on stdout: one JSON object, or its text table."""
+    if as_json:
+        _echo_json(result.to_dict())
+    else:
+        click.echo(result.to_text())
+
+
 @main.command()
 @click.argument("name", type=click.Choice(["saddle", "butterfly"]))
 @_config_opt
@@ -107,11 +115,7 @@ def inspect(program, config, coords, as_json):
 
     cfg, prog = _load(config, program, coords)
     ref = build_reference(prog, cfg, Machine(cfg.kinematics))
-    rep = inspect_report(prog, ref, cfg)
-    if as_json:
-        _echo_json(rep.to_dict())
-    else:
-        click.echo(rep.to_text())
+    _emit(inspect_report(prog, ref, cfg), as_json)
 
 
 class _Progress:
@@ -199,10 +203,7 @@ def _report_run(res, program, trace, plot, as_json) -> None:
         from .plot import plot_run
 
         plot_run(res, plot, protect=(program,))
-    if as_json:
-        _echo_json(res.to_dict())
-    else:
-        click.echo(res.to_text())
+    _emit(res, as_json)
 
 
 @main.command()
@@ -253,10 +254,7 @@ def compensate(program, config, coords, iters, method, alpha, out_dir, target_um
 
         plot_curves(res.curves, plot, title=f"{program}: {res.method}, alpha {res.alpha:g}",
                     protect=(program,))
-    if as_json:
-        _echo_json(res.to_dict())
-    else:
-        click.echo(res.to_text())
+    _emit(res, as_json)
 
 
 @main.command()

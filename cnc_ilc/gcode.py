@@ -548,8 +548,12 @@ def _track(b: Block, absolute, metric, inverse, last_f_word):
     return absolute, metric, inverse, last_f_word
 
 
-def write_atomic(path: str | Path, text: str, protect: tuple[str | Path, ...] = ()) -> Path:
-    """Write text to path through a temp file and a rename; refuse to overwrite ``protect``.
+@contextlib.contextmanager
+def atomic_output(path: str | Path, protect: tuple[str | Path, ...] = (), suffix: str = ".tmp"):
+    """Yield a temporary path beside ``path``; on success it is renamed to ``path``.
+
+    Refuses to replace any file in ``protect`` (the inputs), and removes the
+    temporary file if writing fails, so nothing half-written is left.
 
     Raises
     ------
@@ -558,22 +562,31 @@ def write_atomic(path: str | Path, text: str, protect: tuple[str | Path, ...] = 
     """
     p = Path(path)
     for q in protect:
-        try:
+        with contextlib.suppress(OSError):
             if p.exists() and Path(q).exists() and p.resolve() == Path(q).resolve():
                 raise OutputError(f"{p}: refusing to overwrite an input file")
-        except OSError:
-            pass
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=str(p.parent))
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=suffix, dir=str(p.parent))
+        os.close(fd)
     except OSError as exc:
         raise OutputError(f"{p}: cannot write ({exc.strerror})") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
+        yield tmp
         os.replace(tmp, p)
-    except BaseException:
+    finally:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        raise
-    return p
+
+
+def write_atomic(path: str | Path, text: str, protect: tuple[str | Path, ...] = ()) -> Path:
+    """Write text to path through a temp file and a rename; refuse to overwrite ``protect``.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` is one of the protected input files, or cannot be written.
+    """
+    with atomic_output(path, protect) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+    return Path(path)

@@ -208,22 +208,19 @@ def _block_line(program: Program, ref: ContourRef, s: float) -> int:
 
 
 def _check_correction(program, ref: ContourRef, P, O, cfg: Config, what: str):
-    dP = np.linalg.norm(P - ref.P, axis=1) * 1e3
-    cosang = np.clip(np.einsum("ij,ij->i", O, ref.O), -1.0, 1.0)
-    dO = np.arccos(cosang)
+    """Refuse a learned reference whose correction from the original exceeds ilc.total_clamp_*."""
     il = cfg.ilc
-    k = int(np.argmax(dP))
-    if dP[k] > il.total_clamp_um:
-        raise LimitError(
-            f"{program.path}:{_block_line(program, ref, ref.s[k])}: {what} needs a tool-tip "
-            f"correction of {dP[k]:.3f} µm, beyond ilc.total_clamp_um = {il.total_clamp_um:g} µm; "
-            f"nothing written")
-    k = int(np.argmax(dO))
-    if dO[k] > il.total_clamp_o_rad:
-        raise LimitError(
-            f"{program.path}:{_block_line(program, ref, ref.s[k])}: {what} needs a tool-axis "
-            f"correction of {dO[k]:.3e} rad, beyond ilc.total_clamp_o_rad = "
-            f"{il.total_clamp_o_rad:g} rad; nothing written")
+    dP = np.linalg.norm(P - ref.P, axis=1) * 1e3
+    dO = np.arccos(np.clip(np.einsum("ij,ij->i", O, ref.O), -1.0, 1.0))
+    for d, limit, key, name, unit, fmt in (
+            (dP, il.total_clamp_um, "total_clamp_um", "tool-tip", "µm", ".3f"),
+            (dO, il.total_clamp_o_rad, "total_clamp_o_rad", "tool-axis", "rad", ".3e")):
+        k = int(np.argmax(d))
+        if d[k] > limit:
+            raise LimitError(
+                f"{program.path}:{_block_line(program, ref, ref.s[k])}: {what} needs a {name} "
+                f"correction of {d[k]:{fmt}} {unit}, beyond ilc.{key} = {limit:g} {unit}; "
+                f"nothing written")
 
 
 def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: Config, what: str):

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
-from pathlib import Path
-
 import numpy as np
 
 
@@ -19,22 +15,10 @@ def _figure():
 
 
 def _save(fig, path, protect=()):
-    from .errors import OutputError
-    from .gcode import write_atomic  # noqa: F401  (same atomic rule as every output)
+    from .gcode import atomic_output  # the same atomic, input-protecting rule as every output
 
-    p = Path(path)
-    for q in protect:
-        if p.exists() and Path(q).exists() and p.resolve() == Path(q).resolve():
-            raise OutputError(f"{p}: refusing to overwrite an input file")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".png", dir=str(p.parent))
-    os.close(fd)
-    try:
+    with atomic_output(path, protect, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=120, metadata={"Software": None})
-        os.replace(tmp, p)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def plot_curves(curves, path, title="", protect=()):
