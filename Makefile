@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: venv run test lint samples bench reproduce-table1 reproduce-table2 reproduce-table3 reproduce-paper clean
+.PHONY: venv run test lint samples bench reproduce-table1 reproduce-table2 reproduce-table3 reproduce-zhao reproduce-paper clean
 
 venv: $(STAMP)
 
@@ -42,5 +42,9 @@ reproduce-table2: $(STAMP)
 reproduce-table3: $(STAMP)
 	$(BIN)/python -m cnc_ilc.reproduce table3
 
+reproduce-zhao: $(STAMP)
+	$(BIN)/python -m cnc_ilc.reproduce_zhao
+
 reproduce-paper: $(STAMP)
 	$(BIN)/python -m cnc_ilc.reproduce paper
+	$(BIN)/python -m cnc_ilc.reproduce_zhao

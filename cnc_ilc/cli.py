@@ -41,16 +41,38 @@ def main():
 
 _config_opt = click.option("-c", "--config", "config", type=click.Path(dir_okay=False),
                            default=None, help="Machine YAML (default: embedded bc5.yaml).")
+_set_opt = click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE",
+                        help="Override one config value (repeatable), validated as in the YAML; "
+                             "e.g. --set controller.type=pid --set sim.noise.enabled=true.")
+
+
+def _controller_choices() -> list[str]:
+    from .servo.controllers import REGISTRY
+
+    return list(REGISTRY)
+
+
+_controller_opt = click.option("--controller", "controller", type=click.Choice(_controller_choices()),
+                               default=None, help="Servo controller (sets controller.type; default from "
+                                                  "the config).")
+
+
+def _config(config, sets=(), controller=None):
+    from .config import load_config
+
+    sets = tuple(sets) + ((f"controller.type={controller}",) if controller else ())
+    return load_config(config, sets)
+
+
 _coords_opt = click.option("--coords", type=click.Choice(["axis", "tcp"]), default=None,
                            help="Read X Y Z as joints (axis) or as the tool tip (tcp); "
                                 "default from the config.")
 
 
-def _load(config, program_path, coords):
-    from .config import load_config
+def _load(config, program_path, coords, sets=(), controller=None):
     from .gcode import read_program
 
-    cfg = load_config(config)
+    cfg = _config(config, sets, controller)
     prog = read_program(program_path, cfg.kinematics.axes, coords or cfg.coords)
     return cfg, prog
 
@@ -67,29 +89,42 @@ def _emit(result, as_json: bool) -> None:
         click.echo(result.to_text())
 
 
+def _sample_names() -> list[str]:
+    from .samples import SAMPLES
+
+    return list(SAMPLES)
+
+
 @main.command()
-@click.argument("name", type=click.Choice(["saddle", "butterfly"]))
+@click.argument("name", type=click.Choice(_sample_names()))
 @_config_opt
+@_set_opt
 @click.option("--feed", "feed", type=click.FloatRange(min=0, min_open=True), default=None,
-              help="Feed, mm/min (default: 1000 saddle, 1500 butterfly).")
-@click.option("--step", "step", type=click.FloatRange(min=0.001, max=10), default=0.5,
-              show_default=True, help="Chord step between knots, mm.")
+              help="Feed, mm/min (default: saddle 1000, butterfly 1500, guitar and dog bones 1200, "
+                   "circle 2261.9467 = 37.699 mm/s).")
+@click.option("--step", "step", type=click.FloatRange(min=0.001, max=10), default=None,
+              help="Chord step between knots, mm (default: 0.5 saddle and butterfly, 0.1 guitar and "
+                   "dog bones, 0.05 circle).")
+@click.option("--radius", "radius", type=click.FloatRange(min=0.01, max=1000), default=2.0,
+              show_default=True, help="Circle radius, mm (circle only).")
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
               help="Output file (default: stdout).")
-def sample(name, config, feed, step, output):
-    """Write a sample path of seed-notes §7 as an axis-coordinate G01 program.
+def sample(name, config, sets, feed, step, radius, output):
+    """Write a sample path as an axis-coordinate G01 program.
+
+    saddle and butterfly are [L]'s five-axis paths (seed-notes §7); guitar,
+    dogbone, dogbone3d and circle are [Z]'s micro-mill paths (README).
 
     \b
     Example:
       cncilc sample butterfly --feed 1500 -o gcode_samples/butterfly.nc
+      cncilc sample guitar -c configs/micromill.yaml --feed 1800 -o guitar.nc
     """
-    from .config import load_config
     from .gcode import write_atomic
     from .samples import sample_program
 
-    cfg = load_config(config)
-    feed = feed or (1000.0 if name == "saddle" else 1500.0)
-    text = sample_program(name, cfg, feed, step)
+    cfg = _config(config, sets)
+    text = sample_program(name, cfg, feed, step, radius)
     if output:
         write_atomic(output, text)
     else:
@@ -99,9 +134,10 @@ def sample(name, config, feed, step, output):
 @main.command()
 @click.argument("program", type=click.Path(exists=True, dir_okay=False))
 @_config_opt
+@_set_opt
 @_coords_opt
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def inspect(program, config, coords, as_json):
+def inspect(program, config, sets, coords, as_json):
     """Read a program, map it through the kinematics, and summarise its reference motion.
 
     \b
@@ -113,7 +149,7 @@ def inspect(program, config, coords, as_json):
     from .machine import Machine
     from .report import inspect_report
 
-    cfg, prog = _load(config, program, coords)
+    cfg, prog = _load(config, program, coords, sets)
     ref = build_reference(prog, cfg, Machine(cfg.kinematics))
     _emit(inspect_report(prog, ref, cfg), as_json)
 
@@ -140,6 +176,8 @@ class _Progress:
 @main.command()
 @click.argument("program", type=click.Path(exists=True, dir_okay=False))
 @_config_opt
+@_set_opt
+@_controller_opt
 @_coords_opt
 @click.option("--feed-override", "feed_override", type=click.FloatRange(1, 1000), default=100.0,
               show_default=True, help="Feed override, percent of every programmed F.")
@@ -151,7 +189,7 @@ class _Progress:
 @click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Measure a real machine's log of this program instead of simulating.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def run(program, config, coords, feed_override, as_json, trace, plot, log, quiet):
+def run(program, config, sets, controller, coords, feed_override, as_json, trace, plot, log, quiet):
     """Simulate the servo loops on a program and report its contour errors ([L] §II).
 
     With --log, the axes' positions come from a controller log of a real run
@@ -164,7 +202,7 @@ def run(program, config, coords, feed_override, as_json, trace, plot, log, quiet
     """
     from .run import run_program
 
-    cfg, prog = _load(config, program, coords)
+    cfg, prog = _load(config, program, coords, sets, controller)
     if feed_override != 100.0:
         prog = prog.with_feed_scale(feed_override / 100.0)
     if log:
@@ -209,6 +247,8 @@ def _report_run(res, program, trace, plot, as_json) -> None:
 @main.command()
 @click.argument("program", type=click.Path(exists=True, dir_okay=False))
 @_config_opt
+@_set_opt
+@_controller_opt
 @_coords_opt
 @click.option("--iters", type=click.IntRange(0, 100), default=None,
               help="Learning iterations after the first run (default: ilc.iters, 7 in bc5.yaml).")
@@ -225,8 +265,8 @@ def _report_run(res, program, trace, plot, as_json) -> None:
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
               help="PNG of the contour errors of every iteration against arc length.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def compensate(program, config, coords, iters, method, alpha, out_dir, target_um, as_json, plot,
-               quiet):
+def compensate(program, config, sets, controller, coords, iters, method, alpha, out_dir, target_um,
+               as_json, plot, quiet):
     """Learn a compensated program by sILC and write one G-code program per iteration.
 
     Iteration K simulates the program of iteration K-1 (iteration 0: the
@@ -239,9 +279,8 @@ def compensate(program, config, coords, iters, method, alpha, out_dir, target_um
       cncilc compensate gcode_samples/butterfly.nc --method tracking --iters 6
     """
     from .compensate import compensate as run_compensate
-    from .config import load_config
 
-    cfg = load_config(config)
+    cfg = _config(config, sets, controller)
     n = (cfg.ilc.iters if iters is None else iters) + 1
     bar = _Progress(n, "learning", quiet)
     try:
@@ -264,13 +303,14 @@ def compensate(program, config, coords, iters, method, alpha, out_dir, target_um
 @click.option("--trace", "trace", type=click.Path(exists=True, dir_okay=False), required=True,
               help="The controller's log of that run (CSV or halsampler text).")
 @_config_opt
+@_set_opt
 @_coords_opt
 @click.option("--method", type=click.Choice(["silc", "tracking", "tracking-g94"]), default=None)
 @click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None)
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
               help="The next program (iteration K+1).")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's metrics as JSON.")
-def learn(original, current, trace, config, coords, method, alpha, output, as_json):
+def learn(original, current, trace, config, sets, coords, method, alpha, output, as_json):
     """One learning iteration from a real machine's log: measure it, write the next program.
 
     The log's columns are named in the config (trace.columns, trace.time);
@@ -281,9 +321,8 @@ def learn(original, current, trace, config, coords, method, alpha, output, as_js
       cncilc learn saddle.nc --current saddle.iter2.nc --trace run3.csv -o saddle.iter3.nc
     """
     from .compensate import learn as run_learn
-    from .config import load_config
 
-    cfg = load_config(config)
+    cfg = _config(config, sets)
     _, run = run_learn(original, current, trace, cfg, output, method=method, alpha=alpha,
                        coords=coords)
     if as_json:

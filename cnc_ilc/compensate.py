@@ -57,6 +57,8 @@ def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
         f"cncilc {__version__}: compensated program, iteration {k}, method {method}, alpha {alpha:g}",
         f"source: {source}",
         f"config: {cfg.source} sha256 {cfg.sha256}",
+        *([f"config overrides: {' '.join(cfg.overrides)}"] if cfg.overrides else []),
+        f"controller: {cfg.controller.type}",
         f"learned from the run of iteration {k}: eps_p MAX {metrics['eps_p_max_um']:.4f} um, "
         f"RMS {metrics['eps_p_rms_um']:.4f} um; eps_o MAX {metrics['eps_o_max_rad']:.4e} rad, "
         f"RMS {metrics['eps_o_rms_rad']:.4e} rad",

@@ -10,6 +10,7 @@ in the package, so that ``load_config(None)`` works without any file.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 from dataclasses import dataclass, field
@@ -139,12 +140,12 @@ class LuGre:
     vs: float = 1.0      # Stribeck velocity v0
     sigma0: float = 0.0  # bristle stiffness, force per mm (or per rad)
     sigma1: float = 0.0  # bristle damping, force per mm/s (or per rad/s)
-    a3: float = 0.0      # asymmetric term of [Z] eq 38: F −= sat(v) a3
+    a3: float = 0.0      # asymmetric term of [Z] eq 37–38: raises |F| by a3 for v < 0 only
 
 
 @dataclass(frozen=True)
 class Ripple:
-    """Linear-motor force ripple, [Z] eq 16–17: F = Σ (a_n u + b_n) sin(n x / p + q_n)."""
+    """Linear-motor force ripple, [Z] eq 16–17: F = Σ (a_n u + b_n) sin(2π n x / p + q_n), p in mm."""
 
     pitch_mm: float = 1.0
     harmonics: tuple[tuple[float, float, float, float], ...] = ()  # (n, a_n, b_n, q_n)
@@ -231,16 +232,39 @@ class FeedCfg:
 
 
 @dataclass(frozen=True)
+class StepDisturbance:
+    """A force step on one axis's drive, from ``start_s`` to ``end_s`` after the contour start.
+
+    ``force`` is in the axis's force unit (N, N·m or V) and adds to the drive force.
+    """
+
+    axis: str
+    start_s: float
+    end_s: float
+    force: float
+
+
+@dataclass(frozen=True)
 class SimCfg:
     """Servo-simulation options."""
 
     substep: float            # s, drive/plant integration step
-    settle_tol: float         # mm (rad for rotary) position error to call an axis settled
+    settle_tol: float         # mm; ×0.01 rad/mm on rotary axes, at least two encoder counts
     settle_max: float         # s, longest run-out after the last reference sample
     noise: bool
     noise_std_mm: float
     noise_std_rad: float
     seed: int
+    disturbances: tuple[StepDisturbance, ...] = ()
+
+
+@dataclass(frozen=True)
+class ControllerCfg:
+    """The servo controller: ``type`` (a name of :data:`cnc_ilc.servo.controllers.REGISTRY`) and the
+    validated settings of that type's sub-section (frozen; None for ``cascade``)."""
+
+    type: str
+    settings: Any = None
 
 
 @dataclass(frozen=True)
@@ -285,7 +309,9 @@ class Config:
     ilc: IlcCfg
     trace: TraceCfg
     source: str               # file path or "<embedded bc5.yaml>"
-    sha256: str               # of the YAML text
+    sha256: str               # of the YAML text (after any --set overrides)
+    controller: ControllerCfg = ControllerCfg("cascade")
+    overrides: tuple[str, ...] = ()   # the KEY.PATH=VALUE overrides applied to the file
 
     def axis(self, name: str) -> Axis:
         for a in self.axes:
@@ -297,8 +323,9 @@ class Config:
     def axis_names(self) -> tuple[str, ...]:
         return tuple(a.name for a in self.axes)
 
-    def __repr__(self) -> str:  # reproducible: names the file and its hash
-        return f"Config(source={self.source!r}, sha256={self.sha256[:12]}…)"
+    def __repr__(self) -> str:  # reproducible: names the file, the overrides and the hash
+        sets = "".join(f", set={o!r}" for o in self.overrides)
+        return f"Config(source={self.source!r}{sets}, sha256={self.sha256[:12]}…)"
 
 
 # --------------------------------------------------------------------------- parsing
@@ -418,6 +445,7 @@ def parse_config(text: str, source: str) -> Config:
         seed=nz.num("seed", 0, lo=0, hi=2**32 - 1, integer=True),
     )
     nz.done()
+    sim = dataclasses.replace(sim, disturbances=_disturbances(sm.raw("disturbances", []), kin.axes))
     sm.done()
     if sim.substep > feed.servo_period:
         raise ConfigError(
@@ -456,12 +484,97 @@ def parse_config(text: str, source: str) -> Config:
         angle_unit=tr.choice("angle_unit", ("deg", "rad"), "deg"),
     )
     tr.done()
+    controller_sec = root.sub("controller")
     root.done()
-    return Config(
+    cfg = Config(
         name=name, kinematics=kin, axes=tuple(axes), coords=coords, decimals=decimals, feed=feed,
         sim=sim, ilc=ilc, trace=trace, source=source,
         sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
     )
+    return dataclasses.replace(cfg, controller=_controller(controller_sec, cfg))
+
+
+def _disturbances(raw, axes) -> tuple[StepDisturbance, ...]:
+    """``sim.disturbances: [{axis, start_s, end_s, force}]``."""
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        raise ConfigError("sim.disturbances: expected a list of {axis, start_s, end_s, force}")
+    out = []
+    for i, row in enumerate(raw):
+        sec = _Section(row, f"sim.disturbances[{i}]")
+        d = StepDisturbance(axis=sec.choice("axis", axes), start_s=sec.num("start_s", lo=0),
+                            end_s=sec.num("end_s", lo=0), force=sec.num("force", lo=-1e9, hi=1e9))
+        sec.done()
+        if d.end_s <= d.start_s:
+            raise ConfigError(f"sim.disturbances[{i}].end_s: {d.end_s:g} must be after start_s = {d.start_s:g}")
+        out.append(d)
+    return tuple(out)
+
+
+def _controller(sec: _Section, cfg: Config) -> ControllerCfg:
+    """``controller: {type, <type>: {...}}``: every sub-section present is validated by its
+    controller; the chosen type's must be complete and fit the machine."""
+    from .servo.controllers import REGISTRY
+
+    kind = sec.choice("type", tuple(REGISTRY), "cascade")
+    ctl = REGISTRY[kind]
+    if ctl.kinematics and cfg.kinematics.type not in ctl.kinematics:
+        raise ConfigError(f"controller.type: {kind} {ctl.needs}; this config's kinematics.type is "
+                          f"{cfg.kinematics.type}")
+    settings = {}
+    for name, ctl in REGISTRY.items():
+        if name in sec.data or name == kind:
+            settings[name] = ctl.parse(sec.sub(name), cfg.kinematics.axes)
+    sec.done()
+    REGISTRY[kind].check(settings[kind], cfg)
+    return ControllerCfg(kind, settings[kind])
+
+
+# --------------------------------------------------------------------------- overrides
+def apply_overrides(text: str, overrides: tuple[str, ...] | list[str], source: str) -> str:
+    """The YAML text with ``KEY.PATH=VALUE`` overrides applied (values read as YAML).
+
+    A key path that does not exist is created, so that validation reports it
+    as the YAML would (unknown key, allowed range).
+    """
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text                # parse_config reports it
+    if data is None:
+        data = {}
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not part for part in key.split(".")):
+            raise ConfigError(f"--set {item!r}: expected KEY.PATH=VALUE")
+        node = data
+        parts = key.split(".")
+        for depth, part in enumerate(parts[:-1]):
+            nxt = node.get(part) if isinstance(node, dict) else None
+            if nxt is None:
+                nxt = {}
+                node[part] = nxt
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"--set {key}: {'.'.join(parts[:depth + 1])} is not a mapping")
+            node = nxt
+        node[parts[-1]] = _yaml_value(value)
+    return yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+
+
+def _yaml_value(value: str):
+    """A --set value as YAML reads it, with numbers such as ``1e5`` read as numbers."""
+    try:
+        v = yaml.safe_load(value)
+    except yaml.YAMLError:
+        return value
+    if isinstance(v, str):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    return v
 
 
 def default_config_text() -> str:
@@ -469,8 +582,15 @@ def default_config_text() -> str:
     return resources.files("cnc_ilc").joinpath("data/bc5.yaml").read_text(encoding="utf-8")
 
 
-def load_config(path: str | Path | None = None) -> Config:
+def load_config(path: str | Path | None = None, overrides: tuple[str, ...] | list[str] = ()) -> Config:
     """Load and validate a config file; ``None`` gives the embedded ``bc5.yaml``.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+    overrides : sequence of str
+        ``KEY.PATH=VALUE`` items (the CLI's ``--set``), applied before validation;
+        the config's sha256 is then that of the resulting YAML text.
 
     Raises
     ------
@@ -478,10 +598,16 @@ def load_config(path: str | Path | None = None) -> Config:
         If the file cannot be read or does not validate.
     """
     if path is None:
-        return parse_config(default_config_text(), "<embedded bc5.yaml>")
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read config ({exc.strerror})") from None
-    return parse_config(text, str(p))
+        text, source = default_config_text(), "<embedded bc5.yaml>"
+    else:
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"{p}: cannot read config ({exc.strerror})") from None
+        source = str(p)
+    overrides = tuple(overrides)
+    if overrides:
+        text = apply_overrides(text, overrides, source)
+    cfg = parse_config(text, source)
+    return dataclasses.replace(cfg, overrides=overrides) if overrides else cfg

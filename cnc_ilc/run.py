@@ -17,7 +17,7 @@ from .contour import WINDOW_MM, ContourErrors, estimate
 from .feed import ContourRef, Reference, build_reference
 from .gcode import Program, write_atomic
 from .machine import Machine
-from .servo import simulate
+from .servo import frenet_frames, simulate
 
 
 @dataclass
@@ -37,6 +37,8 @@ class ContourRun:
     Pa, Oa : ndarray (K2, 3) — actual tool tip (mm) and axis.
     err : ContourErrors — for every row.
     n_des : int — number of desired samples (rows that count in the metrics).
+    saturated : ndarray (K2,) of bool, optional — servo periods with a drive at its limit.
+    frame_cost : ndarray (K2,), optional — the controller's moving-frame cost ([Z] eq 96).
     """
 
     ref: ContourRef
@@ -50,6 +52,8 @@ class ContourRun:
     Oa: np.ndarray
     err: ContourErrors
     n_des: int
+    saturated: np.ndarray | None = None
+    frame_cost: np.ndarray | None = None
 
 
 @dataclass
@@ -68,6 +72,27 @@ class RunResult:
         return np.concatenate([getattr(c.err, name)[:c.n_des] for c in self.contours])
 
     @property
+    def planar(self) -> bool:
+        """True when every desired tool tip lies in one plane z = const (a contour in XY)."""
+        z = np.concatenate([c.Pd[:c.n_des, 2] for c in self.contours])
+        return bool(np.ptp(z) < 1e-6)
+
+    def signed_eps_p(self) -> np.ndarray:
+        """ε_p (N,) mm with a sign on planar paths: positive where the actual path lies to the
+        left of travel, seen from +Z; unsigned elsewhere."""
+        ep = self._cat("eps_p")
+        if not self.planar:
+            return ep
+        out = []
+        for c in self.contours:
+            Pd = c.Pd[:c.n_des]
+            t = np.gradient(Pd, axis=0) if len(Pd) > 1 else np.zeros_like(Pd)
+            left = np.column_stack([-t[:, 1], t[:, 0]])
+            d = (c.err.Pc[:c.n_des] - Pd)[:, :2]
+            out.append(np.where(np.sum(d * left, axis=1) < 0.0, -1.0, 1.0))
+        return ep * np.concatenate(out)
+
+    @property
     def metrics(self) -> dict:
         """The four metrics of [L] (ε_p in µm, ε_o in rad), axis tracking maxima, cycle time."""
         ep = self._cat("eps_p") * 1e3
@@ -77,15 +102,25 @@ class RunResult:
             sc = 180.0 / math.pi if a.rotary else 1.0
             m = max(float(np.abs(c.q_ref[:, j] - c.q_act[:, j]).max()) for c in self.contours)
             track[a.name] = m * sc
-        return {
+        signed = self.signed_eps_p() * 1e3
+        out = {
             "eps_p_max_um": float(ep.max()),
             "eps_p_rms_um": float(np.sqrt(np.mean(ep**2))),
             "eps_o_max_rad": float(eo.max()),
             "eps_o_rms_rad": float(np.sqrt(np.mean(eo**2))),
+            "eps_p_mean_um": float(np.mean(signed)),
+            "eps_p_std_um": float(np.std(signed)),
+            "saturated_samples": int(sum(int(np.count_nonzero(c.saturated)) for c in self.contours
+                                         if c.saturated is not None)),
             "tracking_max": track,
             "cycle_time_s": self.reference.cycle_time_s,
             "samples": len(ep),
+            "controller": self.cfg.controller.type,
         }
+        costs = [c.frame_cost for c in self.contours if c.frame_cost is not None]
+        if costs:
+            out["frame_cost_max"] = float(max(np.max(fc) for fc in costs))
+        return out
 
     def to_dict(self) -> dict:
         d = {"program": self.program.path, **self.metrics,
@@ -103,6 +138,10 @@ class RunResult:
             "               MAX          RMS",
             f"eps_p [um]  {m['eps_p_max_um']:9.3f}    {m['eps_p_rms_um']:9.3f}",
             f"eps_o [rad] {m['eps_o_max_rad']:9.3e}    {m['eps_o_rms_rad']:9.3e}",
+            f"eps_p mean {m['eps_p_mean_um']:.3f} um, std {m['eps_p_std_um']:.3f} um"
+            f"{' (signed: + left of travel)' if self.planar else ''}",
+            f"controller {m['controller']}; servo periods with a saturated drive: {m['saturated_samples']}"
+            + (f"; frame cost max {m['frame_cost_max']:.3e}" if "frame_cost_max" in m else ""),
             "",
             "max tracking error: " + "  ".join(
                 f"{a} {v:.4f} {'deg' if a in 'ABC' else 'mm'}" for a, v in m["tracking_max"].items()),
@@ -191,6 +230,16 @@ def measure_contour(ref: ContourRef, q_act: np.ndarray, q_ref: np.ndarray, machi
     return ContourRun(ref, t, s, Pd, Od, q_ref, q_act, Pa, Oa, err, K)
 
 
+def contour_frames(c: ContourRef, cfg: Config) -> np.ndarray | None:
+    """The Frenet frames (K, 9) of a contour's tool-tip spline at its samples, in workpiece frame
+    (three-axis machines, whose contouring controllers use them; None otherwise)."""
+    if cfg.kinematics.five_axis:
+        return None
+    sp = c.spline
+    u = np.clip(sp.u_of_s(np.clip(c.s, 0.0, sp.length)), 0.0, sp.u_knots[-1])
+    return frenet_frames(sp.pos.derivative(1)(u), sp.pos.derivative(2)(u))
+
+
 def run_program(program: Program, cfg: Config, machine: Machine | None = None,
                 progress=None, original: Reference | None = None,
                 ref: Reference | None = None) -> RunResult:
@@ -227,10 +276,13 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     steps = 0
     warnings = list(ref.warnings)
     for k, (c, d) in enumerate(zip(ref.contours, desired.contours, strict=False)):
-        sim = simulate(c.q, cfg, progress=progress, rng_offset=k)
+        sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg))
         steps += sim.steps
         if not sim.settled:
             warnings.append(f"contour {k}: axes did not settle within {cfg.sim.settle_max:g} s")
-        runs.append(measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c))
+        run = measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
+        run.saturated = sim.saturated
+        run.frame_cost = sim.frame_cost
+        runs.append(run)
     return RunResult(program, cfg, desired, runs, steps, warnings)
 

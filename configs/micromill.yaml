@@ -15,15 +15,20 @@ decimals: 4
 
 feed:
   default_feed_mm_min: 1200
-  servo_period_s: 0.001       # LabVIEW real-time loop; not given in [Z], 1 kHz assumed
+  # [Z] states no control rate. Table 2 implies 2 ms for the identification
+  # (zhao-spec §1.2), but the DSMCC reaching law with q_n = 400 needs
+  # Ts < 2.5 ms (0 < 1 - q Ts < 1) and reads Q = diag(0.8, 0.6) at 1 ms
+  # (zhao-spec §2.3), and the PID's derivative loop b kd Ts = 0.5 is well
+  # damped at 1 ms but not at 2 ms (1.0): the controllers run at 1 kHz.
+  servo_period_s: 0.001
   rapid_feed_mm_min: 3000
 
 axes:
   X:
     travel_mm: [-50, 50]
     vmax_mm_s: 100
-    amax_mm_s2: 2000
-    jmax_mm_s3: 50000
+    amax_mm_s2: 2000          # b x 10 V = 2002 mm/s^2 on X; [Z]'s eq 85 circle needs 710 mm/s^2
+    jmax_mm_s3: 500000        # and 13400 mm/s^3 at full speed (the planner keeps a margin)
     force_unit: V
     # The PID baseline of [Z] ch. 3 (kp 600, kd 2.5, ki 50) as a cascade:
     # kp = Kv * vel_kp, kd = vel_kp, ki = kp / vel_ti_s.
@@ -51,8 +56,8 @@ axes:
   Y:
     travel_mm: [-50, 50]
     vmax_mm_s: 100
-    amax_mm_s2: 2000
-    jmax_mm_s3: 50000
+    amax_mm_s2: 2000          # b x 10 V = 2002 mm/s^2 on X; [Z]'s eq 85 circle needs 710 mm/s^2
+    jmax_mm_s3: 500000        # and 13400 mm/s^3 at full speed (the planner keeps a margin)
     force_unit: V
     kv_1_s: 250               # PID baseline of [Z] ch. 3: kp 400, kd 1.6, ki 40
     kff: 1.0
@@ -81,9 +86,40 @@ axes:
     vel_ti_s: 10.0
     inertia: 0.0029219        # 1/342.24: the identified b of [Z] Table 2, assumed for Z
     viscous: 0.005
-    force_max: 10.0
+    force_max: 5.0            # V: [Z] ch. 4 limits Z to "5A" at kd = 1 A/V
     encoder_res_mm: 0.00009   # 0.09 um ([Z] ch. 2)
     lugre: {fc: 0.16, fs: 0.19, vs: 2.0, sigma0: 100.0, sigma1: 0.5, a3: 0.0066}
+
+# The servo controller ([Z] ch. 3-4). `type` picks one; each sub-section holds
+# that controller's settings (cncilc run --controller TYPE, or --set).
+controller:
+  type: pid
+  pid:                        # [Z] §3.4 (zhao-spec §2.1), V/mm, V/(mm/s), V/(mm s)
+    X: {kp: 600, kd: 2.5, ki: 50}
+    Y: {kp: 400, kd: 1.6, ki: 40}
+    Z: {kp: 600, kd: 2.5, ki: 50}   # not given in [Z]: the X gains, chosen
+  dsmcc:                      # [Z] §3.4 gains, (tangent, normal)
+    b: [200.2, 341.7]         # the controller's model b_x, b_y, mm/(V s^2)
+    c1p: [0.8, 0.6]
+    q_1_s: [200, 400]
+    eta: [0, 3]
+    switch_cutoff_hz: 100     # "first order low pass filter": cutoff not given, chosen
+    # eq 81-83 bounds on the disturbance, V along t and n: not reported in
+    # [Z]; chosen to cover the friction a0 + a1 = 0.35 V of Table 3 plus the
+    # 1.05 A = 3.0 V step [Z] tests the controller against (circle case C)
+    d_lower: [-3.5, -3.5]
+    d_upper: [3.5, 3.5]
+    z: {kp: 600, kd: 2.5, ki: 50}   # Z runs the PID law (chosen, as for pid)
+  task_frame:                 # [Z] ch. 4, Table 7 gains (tangent, normal, binormal)
+    frame: optimal            # frenet | optimal
+    error: substitute         # linear | substitute
+    inner: ismc               # none | ismc
+    kp_1_s2: [10000, 150000, 150000]
+    kd_1_s: [100, 500, 500]
+    b: [200.2, 341.7, 342.24] # b_z not given: the identified b of Table 2, chosen
+    c_1_s: [1.0, 1.71, 1.71]  # not given: b times the viscous 0.005 V/(mm/s), chosen
+    v_min_mm_s: 0.5
+    ismc: {g_1_s: 200, gi_1_s: 200, gs_mm_s3: 1000}   # not given in [Z]: chosen (README)
 
 sim:
   substep_s: 0.0001
