@@ -46,6 +46,8 @@ Y_MASS_KG = 20.0
 PAYLOAD_KG = 4.0
 #: Case C ([Z] §3.4.4, zhao-spec §3): 1.05 A on X's current loop from 0.083 to 0.75 s = 3.0 V at 0.35 A/V
 STEP_X = "sim.disturbances=[{axis: X, start_s: 0.083, end_s: 0.75, force: 3.0}]"
+#: DSMCC's eq 81–83 bound widened to cover case C's step (the config's default covers friction only)
+WIDE_BOUND = ("controller.dsmcc.d_lower=[-3.5, -3.5]", "controller.dsmcc.d_upper=[3.5, 3.5]")
 
 CH4 = (("Frenet frame, linear error, no inner loop", ("frenet", "linear", "none")),
        ("optimal frame, linear error, no inner loop", ("optimal", "linear", "none")),
@@ -128,12 +130,15 @@ def circle(out: Path) -> str:
             "|---|---|---|---|---|---|"]
     for case, (what, sets) in cases.items():
         runs = {}
-        for ctl in ("pid", "dsmcc"):
-            res = run_case("circle", None, (*sets, f"controller.type={ctl}"))
-            runs[ctl] = res
+        ctls = [("pid", "pid", ()), ("dsmcc", "dsmcc", ())]
+        if case == "C":
+            ctls.append(("dsmcc", "dsmcc, bound ±3.5 V", WIDE_BOUND))
+        for ctl, label, extra in ctls:
+            res = run_case("circle", None, (*sets, f"controller.type={ctl}", *extra))
+            runs[label] = res
             m = res.metrics
             z = CIRCLE[(case, ctl)]
-            rows.append(f"| {case}: {what} | {ctl} | {_cell(z[0], m['eps_p_max_um'])} | "
+            rows.append(f"| {case}: {what} | {label} | {_cell(z[0], m['eps_p_max_um'])} | "
                         f"{_cell(z[1], m['eps_p_std_um'])} | {_cell(z[2], m['eps_p_mean_um'])} | "
                         f"{m['saturated_samples']} |")
         _plot(runs, out / f"zhao-circle-{case}.png", f"circle, case {case}: {what}")
@@ -163,15 +168,15 @@ def silc_on_dsmcc(out: Path, iters: int = 6) -> str:
     cfg0 = load_config(MICROMILL)
     prog = out / "zhao-programs" / "guitar_f1800.nc"
     write_atomic(prog, sample_program("guitar", cfg0, 1800.0))
-    rows = ["| controller | iteration 0 max µm | last max µm | last RMS µm | best iteration |",
-            "|---|---|---|---|---|"]
+    rows = ["| controller | iteration 0 max µm | last max µm | iteration 0 RMS µm | last RMS µm | best iteration |",
+            "|---|---|---|---|---|---|"]
     for ctl in ("pid", "dsmcc"):
         cfg = load_config(MICROMILL, (f"controller.type={ctl}",))
         res = compensate(str(prog), cfg, method="silc", iters=iters, out_dir=out / "zhao-programs" / ctl)
         first = res.iterations[0].metrics
         last = res.iterations[-1].metrics
         rows.append(f"| sILC over {ctl} | {first['eps_p_max_um']:.3f} | {last['eps_p_max_um']:.3f} | "
-                    f"{last['eps_p_rms_um']:.3f} | {res.best_iter} |")
+                    f"{first['eps_p_rms_um']:.3f} | {last['eps_p_rms_um']:.3f} | {res.best_iter} |")
     return "\n".join([f"### sILC on top of the controllers: guitar F1800, {iters} iterations, α = 0.5", "",
                       *rows])
 

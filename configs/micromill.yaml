@@ -11,7 +11,7 @@ kinematics:
   type: xyz
 
 coords: axis
-decimals: 4
+decimals: 5                   # 10 nm: a sub-micrometre machine (0.02 um encoder)
 
 feed:
   default_feed_mm_min: 1200
@@ -105,10 +105,11 @@ controller:
     eta: [0, 3]
     switch_cutoff_hz: 100     # "first order low pass filter": cutoff not given, chosen
     # eq 81-83 bounds on the disturbance, V along t and n: not reported in
-    # [Z]; chosen to cover the friction a0 + a1 = 0.35 V of Table 3 plus the
-    # 1.05 A = 3.0 V step [Z] tests the controller against (circle case C)
-    d_lower: [-3.5, -3.5]
-    d_upper: [3.5, 3.5]
+    # [Z]; chosen to cover the friction a0 + a1 = 0.35 V of Table 3, rounded
+    # up (make reproduce-zhao also runs circle case C with a bound widened to
+    # 3.5 V, to cover that case's 3.0 V step)
+    d_lower: [-0.4, -0.4]
+    d_upper: [0.4, 0.4]
     z: {kp: 600, kd: 2.5, ki: 50}   # Z runs the PID law (chosen, as for pid)
   task_frame:                 # [Z] ch. 4, Table 7 gains (tangent, normal, binormal)
     frame: optimal            # frenet | optimal
@@ -131,3 +132,4 @@ ilc:
   iters: 6
   alpha: 0.5
   q_filter_cutoff_mm: 0.5
+  reduce_tol_um: 0.01         # knots kept to 10 nm of the learned path (errors here are sub-um)
