@@ -27,7 +27,7 @@ _B1 = types.boolean[::1]
 
 
 @numba.njit(types.void(STEP_TYPE, types.int64, types.int64, _F3, _F2, _F2, _F3, _F3, _F2, _F2, _F1, _F1,
-                       _F2, types.int64, types.float64, _F2, _F2, _B1), cache=True)
+                       _F2, types.int64, types.float64, _F2, _F2, _B1), cache=True, error_model="numpy")
 def run_periods(step, k0, k1, ref, geo, par, rip, dist, steps, pstate, cpar, cstate, noise, n_sub, Ts,
                 out, cmd_out, sat_out):  # pragma: no cover - compiled
     """Advance controller and plant through servo periods k0 … k1−1 (rows of ref, geo, noise, out)."""

@@ -101,7 +101,7 @@ def step_force(steps, i, t):  # pragma: no cover - compiled
     return d
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def advance_axis(i, cmd, t, par, rip, dist, steps, state, n_sub, h):  # pragma: no cover - compiled
     """Advance axis i through one servo period under drive command cmd; True if the drive saturated."""
     kp = par[i, 0]
