@@ -30,8 +30,9 @@ axes:
     amax_mm_s2: 2000          # b x 10 V = 2002 mm/s^2 on X; [Z]'s eq 85 circle needs 710 mm/s^2
     jmax_mm_s3: 500000        # and 13400 mm/s^3 at full speed (the planner keeps a margin)
     force_unit: V
-    # The PID baseline of [Z] ch. 3 (kp 600, kd 2.5, ki 50) as a cascade:
-    # kp = Kv * vel_kp, kd = vel_kp, ki = kp / vel_ti_s.
+    # For controller.type: cascade, [Z]'s PID baseline (kp 600, kd 2.5, ki 50)
+    # as a cascade: kp = Kv * vel_kp, kd = vel_kp, ki = kp / vel_ti_s. The
+    # other controllers take their gains from the controller section below.
     kv_1_s: 240
     kff: 1.0
     vel_kp: 2.5               # V/(mm/s)
