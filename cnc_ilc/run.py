@@ -232,8 +232,10 @@ def measure_contour(ref: ContourRef, q_act: np.ndarray, q_ref: np.ndarray, machi
 
 def contour_frames(c: ContourRef, cfg: Config) -> np.ndarray | None:
     """The Frenet frames (K, 9) of a contour's tool-tip spline at its samples, in workpiece frame
-    (three-axis machines, whose contouring controllers use them; None otherwise)."""
-    if cfg.kinematics.five_axis:
+    (for the contouring controllers that use them; None otherwise)."""
+    from .servo import REGISTRY
+
+    if cfg.kinematics.five_axis or not REGISTRY[cfg.controller.type].kinematics:
         return None
     sp = c.spline
     u = np.clip(sp.u_of_s(np.clip(c.s, 0.0, sp.length)), 0.0, sp.u_knots[-1])

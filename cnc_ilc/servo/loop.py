@@ -113,16 +113,15 @@ def frenet_frames(d1: np.ndarray, d2: np.ndarray) -> np.ndarray:
     good = mag > 1e-9 * np.maximum(scale, 1e-300)
     nrm = np.zeros((K, 3))
     nrm[good] = kn[good] / mag[good, None]
-    prev = np.array([0.0, 0.0, 1.0])
-    for k in np.flatnonzero(~good):
-        # undefined normal: the last defined one (or +Z), orthogonalised to the tangent
-        src = nrm[k - 1] if k > 0 else prev
-        v = src - np.dot(src, t[k]) * t[k]
-        if np.linalg.norm(v) < 1e-9:
-            v = np.cross(t[k], [1.0, 0.0, 0.0])
-            if np.linalg.norm(v) < 1e-9:
-                v = np.cross(t[k], [0.0, 1.0, 0.0])
-        nrm[k] = v / np.linalg.norm(v)
+    if not good.all():
+        # undefined normal: the last defined one (+Z before any), orthogonalised to the tangent
+        last = np.maximum.accumulate(np.where(good, np.arange(K), -1))
+        src = np.where((last >= 0)[:, None], nrm[np.maximum(last, 0)], np.array([0.0, 0.0, 1.0]))
+        v = src - np.sum(src * t, axis=1)[:, None] * t
+        for alt in ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]):   # tangent along the fallback itself
+            weak = np.linalg.norm(v, axis=1) < 1e-9
+            v[weak] = np.cross(t[weak], alt)
+        nrm[~good] = (v / np.linalg.norm(v, axis=1)[:, None])[~good]
     b = np.cross(t, nrm)
     return np.hstack([t, nrm, b])
 
@@ -192,7 +191,10 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
     par, rip, dist, steps = plant_params(cfg, ctl.drive)
     K, n = q_ref.shape
     total = K + int(np.ceil(cfg.sim.settle_max / Ts))
-    geo = sampled_frames(q_ref) if frames is None else np.asarray(frames, float)
+    if not ctl.kinematics:          # joint-space controllers: no path frame needed
+        geo = np.tile(np.eye(3).ravel(), (len(q_ref), 1))
+    else:
+        geo = sampled_frames(q_ref) if frames is None else np.asarray(frames, float)
     geo, cost = ctl.geometry(settings, geo)
     geo = np.ascontiguousarray(_padded(geo, total))
     ref = np.ascontiguousarray(reference_rows(_padded(q_ref, total), Ts))

@@ -38,7 +38,7 @@ import numpy as np
 from ...errors import ConfigError
 from .base import STEP_SIG, ControllerType
 from .common import clip, lowpass_coef, sign, zoh_velocity
-from .pid import AxisPid
+from .pid import AxisPid, pid_axis
 
 #: parameter layout
 (Q_BX, Q_BY, Q_C1T, Q_C1N, Q_QT, Q_QN, Q_ET, Q_EN, Q_LP, Q_DLT, Q_DLN, Q_DUT, Q_DUN, Q_UX, Q_UY,
@@ -83,17 +83,6 @@ def _rot(tx, ty, x, y):  # pragma: no cover - compiled
 def _rot_t(tx, ty, x, y):  # pragma: no cover - compiled
     """Tᵀ [x, y]."""
     return tx * x - ty * y, ty * x + tx * y
-
-
-@numba.njit(cache=True)
-def _z_pid(k, Ts, ref, enc, par, st, cmd):  # pragma: no cover - compiled
-    e = ref[k, 2, 0] - enc[2]
-    de = (e - st[S_ZE]) / Ts if k > 0 else 0.0
-    u = par[Q_ZKP] * e + par[Q_ZKD] * de + par[Q_ZKI] * st[S_ZI]
-    if -par[Q_UZ] < u < par[Q_UZ]:
-        st[S_ZI] += e * Ts
-    st[S_ZE] = e
-    cmd[2] = u
 
 
 @numba.njit(STEP_SIG, cache=True)
@@ -156,7 +145,7 @@ def step(k, Ts, ref, geo, enc, par, st, cmd):  # pragma: no cover - compiled
     st[S_UPX] = ux
     st[S_UPY] = uy
     if enc.shape[0] > 2:
-        _z_pid(k, Ts, ref, enc, par, st, cmd)
+        pid_axis(2, k, Ts, ref, enc, par[Q_ZKP], par[Q_ZKD], par[Q_ZKI], par[Q_UZ], st, S_ZE, cmd)
 
 
 def _pair(sec, key, lo, hi, lo_open=False, default=None):

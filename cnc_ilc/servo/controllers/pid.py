@@ -30,21 +30,22 @@ class AxisPid:
 
 
 @numba.njit(cache=True)
-def pid_axis(i, k, Ts, ref, enc, kp, kd, ki, umax, st, cmd):  # pragma: no cover - compiled
-    """One axis's PID; st[2i] holds the previous error, st[2i+1] the integral."""
+def pid_axis(i, k, Ts, ref, enc, kp, kd, ki, umax, st, j, cmd):  # pragma: no cover - compiled
+    """Axis i's PID; st[j] holds the previous error, st[j+1] the integral."""
     e = ref[k, i, 0] - enc[i]
-    de = (e - st[2 * i]) / Ts if k > 0 else 0.0
-    u = kp * e + kd * de + ki * st[2 * i + 1]
+    de = (e - st[j]) / Ts if k > 0 else 0.0
+    u = kp * e + kd * de + ki * st[j + 1]
     if -umax < u < umax:
-        st[2 * i + 1] += e * Ts
-    st[2 * i] = e
+        st[j + 1] += e * Ts
+    st[j] = e
     cmd[i] = u
 
 
 @numba.njit(STEP_SIG, cache=True)
 def step(k, Ts, ref, geo, enc, par, st, cmd):  # pragma: no cover - compiled
     for i in range(enc.shape[0]):
-        pid_axis(i, k, Ts, ref, enc, par[4 * i], par[4 * i + 1], par[4 * i + 2], par[4 * i + 3], st, cmd)
+        pid_axis(i, k, Ts, ref, enc, par[4 * i], par[4 * i + 1], par[4 * i + 2], par[4 * i + 3], st, 2 * i,
+                 cmd)
 
 
 def parse_axes(sec, axes) -> tuple[tuple[str, AxisPid], ...]:
