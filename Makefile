@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: venv run test lint samples bench reproduce-table1 reproduce-table2 reproduce-table3 reproduce-zhao reproduce-paper clean
+.PHONY: venv run test lint samples bench reproduce-table1 reproduce-table2 reproduce-table3 reproduce-zhao reproduce-paper identify-demo clean
 
 venv: $(STAMP)
 
@@ -44,6 +44,9 @@ reproduce-table3: $(STAMP)
 
 reproduce-zhao: $(STAMP)
 	$(BIN)/python -m cnc_ilc.reproduce_zhao
+
+identify-demo: $(STAMP)
+	$(BIN)/python -m cnc_ilc.ident.demo
 
 reproduce-paper: $(STAMP)
 	$(BIN)/python -m cnc_ilc.reproduce paper

@@ -332,6 +332,12 @@ def learn(original, current, trace, config, sets, coords, method, alpha, output,
         click.echo(f"wrote {output}")
 
 
+from .cli_ident import excite as _excite  # noqa: E402  (the commands use the helpers above)
+from .cli_ident import identify as _identify  # noqa: E402
+
+main.add_command(_excite)
+main.add_command(_identify)
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
 

@@ -49,3 +49,7 @@ class TraceError(CncIlcError):
 
 class OutputError(CncIlcError):
     """An output cannot be written where asked (for example, it would overwrite an input)."""
+
+
+class IdentError(CncIlcError):
+    """An identification cannot be done: unusable log, unsuitable machine, or a fit that did not converge."""

@@ -58,3 +58,30 @@ def run_curve(res, label="run"):
 def plot_run(res, path, protect=()):
     """The contour errors of one run, [L] Fig. 9 style."""
     plot_curves([run_curve(res)], path, title=str(res.program.path), protect=protect)
+
+
+def plot_fit(result, path, protect=()):
+    """Measured against fitted, and the residual, per panel of an identification ([Z] Figs 18, 23, 25, 28)."""
+    plt = _figure()
+    panels = result.curves
+    if not panels:
+        return
+    fig, axes = plt.subplots(2, len(panels), figsize=(8 * len(panels), 6), squeeze=False,
+                             gridspec_kw={"height_ratios": [2, 1]})
+    for j, c in enumerate(panels):
+        top, bot = axes[0, j], axes[1, j]
+        style = {"marker": "o", "ls": "none", "ms": 4} if c.get("markers") else {"lw": 0.8}
+        top.plot(c["x"], c["measured"], label="measured", **style)
+        top.plot(c["x"], c["fitted"], lw=0.8, label="fitted")
+        bot.plot(c["x"], np.asarray(c["measured"]) - np.asarray(c["fitted"]), lw=0.8, color="tab:red",
+                 **({"marker": "o", "ls": "none", "ms": 3} if c.get("markers") else {}))
+        top.set_title(c["title"], fontsize=9)
+        top.set_ylabel(c["ylabel"])
+        bot.set_ylabel("residual")
+        bot.set_xlabel(c["xlabel"])
+        top.legend(fontsize=7)
+        top.grid(alpha=0.3)
+        bot.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path, protect)
+    plt.close(fig)

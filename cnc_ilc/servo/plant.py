@@ -63,9 +63,7 @@ def plant_params(cfg: Config, drive: str) -> tuple[np.ndarray, np.ndarray, np.nd
     dist = np.zeros((n, D, 3))
     dist[:, :, 1] = 1.0
     for i, a in enumerate(cfg.axes):
-        par[i] = [a.vel_kp, a.vel_ti, a.inertia, a.unit_scale, a.viscous, a.force_max,
-                  a.encoder_res, a.lugre.fc, a.lugre.fs, a.lugre.vs, a.lugre.sigma0,
-                  a.lugre.sigma1, a.lugre.a3, a.ripple.pitch_mm, DRIVES[drive]]
+        par[i] = axis_row(a, drive)
         for j, h in enumerate(a.ripple.harmonics):
             rip[i, j] = h
         for j, t in enumerate(a.disturbance.terms):
@@ -74,6 +72,13 @@ def plant_params(cfg: Config, drive: str) -> tuple[np.ndarray, np.ndarray, np.nd
     steps = np.array([[names.index(s.axis), s.start_s, s.end_s, s.force] for s in cfg.sim.disturbances],
                      dtype=float).reshape(-1, 4)
     return par, rip, dist, steps
+
+
+def axis_row(a, drive: str) -> np.ndarray:
+    """One axis's row (N_PAR,) of the plant parameter array."""
+    return np.array([a.vel_kp, a.vel_ti, a.inertia, a.unit_scale, a.viscous, a.force_max,
+                     a.encoder_res, a.lugre.fc, a.lugre.fs, a.lugre.vs, a.lugre.sigma0,
+                     a.lugre.sigma1, a.lugre.a3, a.ripple.pitch_mm, DRIVES[drive]], dtype=float)
 
 
 def initial_plant_state(q0: np.ndarray) -> np.ndarray:
