@@ -138,6 +138,15 @@ def test_round_trip_recovers_every_parameter(trips, plant):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("plant", ["A", "B"])
+def test_guitar_check_tells_the_nominal_model_from_the_identified(trips, plant):
+    """The 5 % guitar check has teeth: the nominal config the identification started from misses it."""
+    g = trips[plant].fits["guitar"]
+    assert abs(g["identified"][0] / g["true"][0] - 1) <= 0.05
+    assert abs(g["nominal"][0] / g["true"][0] - 1) > 0.05
+
+
+@pytest.mark.slow
 def test_plant_b_differs_from_a_by_20_to_50_percent():
     a = load_config(MM).axis("X")
     b = load_config(MM, demo_mod.PLANT_B).axis("X")

@@ -148,12 +148,17 @@ def round_trip(plant: str, true_sets: tuple[str, ...], nominal_sets: tuple[str, 
                  _row(plant, "sigma0", t.lugre.sigma0, a.lugre.sigma0),
                  _row(plant, "sigma1", t.lugre.sigma1, a.lugre.sigma1)]
     if guitar:
-        out.rows.append(_row(plant, "eps_p_max_um", *_guitar(true_cfg, ident_cfg, work)))
+        nominal_cfg = parse_config(apply_overrides(MICROMILL.read_text(encoding="utf-8"), nominal_sets,
+                                                   str(MICROMILL)), f"<{plant} nominal>")
+        g = _guitar((true_cfg, ident_cfg, nominal_cfg), work)
+        out.fits["guitar"] = {"true": g[0], "identified": g[1], "nominal": g[2]}
+        out.rows += [_row(plant, "eps_p_max_um", g[0][0], g[1][0]),
+                     _row(plant, "eps_p_rms_um", g[0][1], g[1][1], "eps_p_max_um")]
     return out
 
 
-def _guitar(true_cfg, ident_cfg, work: Path) -> tuple[float, float]:
-    """ε_p max (µm) of the guitar at F1800 run on the true and on the identified machine."""
+def _guitar(cfgs, work: Path) -> list[tuple[float, float]]:
+    """(ε_p max, ε_p rms) in µm of the guitar at F1800 run on each machine (noise off)."""
     import dataclasses
 
     from ..gcode import read_program
@@ -161,13 +166,14 @@ def _guitar(true_cfg, ident_cfg, work: Path) -> tuple[float, float]:
     from ..samples import sample_program
 
     prog_path = work / "guitar.nc"
-    write_atomic(prog_path, sample_program("guitar", true_cfg, 1800.0))
+    write_atomic(prog_path, sample_program("guitar", cfgs[0], 1800.0))
     vals = []
-    for cfg in (true_cfg, ident_cfg):
+    for cfg in cfgs:
         quiet = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, noise=False))
         prog = read_program(prog_path, quiet.kinematics.axes, quiet.coords)
-        vals.append(run_program(prog, quiet).metrics["eps_p_max_um"])
-    return vals[0], vals[1]
+        m = run_program(prog, quiet).metrics
+        vals.append((m["eps_p_max_um"], m["eps_p_rms_um"]))
+    return vals
 
 
 def main(argv=None) -> int:
@@ -189,6 +195,10 @@ def main(argv=None) -> int:
         for r in rows:
             print(r.line())
         for t in trips:
+            g = t.fits["guitar"]
+            print(f"\n{t.plant}: guitar F1800 eps_p max / rms (um): true {g['true'][0]:.3f} / {g['true'][1]:.3f}, "
+                  f"identified {g['identified'][0]:.3f} / {g['identified'][1]:.3f}, "
+                  f"nominal (the start) {g['nominal'][0]:.3f} / {g['nominal'][1]:.3f}")
             v = t.fits["validate"].fit
             print(f"\n{t.plant}: validate rms difference {v['rms_residual'] * 1e3:.3f} um "
                   f"({100 * v['rms_diff_relative']:.2f} % of the rms tracking error "
