@@ -15,6 +15,20 @@ SAMPLES = ROOT / "gcode_samples"
 CONFIGS = ROOT / "configs"
 
 
+@pytest.fixture
+def runner():
+    """click's CliRunner, stdout and stderr apart."""
+    from click.testing import CliRunner
+
+    return CliRunner()
+
+
+def ok(res):
+    """A CliRunner result that must have exited 0 (shows its output otherwise)."""
+    assert res.exit_code == 0, (res.stdout, res.stderr, res.exception)
+    return res
+
+
 @pytest.fixture(scope="session")
 def cfg():
     return load_config(None)

@@ -6,22 +6,12 @@ import json
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 from scipy.integrate import quad
 
 from cnc_ilc.cli import main
 
 from .conftest import CONFIGS, SAMPLES, wild
-
-
-@pytest.fixture
-def runner():
-    return CliRunner()
-
-
-def _ok(res):
-    assert res.exit_code == 0, (res.stdout, res.stderr, res.exception)
-    return res
+from .conftest import ok as _ok
 
 
 @pytest.mark.parametrize(("name", "feed"), [("saddle", 1000), ("butterfly", 1500)])

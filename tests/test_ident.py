@@ -9,7 +9,6 @@ import operator
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config
@@ -19,19 +18,12 @@ from cnc_ilc.ident import demo as demo_mod
 from cnc_ilc.ident.pso import pso
 
 from .conftest import CONFIGS
+from .conftest import ok as _ok
 
 MM = CONFIGS / "micromill.yaml"
 NOISE = ["sim.noise.enabled=true", "sim.noise.std_mm=0.00002"]
 
 
-@pytest.fixture
-def runner():
-    return CliRunner()
-
-
-def _ok(res):
-    assert res.exit_code == 0, (res.stdout, res.stderr, res.exception)
-    return res
 
 
 # --------------------------------------------------------------------------- PSO, eq 34–36
