@@ -145,13 +145,10 @@ def inspect(program, config, sets, coords, as_json):
       cncilc inspect gcode_samples/saddle.nc --json
       cncilc inspect boat.ngc -c bc-trt.yaml --coords tcp
     """
-    from .feed import build_reference
-    from .machine import Machine
-    from .report import inspect_report
+    from .report import inspect_program
 
     cfg, prog = _load(config, program, coords, sets)
-    ref = build_reference(prog, cfg, Machine(cfg.kinematics))
-    _emit(inspect_report(prog, ref, cfg), as_json)
+    _emit(inspect_program(prog, cfg), as_json)
 
 
 class _Progress:

@@ -260,10 +260,11 @@ class Reference:
     contours: list[ContourRef]
     rapid_time_s: float
     warnings: list[str]
+    estimated_time_s: float = 0.0      # of contours not sampled (``skip`` of build_reference)
 
     @property
     def cycle_time_s(self) -> float:
-        return float(sum(c.duration for c in self.contours) + self.rapid_time_s)
+        return float(sum(c.duration for c in self.contours) + self.rapid_time_s + self.estimated_time_s)
 
     @property
     def tip_path_length_mm(self) -> float:
@@ -332,16 +333,49 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep])
 
 
-def build_reference(program, cfg: Config, machine: Machine) -> Reference:
+def _programmed_time(program, k: int, machine: Machine) -> float:
+    """Contour k's time at its programmed feeds (tool-tip length / feed, or 1/F in G93), s."""
+    qk, feed, inv = program.contour_knots(k)
+    P = program_to_pose(program, machine, qk)[0]
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    return float(np.sum(np.where(inv, 1.0 / feed, seg / np.where(inv, 1.0, feed))))
+
+
+def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool = True) -> Reference:
     """The reference motion of every contour of a program, and the rapid time.
 
     Rapids are timed as a per-axis move at the configured rapid feed (limited
-    by each axis's velocity), and are not simulated.
+    by each axis's velocity), and are not simulated. Contours in ``skip`` are
+    not sampled: their time at the programmed feeds is added to the cycle time
+    (``inspect`` does this for contours that leave the travel, so that a
+    runaway program costs no more than its block count).
+
+    With ``check`` (everything but ``inspect``), a program whose blocks or sampled
+    path leave an axis's travel is refused first (:mod:`.limits`), before any
+    contour is sampled.
+
+    Raises
+    ------
+    LimitError
+        Naming the first block that leaves the travel.
     """
+    from .limits import check_reference_travel, check_travel
+
+    if check:
+        check_travel(program, cfg, machine)
     refs = []
     warnings: list[str] = []
+    estimated = 0.0
     for k in range(len(program.contours)):
+        if k in skip:
+            line = program.blocks[program.contours[k].blocks[0]].line_no
+            warnings.append(f"contour at line {line}: runs away beyond the travel; not sampled (its time "
+                            f"is estimated at the programmed feeds)")
+            estimated += _programmed_time(program, k, machine)
+            continue
         r = contour_reference(program, k, cfg, machine)
+        if r is not None and check:
+            check_reference_travel(program, r, cfg)
         if r is None:
             line = program.blocks[program.contours[k].blocks[0]].line_no
             warnings.append(f"contour at line {line}: its feed moves do not move the tool tip; "
@@ -361,4 +395,4 @@ def build_reference(program, cfg: Config, machine: Machine) -> Reference:
             d = np.abs(tgt - prev)
             rapid_t += float(max(np.max(d / vmax), np.linalg.norm(d[:3]) / cfg.feed.rapid_feed))
         prev = tgt
-    return Reference(refs, rapid_t, warnings)
+    return Reference(refs, rapid_t, warnings, estimated)

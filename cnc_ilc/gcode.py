@@ -55,6 +55,32 @@ _REFUSED_G = {
 _CANNED = {73, 74, 76, 81, 82, 83, 84, 85, 86, 87, 88, 89}
 _STATE_G = {17, 18, 19, 20, 21, 40, 43, 49, 53, 54, 55, 56, 57, 58, 59, 61, 80, 90, 91, 93, 94}
 _OTHER_WORDS = set("FNSTMHGDPQ")
+#: the modal groups of the G codes read (LinuxCNC's G-code overview, "Modal Groups"): two codes of
+#: one group on a line are an error there, and here
+_G_GROUP = {0: "motion", 1: "motion", 17: "plane", 18: "plane", 19: "plane", 20: "units", 21: "units",
+            40: "cutter compensation", 43: "tool length offset", 49: "tool length offset",
+            54: "coordinate system", 55: "coordinate system", 56: "coordinate system",
+            57: "coordinate system", 58: "coordinate system", 59: "coordinate system",
+            61: "path control", 80: "motion", 90: "distance mode", 91: "distance mode",
+            93: "feed rate mode", 94: "feed rate mode"}
+_M_GROUP = {0: "stopping", 1: "stopping", 2: "stopping", 30: "stopping", 3: "spindle", 4: "spindle",
+            5: "spindle", 7: "coolant", 8: "coolant", 9: "coolant"}
+
+
+def _check_modal_groups(gs: list[float], ms: list[str], path: str, no: int) -> None:
+    """Refuse two codes of one modal group on a line (``G90 G91``, ``G0 G1``, ``G93 G94``, ``M3 M5``)."""
+    for table, letter, codes in ((_G_GROUP, "G", gs), (_M_GROUP, "M", [float(m) for m in ms])):
+        seen: dict[str, str] = {}
+        for c in codes:
+            ci = round(c)
+            group = table.get(ci) if abs(c - ci) < 1e-9 else None
+            if group is None:
+                continue
+            name = f"{letter}{ci}"
+            if group in seen and seen[group] != name:
+                raise GcodeError(path, no, f"{seen[group]} and {name} are both in the {group} modal group; "
+                                           f"a line may hold one of them")
+            seen[group] = name
 
 
 @dataclass(frozen=True)
@@ -274,6 +300,7 @@ def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis"
                 other[letter] = v
             else:
                 raise GcodeError(path, no, f"word {letter} is not supported")
+        _check_modal_groups(gs, ms, path, no)
         codes = []
         line_motion = None
         g53 = False

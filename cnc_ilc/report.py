@@ -111,6 +111,22 @@ def limit_warnings(program: Program, ref: Reference, cfg: Config) -> list[str]:
     return out
 
 
+def inspect_program(program: Program, cfg: Config) -> InspectReport:
+    """Inspect a program: the travel pre-flight as warnings, then the reference of its contours,
+    except runaway ones (beyond the travel and over ten times its diagonal long), which are not
+    sampled, so that the work stays bounded whatever the program."""
+    from .feed import build_reference
+    from .limits import runaway_contours, travel_violations
+    from .machine import Machine
+
+    machine = Machine(cfg.kinematics)
+    pre = [v.message(program.path) for v in travel_violations(program, cfg, machine)]
+    ref = build_reference(program, cfg, machine, skip=runaway_contours(program, cfg, machine), check=False)
+    rep = inspect_report(program, ref, cfg)
+    rep.warnings = pre + rep.warnings
+    return rep
+
+
 def inspect_report(program: Program, ref: Reference, cfg: Config) -> InspectReport:
     """Build the :class:`InspectReport` of a program and its reference."""
     names = cfg.axis_names

@@ -168,6 +168,27 @@ def test_correction_beyond_clamp_is_refused(tmp_path):
 
 
 def test_travel_limit_is_refused(tmp_path):
+    """A correction that would push X past a travel the original just fits is refused."""
+    cfgp = tmp_path / "short.yaml"
+    cfgp.write_text((CONFIGS / "bc5.yaml").read_text().replace(
+        "travel_mm: [-300, 300]", "travel_mm: [-300, 70.6600]"))       # the saddle reaches 70.65977
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["compensate", SADDLE, "-c", str(cfgp), "--out-dir", str(out),
+                                    "--quiet"])
+    assert res.exit_code == 2
+    assert "would move axis X to" in res.stderr
+    assert "beyond its travel [-300, 70.66] mm" in res.stderr
+    # the iterations written before stay inside the travel; the refused one is not written
+    from cnc_ilc.gcode import read_program
+    from cnc_ilc.limits import travel_violations
+    from cnc_ilc.machine import Machine
+
+    cfg = load_config(cfgp)
+    for p in out.iterdir():
+        assert not travel_violations(read_program(p, cfg.kinematics.axes), cfg, Machine(cfg.kinematics)), p
+
+
+def test_original_beyond_the_travel_is_refused_before_simulating(tmp_path):
     cfgp = tmp_path / "short.yaml"
     cfgp.write_text((CONFIGS / "bc5.yaml").read_text().replace(
         "travel_mm: [-300, 300]", "travel_mm: [-300, 70.0]"))
@@ -175,8 +196,8 @@ def test_travel_limit_is_refused(tmp_path):
     res = CliRunner().invoke(main, ["compensate", SADDLE, "-c", str(cfgp), "--out-dir", str(out),
                                     "--quiet"])
     assert res.exit_code == 2
-    assert "would move axis X to" in res.stderr
-    assert "beyond its travel [-300, 70] mm" in res.stderr
+    assert res.stderr.startswith(f"cncilc: error: {SADDLE}:268: axis X to 70.1253 mm, beyond its travel "
+                                 f"[-300, 70] mm; nothing was simulated")
     assert not out.exists() or not list(out.iterdir())
 
 

@@ -1,0 +1,125 @@
+"""Pre-flight checks of a program against the machine's travel, before any path is sampled.
+
+A program that leaves an axis's travel (G91 left on, a mistyped word) is
+refused by ``run`` and ``compensate`` before the reference is built, naming
+the first block that leaves it; its cost is one inverse kinematics per block,
+whatever the program's length. ``inspect`` reports the same as warnings and
+does not sample contours that leave the travel (their time is estimated).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .errors import LimitError
+from .machine import Machine
+
+#: slack on a travel limit, mm or rad (rounding of the program's words)
+TRAVEL_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class TravelViolation:
+    """The first block of a program that leaves an axis's travel."""
+
+    block: int                # index into program.blocks
+    line_no: int
+    axis: str
+    value: float              # mm or rad
+    travel: tuple[float, float]
+
+    def message(self, path: str) -> str:
+        deg = self.axis in "ABC"
+        sc, u = (180.0 / math.pi, "deg") if deg else (1.0, "mm")
+        return (f"{path}:{self.line_no}: axis {self.axis} to {self.value * sc:.4f} {u}, beyond its travel "
+                f"[{self.travel[0] * sc:g}, {self.travel[1] * sc:g}] {u}")
+
+
+def block_joints(program, machine: Machine) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (B,) of the motion blocks and their joint targets (B, n), mm and rad."""
+    from .feed import program_to_pose
+
+    idx = np.array([i for i, b in enumerate(program.blocks) if b.motion is not None], dtype=int)
+    if len(idx) == 0:
+        return idx, np.zeros((0, len(program.axes)))
+    targets = np.array([program.blocks[i].target for i in idx], float)
+    if program.coords == "tcp":
+        targets = program_to_pose(program, machine, targets)[2]
+    return idx, targets
+
+
+def travel_violations(program, cfg: Config, machine: Machine) -> list[TravelViolation]:
+    """Per axis, the first motion block whose target leaves that axis's travel (in block order)."""
+    idx, q = block_joints(program, machine)
+    out = []
+    for j, ax in enumerate(cfg.axes):
+        lo, hi = ax.travel
+        bad = np.flatnonzero((q[:, j] < lo - TRAVEL_EPS) | (q[:, j] > hi + TRAVEL_EPS)) if len(q) else []
+        if len(bad):
+            b = int(idx[bad[0]])
+            out.append(TravelViolation(b, program.blocks[b].line_no, ax.name, float(q[bad[0], j]), ax.travel))
+    return sorted(out, key=lambda v: v.block)
+
+
+#: a contour that leaves the travel is still sampled by ``inspect`` (for its other warnings) when its
+#: knots' joint path is at most this many times the diagonal of the linear travel
+SAMPLE_OUT_OF_TRAVEL = 10.0
+
+
+def runaway_contours(program, cfg: Config, machine: Machine) -> set[int]:
+    """Contours that leave the travel *and* are longer than ``SAMPLE_OUT_OF_TRAVEL`` × the travel's
+    diagonal (joint-space polyline of their knots): ``inspect`` does not sample them."""
+    idx, q = block_joints(program, machine)
+    if len(q) == 0:
+        return set()
+    lo = np.array([a.travel[0] for a in cfg.axes]) - TRAVEL_EPS
+    hi = np.array([a.travel[1] for a in cfg.axes]) + TRAVEL_EPS
+    bad = set(idx[np.any((q < lo) | (q > hi), axis=1)].tolist())
+    lin = [j for j, a in enumerate(cfg.axes) if not a.rotary]
+    diag = float(np.sqrt(sum((cfg.axes[j].travel[1] - cfg.axes[j].travel[0]) ** 2 for j in lin)))
+    row = {int(b): i for i, b in enumerate(idx)}
+    out = set()
+    for k, c in enumerate(program.contours):
+        if not bad.intersection(c.blocks):
+            continue
+        rows = [row[b] for b in c.blocks if b in row]
+        pts = q[rows][:, lin]
+        length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))) if len(pts) > 1 else 0.0
+        rot = q[rows][:, [j for j in range(q.shape[1]) if j not in lin]]
+        turns = float(np.ptp(rot, axis=0).max() / (2 * np.pi)) if rot.size else 0.0
+        if length > SAMPLE_OUT_OF_TRAVEL * diag or turns > SAMPLE_OUT_OF_TRAVEL:
+            out.add(k)
+    return out
+
+
+def check_travel(program, cfg: Config, machine: Machine) -> None:
+    """Refuse a program whose block targets leave an axis's travel.
+
+    Raises
+    ------
+    LimitError
+        Naming the first such block (file:line), the axis, the value and the travel.
+    """
+    v = travel_violations(program, cfg, machine)
+    if v:
+        raise LimitError(v[0].message(program.path) + "; nothing was simulated")
+
+
+def check_reference_travel(program, ref, cfg: Config) -> None:
+    """Refuse a sampled contour reference that leaves an axis's travel between in-travel knots
+    (the spline's overshoot), naming the block it happens in."""
+    for j, ax in enumerate(cfg.axes):
+        lo, hi = ax.travel
+        col = ref.q[:, j]
+        if col.min() >= lo - TRAVEL_EPS and col.max() <= hi + TRAVEL_EPS:
+            continue
+        k = int(np.argmax((col < lo - TRAVEL_EPS) | (col > hi + TRAVEL_EPS)))
+        span = int(ref.spline.block_of(np.array([ref.s[k]]))[0])
+        b = int(ref.knot_block[min(span + 1, len(ref.knot_block) - 1)])
+        line = program.blocks[b].line_no
+        raise LimitError(TravelViolation(b, line, ax.name, float(col[k]), ax.travel).message(program.path)
+                         + " (the path between the programmed points); nothing was simulated")

@@ -1,0 +1,98 @@
+"""Runaway programs and modal-group conflicts: refused before simulating, bounded in inspect."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cnc_ilc.cli import main
+from cnc_ilc.config import load_config
+from cnc_ilc.gcode import read_program
+from cnc_ilc.limits import runaway_contours, travel_violations
+from cnc_ilc.machine import Machine
+
+from .conftest import SAMPLES
+from .conftest import ok as _ok
+
+
+def _mutated(tmp_path, insert_after: int, text: str, name="m.nc"):
+    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
+    g1 = [i for i, ln in enumerate(lines) if ln.startswith(("G1", "X"))]
+    k = g1[insert_after]
+    p = tmp_path / name
+    p.write_text("\n".join([*lines[:k + 1], text, *lines[k + 1:]]) + "\n")
+    return p, k + 2          # the 1-based line of the inserted text
+
+
+def test_g91_left_on_mid_program_is_refused_by_run_and_compensate(runner, tmp_path):
+    p, line = _mutated(tmp_path, 100, "G91")
+    for cmd in (["run", str(p), "--quiet"], ["compensate", str(p), "--quiet", "--out-dir", str(tmp_path / "o")]):
+        res = runner.invoke(main, cmd)
+        assert res.exit_code == 2, res.stderr
+        assert res.stderr.startswith(f"cncilc: error: {p}:")
+        assert "beyond its travel" in res.stderr
+        assert "nothing was simulated" in res.stderr
+        assert res.stderr.count("\n") == 1
+        blk = int(res.stderr[len(f"cncilc: error: {p}:"):].split(":")[0])
+        assert blk > line                              # a block after the G91 is the first to leave
+    assert not (tmp_path / "o").exists() or not list((tmp_path / "o").iterdir())
+
+
+def test_inspect_warns_on_the_runaway_program_and_does_not_sample_it(runner, tmp_path):
+    p, _ = _mutated(tmp_path, 100, "G91")
+    cfg = load_config(None)
+    prog = read_program(p, cfg.kinematics.axes)
+    assert runaway_contours(prog, cfg, Machine(cfg.kinematics)) == {0}
+    d = json.loads(_ok(runner.invoke(main, ["inspect", str(p), "--json"])).stdout)
+    text = " ".join(d["warnings"])
+    assert "beyond its travel" in text
+    assert "runs away beyond the travel; not sampled" in text
+    assert d["cycle_time_s"] > 1000                   # hundreds of metres at F1000, estimated
+    first = travel_violations(prog, cfg, Machine(cfg.kinematics))[0]
+    assert d["warnings"][0].startswith(f"{p}:{first.line_no}: axis {first.axis} to ")
+
+
+def test_a_kilometre_move_is_a_warning_in_inspect_and_a_refusal_in_run(runner, tmp_path):
+    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("X")) + 50
+    lines[k] = "X3491242"
+    p = tmp_path / "km.nc"
+    p.write_text("\n".join(lines) + "\n")
+    d = json.loads(_ok(runner.invoke(main, ["inspect", str(p), "--json"])).stdout)
+    assert any(w.startswith(f"{p}:{k + 1}: axis X to 3491242.0000 mm") for w in d["warnings"])
+    res = runner.invoke(main, ["run", str(p), "--quiet"])
+    assert res.exit_code == 2
+    assert res.stderr == (f"cncilc: error: {p}:{k + 1}: axis X to 3491242.0000 mm, beyond its travel "
+                          f"[-300, 300] mm; nothing was simulated\n")
+
+
+def test_a_short_excursion_is_still_sampled_by_inspect(runner, tmp_path):
+    """Only runaway contours go unsampled: a small one beyond the travel keeps every warning."""
+    p = tmp_path / "w.nc"
+    p.write_text("G21 G90 G94\nG0 X280 Y0 Z0 B-5 C30\nG1 X290 B-1 F600\nX300 B0.001\nX310 B5\nM30\n")
+    d = json.loads(_ok(runner.invoke(main, ["inspect", str(p), "--json"])).stdout)
+    text = " ".join(d["warnings"])
+    assert "singularity" in text
+    assert "leaves its travel" in text
+    assert "not sampled" not in text
+
+
+@pytest.mark.parametrize(("line", "codes"), [
+    ("G90 G91 X1", "G90 and G91"), ("G0 G1 X1", "G0 and G1"), ("G93 G94 G1 X1 F100", "G93 and G94"),
+    ("G20 G21", "G20 and G21"), ("G54 G55", "G54 and G55"), ("M3 M5", "M3 and M5"),
+    ("G17 G18", "G17 and G18"),
+])
+def test_two_codes_of_one_modal_group_are_refused(runner, tmp_path, line, codes):
+    p = tmp_path / "g.nc"
+    p.write_text(f"G21 G90 G94\nG1 X1 F100\n{line}\nM30\n")
+    res = runner.invoke(main, ["inspect", str(p)])
+    assert res.exit_code == 2
+    assert res.stderr.startswith(f"cncilc: error: {p}:3: {codes} are both in the ")
+    assert "modal group" in res.stderr
+
+
+def test_codes_of_different_groups_on_one_line_are_fine(runner, tmp_path):
+    p = tmp_path / "g.nc"
+    p.write_text("G21 G90 G94 G17 G54 G1 X1 F100 M3 S1000\nM30\n")
+    _ok(runner.invoke(main, ["inspect", str(p)]))
