@@ -57,23 +57,43 @@ def bench_sim():
     return res["r"].steps / t
 
 
-def bench_contour():
-    from cnc_ilc.contour import estimate
-
-    n = 1_000_000
-    turns = 125                 # the saddle curve at F1000 sampled at 2 ms: 33 µm steps
-    s = np.linspace(0, 1, n)
-    ang = 2 * np.pi * turns * s
+def _contour_case(step_mm: float, n: int = 1_000_000):
+    """The saddle curve sampled every step_mm (10⁶ points), an actual path 3 samples behind with a
+    5 µm wobble: 33 µm is F1000 at 2 ms, 2 µm a slow feed at 1 ms."""
+    lap = 260.6                  # mm, the saddle's length
+    ang = 2 * np.pi * np.arange(n) * step_mm / lap
     Pd = np.column_stack([40 * np.cos(ang), 40 * np.sin(ang), 10 * np.cos(2 * ang)])
-    lag = 3.0 / n
-    a2 = 2 * np.pi * turns * np.clip(s - lag, 0, 1)
-    Pa = np.column_stack([40 * np.cos(a2) + 0.005 * np.sin(7 * a2), 40 * np.sin(a2),
-                          10 * np.cos(2 * a2)])
+    a2 = np.maximum(ang - 2 * np.pi * 3 * step_mm / lap, 0.0)
+    Pa = np.column_stack([40 * np.cos(a2) + 0.005 * np.sin(7 * a2), 40 * np.sin(a2), 10 * np.cos(2 * a2)])
     O = np.column_stack([-Pd[:, 0] / 80, Pd[:, 1] / 80, np.ones(n)])
     O /= np.linalg.norm(O, axis=1)[:, None]
+    return Pd, O, Pa
+
+
+def _kdtree_nearest(Pd, Pa):
+    """scipy's cKDTree: the nearest actual sample, then the foot on its two segments (vectorised)."""
+    from scipy.spatial import cKDTree
+
+    _, j = cKDTree(Pa).query(Pd)
+    best = np.sum((Pd - Pa[j]) ** 2, axis=1)
+    for lo, hi in ((np.maximum(j - 1, 0), j), (j, np.minimum(j + 1, len(Pa) - 1))):
+        u = Pa[hi] - Pa[lo]
+        L2 = np.maximum(np.sum(u * u, axis=1), 1e-300)
+        t = np.clip(np.sum((Pd - Pa[lo]) * u, axis=1) / L2, 0.0, 1.0)
+        best = np.minimum(best, np.sum((Pd - Pa[lo] - t[:, None] * u) ** 2, axis=1))
+    return np.sqrt(best)
+
+
+def bench_contour(step_mm: float) -> tuple[float, float]:
+    """Points/s of cncilc's estimator and of the KD-tree search, on the same data."""
+    from cnc_ilc.contour import estimate
+
+    Pd, O, Pa = _contour_case(step_mm)
+    n = len(Pd)
     estimate(Pd[:1000], O[:1000], Pa[:1000], O[:1000])   # compile
     t = _best(lambda: estimate(Pd, O, Pa, O))
-    return n / t
+    tk = _best(lambda: _kdtree_nearest(Pd, Pa))
+    return n / t, n / tk
 
 
 def repeated_saddle(k: int, path: Path) -> None:
@@ -101,7 +121,11 @@ def main():
     out = {"cncilc": __version__, "python": platform.python_version(),
            "machine": f"{platform.machine()}, {os.cpu_count()} cores"}
     out["sim_axis_steps_per_s"] = round(bench_sim(), 0)
-    out["contour_points_per_s"] = round(bench_contour(), 0)
+    for um, step in (("2um", 0.002), ("33um", 0.033)):
+        ours, kd = bench_contour(step)
+        out[f"contour_points_per_s_{um}"] = round(ours, 0)
+        out[f"kdtree_points_per_s_{um}"] = round(kd, 0)
+        out[f"contour_vs_kdtree_{um}"] = round(ours / kd, 2)
     out["run_saddle_s"] = round(_wall(["run", "gcode_samples/saddle.nc", "--quiet"]), 3)
     with tempfile.TemporaryDirectory() as d:
         scaling = {}

@@ -86,9 +86,48 @@ def _foot(Pd, k, Pa, s0, s1):  # pragma: no cover - compiled
     return e, t
 
 
+#: segments per bounding sphere, the two levels of the refinement's block skipping
+SPHERE_1 = 16
+SPHERE_2 = 256
+
+
+@numba.njit(cache=True)
+def _spheres(Pa, B):  # pragma: no cover - compiled
+    """Bounding spheres (centre (nb, 3), radius (nb,)) of the samples of each block of B segments
+    (segments b·B … (b+1)·B − 1 use samples b·B … (b+1)·B), slightly inflated against rounding."""
+    Na = Pa.shape[0]
+    nb = max((Na - 1 + B - 1) // B, 1)
+    c = np.zeros((nb, 3))
+    r = np.zeros(nb)
+    for b in range(nb):
+        i0 = b * B
+        i1 = min((b + 1) * B, Na - 1)
+        for i in range(i0, i1 + 1):
+            for d in range(3):
+                c[b, d] += Pa[i, d]
+        for d in range(3):
+            c[b, d] /= i1 - i0 + 1
+        m = 0.0
+        for i in range(i0, i1 + 1):
+            e = (Pa[i, 0] - c[b, 0]) ** 2 + (Pa[i, 1] - c[b, 1]) ** 2 + (Pa[i, 2] - c[b, 2]) ** 2
+            if e > m:
+                m = e
+        r[b] = np.sqrt(m) * (1.0 + 1e-12) + 1e-12
+    return c, r
+
+
+@numba.njit(cache=True)
+def _beyond(Pd, k, c, r, b, D):  # pragma: no cover - compiled
+    """True if every point of block b is farther than D from P_d (its bounding sphere is)."""
+    lim = D + r[b]
+    return (Pd[k, 0] - c[b, 0]) ** 2 + (Pd[k, 1] - c[b, 1]) ** 2 + (Pd[k, 2] - c[b, 2]) ** 2 > lim * lim
+
+
 @numba.njit(cache=True)
 def _estimate(Pd, Od, Pa, Oa, sa, segl, start, window_mm, fixed,
               out_p, out_o, Pc, Oc, seg, rr):  # pragma: no cover - compiled
+    c1, r1 = _spheres(Pa, SPHERE_1)
+    c2, r2 = _spheres(Pa, SPHERE_2)
     Nd = Pd.shape[0]
     Na = Pa.shape[0]
     for k in range(Nd):
@@ -144,12 +183,26 @@ def _estimate(Pd, Od, Pa, Oa, sa, segl, start, window_mm, fixed,
         # where [L]'s two segments hold the foot; it differs where sub-µm jitter
         # (encoder steps, a settling axis) or a slow start puts the foot on a
         # segment whose ends are not the nearest samples.
+        # Whole blocks of segments whose bounding sphere lies farther than the
+        # best distance so far are skipped (two levels, SPHERE_1 and SPHERE_2
+        # segments): the segments visited and the comparisons made are those of
+        # the plain scan that would update the foot, so the result is the same
+        # bit for bit, at a cost that no longer grows with the sample density.
         D = np.sqrt(fd)
-        e0 = _d2(Pd, k, Pa, wlo)
-        for s0 in range(wlo, whi):
-            e1 = _d2(Pd, k, Pa, s0 + 1)
+        s0 = wlo
+        while s0 < whi:
+            if s0 % SPHERE_2 == 0 and s0 + SPHERE_2 <= whi:
+                b = s0 // SPHERE_2
+                if _beyond(Pd, k, c2, r2, b, D):
+                    s0 += SPHERE_2
+                    continue
+            if s0 % SPHERE_1 == 0 and s0 + SPHERE_1 <= whi:
+                b = s0 // SPHERE_1
+                if _beyond(Pd, k, c1, r1, b, D):
+                    s0 += SPHERE_1
+                    continue
             lim = D + 0.5 * segl[s0]
-            if min(e0, e1) < lim * lim and segl[s0] > 0.0:
+            if segl[s0] > 0.0 and min(_d2(Pd, k, Pa, s0), _d2(Pd, k, Pa, s0 + 1)) < lim * lim:
                 e, t = _foot(Pd, k, Pa, s0, s0 + 1)
                 if e < fd:
                     fd = e
@@ -157,7 +210,7 @@ def _estimate(Pd, Od, Pa, Oa, sa, segl, start, window_mm, fixed,
                     fs = s0
                     fe = s0 + 1
                     fr = t
-            e0 = e1
+            s0 += 1
         for c in range(3):
             Pc[k, c] = Pa[fs, c] + fr * (Pa[fe, c] - Pa[fs, c])
         ox = Oa[fs, 0] + fr * (Oa[fe, 0] - Oa[fs, 0])   # [L] eq 3, corrected

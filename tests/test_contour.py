@@ -116,3 +116,29 @@ def test_known_rotation_of_the_tool_axis():
     err = estimate(P, Od, P, Oa)
     np.testing.assert_allclose(err.eps_o, delta, rtol=1e-6)
     np.testing.assert_allclose(err.eps_p, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_dense_estimator_is_the_exact_window_minimum(seed):
+    """At 2 µm spacing (a ±2 mm window of 2000 segments, most skipped by the bounding spheres), ε_p is
+    the exact distance to the window's polyline; the small loops bring the path back near itself."""
+    rng = np.random.default_rng(seed)
+    n = 6000
+    s = np.arange(n) * 0.002                                   # mm of arc, 2 µm apart
+    r = rng.uniform(0.2, 0.4)                                  # loops of 1.3–2.5 mm: within the window
+    a = s / r
+    Pd = np.column_stack([r * np.cos(a) + 0.05 * s, r * np.sin(a), 0.01 * np.sin(3 * a)])
+    a2 = (s - rng.uniform(0, 0.01)) / r
+    Pa = np.column_stack([r * np.cos(a2) + 0.05 * s, r * np.sin(a2), 0.01 * np.sin(3 * a2)])
+    Pa += 1e-4 * rng.standard_normal(Pa.shape)
+    O = np.tile([0.0, 0.0, 1.0], (n, 1))
+    err = estimate(Pd, O, Pa, O)
+    sa = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(Pa, axis=0), axis=1))])
+    brute = np.empty(n)
+    for k in range(n):
+        lo = min(np.searchsorted(sa, sa[k] - 2.0), k)
+        hi = max(np.searchsorted(sa, sa[k] + 2.0, side="right") - 1, k)
+        sel = np.arange(lo, max(hi, lo + 1))
+        sel = sel[sel < n - 1]
+        brute[k] = _seg_dist(Pd[k], Pa[sel], Pa[sel + 1]).min()
+    np.testing.assert_allclose(err.eps_p, brute, rtol=1e-9, atol=1e-12)
