@@ -64,6 +64,19 @@ def _config(config, sets=(), controller=None):
     return load_config(config, sets)
 
 
+def _jobs_callback(_ctx, _param, value):
+    if value is None:
+        from .parallel import default_jobs
+
+        return default_jobs()
+    return value
+
+
+_jobs_opt = click.option("-j", "--jobs", "jobs", type=click.IntRange(1, 1024), default=None,
+                         callback=_jobs_callback,
+                         help="Worker processes for the contours (default: all cores); results do not "
+                              "depend on it.")
+
 _coords_opt = click.option("--coords", type=click.Choice(["axis", "tcp"]), default=None,
                            help="Read X Y Z as joints (axis) or as the tool tip (tcp); "
                                 "default from the config.")
@@ -186,7 +199,8 @@ class _Progress:
 @click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Measure a real machine's log of this program instead of simulating.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def run(program, config, sets, controller, coords, feed_override, as_json, trace, plot, log, quiet):
+@_jobs_opt
+def run(program, config, sets, controller, coords, feed_override, as_json, trace, plot, log, quiet, jobs):
     """Simulate the servo loops on a program and report its contour errors ([L] §II).
 
     With --log, the axes' positions come from a controller log of a real run
@@ -225,7 +239,7 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
             ref = build_reference(prog, cfg, Machine(cfg.kinematics))
             bar.close()
             bar = _Progress(ref.cycle_time_s / cfg.feed.servo_period, "simulating", quiet)
-        res = run_program(prog, cfg, progress=bar)
+        res = run_program(prog, cfg, progress=bar, jobs=jobs)
     finally:
         bar.close()
     _report_run(res, program, trace, plot, as_json)
@@ -262,8 +276,9 @@ def _report_run(res, program, trace, plot, as_json) -> None:
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
               help="PNG of the contour errors of every iteration against arc length.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@_jobs_opt
 def compensate(program, config, sets, controller, coords, iters, method, alpha, out_dir, target_um,
-               as_json, plot, quiet):
+               as_json, plot, quiet, jobs):
     """Learn a compensated program by sILC and write one G-code program per iteration.
 
     Iteration K simulates the program of iteration K-1 (iteration 0: the
@@ -282,7 +297,8 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
     bar = _Progress(n, "learning", quiet)
     try:
         res = run_compensate(program, cfg, method=method, iters=iters, alpha=alpha,
-                             out_dir=out_dir, target_um=target_um, coords=coords, progress=bar)
+                             out_dir=out_dir, target_um=target_um, coords=coords, progress=bar,
+                             jobs=jobs)
     finally:
         bar.close()
     if plot:

@@ -150,7 +150,7 @@ class CompensateResult:
 def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                iters: int | None = None, alpha: float | None = None,
                out_dir: str | Path | None = None, target_um: float | None = None,
-               coords: str | None = None, progress=None) -> CompensateResult:
+               coords: str | None = None, progress=None, jobs: int = 1) -> CompensateResult:
     """Learn a compensated program from repeated simulated runs.
 
     Iteration K runs program K (K = 0: the original), measures it against
@@ -183,7 +183,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     while True:
         if cur_ref is None:
             cur_ref = build_reference(current, cfg, machine)
-        run = run_program(current, cfg, machine, original=orig_ref, ref=cur_ref)
+        run = run_program(current, cfg, machine, original=orig_ref, ref=cur_ref, jobs=jobs)
         m = run.metrics
         res.warnings += [f"iteration {k}, {current.path}: {w}" for w in run.warnings]
         res.curves.append((f"iter {k}", *_curve(run)))
@@ -206,7 +206,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             current = original if res.best_iter == 0 else read_program(
                 best, cfg.kinematics.axes, original.coords)
             cur_ref = build_reference(current, cfg, machine)
-            run = run_program(current, cfg, machine, original=orig_ref, ref=cur_ref)
+            run = run_program(current, cfg, machine, original=orig_ref, ref=cur_ref, jobs=jobs)
             m = run.metrics
         prev_rms = m["eps_p_rms_um"]
         done_target = target_um is not None and m["eps_p_max_um"] <= target_um

@@ -244,7 +244,7 @@ def contour_frames(c: ContourRef, cfg: Config) -> np.ndarray | None:
 
 def run_program(program: Program, cfg: Config, machine: Machine | None = None,
                 progress=None, original: Reference | None = None,
-                ref: Reference | None = None) -> RunResult:
+                ref: Reference | None = None, jobs: int = 1) -> RunResult:
     """Simulate a program on the configured machine and measure its contour errors.
 
     Parameters
@@ -261,6 +261,8 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
         Learning always measures against the original program's path.
     ref : Reference, optional
         The program's own reference, if already built.
+    jobs : int
+        Worker processes for the contours (:mod:`.parallel`); the result does not depend on it.
     """
     machine = machine or Machine(cfg.kinematics)
     ref = ref or build_reference(program, cfg, machine)
@@ -277,14 +279,32 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     runs = []
     steps = 0
     warnings = list(ref.warnings)
-    for k, (c, d) in enumerate(zip(ref.contours, desired.contours, strict=False)):
-        sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg))
-        steps += sim.steps
-        if not sim.settled:
+    pairs = list(zip(ref.contours, desired.contours, strict=False))
+    for k, run, n_steps, settled in _contour_runs(pairs, cfg, machine, progress, jobs):
+        steps += n_steps
+        if not settled:
             warnings.append(f"contour {k}: axes did not settle within {cfg.sim.settle_max:g} s")
-        run = measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
-        run.saturated = sim.saturated
-        run.frame_cost = sim.frame_cost
         runs.append(run)
     return RunResult(program, cfg, desired, runs, steps, warnings)
+
+
+def _contour_runs(pairs, cfg: Config, machine: Machine, progress, jobs: int):
+    """(k, ContourRun, steps, settled) per contour, in order: in this process, or on ``jobs`` workers."""
+    if jobs <= 1 or len(pairs) <= 1:
+        for k, (c, d) in enumerate(pairs):
+            sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg))
+            run = measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
+            run.saturated = sim.saturated
+            run.frame_cost = sim.frame_cost
+            yield k, run, sim.steps, sim.settled
+        return
+    from .parallel import pool, run_contour
+
+    Ts = cfg.feed.servo_period
+    futures = [pool(jobs).submit(run_contour, (k, c, d, cfg)) for k, (c, d) in enumerate(pairs)]
+    for (c, _), f in zip(pairs, futures, strict=True):
+        out = f.result()
+        if progress is not None:
+            progress(round(c.duration / Ts))
+        yield out
 

@@ -317,3 +317,20 @@ def test_learn_matches_compensate_on_an_ac_machine(tmp_path):
                                "--trace", str(trace), "-o", str(nxt)])
     assert res.exit_code == 0, res.stderr
     assert nxt.read_text() == (out / "saddle_ac.iter1.nc").read_text()
+
+
+def test_compensate_jobs_give_byte_identical_programs(tmp_path):
+    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
+    i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
+    i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
+    p = tmp_path / "two.nc"
+    p.write_text("\n".join(lines[:i0] + lines[i0:i1] * 2 + lines[i1:]) + "\n")
+    outs = []
+    for j in (1, 2):
+        d = tmp_path / f"o{j}"
+        res = CliRunner().invoke(main, ["compensate", str(p), "--iters", "2", "--quiet", "-j", str(j),
+                                        "--out-dir", str(d)])
+        assert res.exit_code == 0, res.stderr
+        outs.append({f.name: f.read_bytes() for f in sorted(d.iterdir())})
+    assert outs[0] == outs[1]
+    assert len(outs[0]) == 3

@@ -115,3 +115,20 @@ def test_run_log_measures_a_logged_run(runner, tmp_path):
     res = runner.invoke(main, ["run", str(SAMPLES / "butterfly.nc"), "--log", str(bad)])
     assert res.exit_code == 2
     assert "missing column(s) Y_act_mm" in res.stderr
+
+
+def test_jobs_give_byte_identical_runs(tmp_path):
+    """-j 2 against -j 1 on a three-contour program: the same trace and metrics, bit for bit."""
+    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
+    i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
+    i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
+    p = tmp_path / "three.nc"
+    p.write_text("\n".join(lines[:i0] + lines[i0:i1] * 3 + lines[i1:]) + "\n")
+    out = {}
+    for j in (1, 2):
+        tr = tmp_path / f"t{j}.csv"
+        res = CliRunner().invoke(main, ["run", str(p), "--quiet", "-j", str(j), "--trace", str(tr), "--json"])
+        assert res.exit_code == 0, res.stderr
+        out[j] = (tr.read_bytes(), res.stdout)
+    assert out[1] == out[2]
+    assert out[1][0].count(b"\n2,") > 1000                         # the third contour is there

@@ -1,0 +1,70 @@
+"""Contours on all cores: each contour of a program starts and ends at rest, so they are independent.
+
+A contour is simulated and measured in a worker process exactly as in the
+parent (same code, same per-contour noise stream), so ``-j N`` gives the same
+bytes as ``-j 1``. The pool is started once per process and kept. Workers are
+forked where the platform allows (start-up in milliseconds; the contour work
+uses no numba thread pool, the one thing a fork would not carry over), else
+spawned.
+"""
+
+from __future__ import annotations
+
+import atexit
+import multiprocessing as mp
+import os
+from concurrent.futures import ProcessPoolExecutor
+
+_POOL: ProcessPoolExecutor | None = None
+_POOL_SIZE = 0
+_MACHINES: dict = {}
+
+
+def default_jobs() -> int:
+    """All the cores this process may use."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:        # pragma: no cover - not Linux
+        return max(os.cpu_count() or 1, 1)
+
+
+def pool(jobs: int) -> ProcessPoolExecutor:
+    """The process pool of ``jobs`` workers (started on first use, reused)."""
+    global _POOL, _POOL_SIZE
+    if _POOL is None or jobs != _POOL_SIZE:
+        if _POOL is not None:
+            _POOL.shutdown(cancel_futures=True)
+        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        _POOL = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(method))
+        _POOL_SIZE = jobs
+    return _POOL
+
+
+@atexit.register
+def _shutdown() -> None:  # pragma: no cover - interpreter exit
+    if _POOL is not None:
+        _POOL.shutdown(cancel_futures=True)
+
+
+def machine_for(kin):
+    """One Machine per kinematics per worker (Pinocchio models are built once)."""
+    from .machine import Machine
+
+    key = (kin.type, kin.pivot, kin.c_offset)
+    if key not in _MACHINES:
+        _MACHINES[key] = Machine(kin)
+    return _MACHINES[key]
+
+
+def run_contour(task):
+    """Simulate and measure one contour: (k, ran, desired, cfg) → (k, ContourRun, steps, settled)."""
+    from .contour import WINDOW_MM
+    from .run import contour_frames, measure_contour
+    from .servo import simulate
+
+    k, c, d, cfg = task
+    sim = simulate(c.q, cfg, rng_offset=k, frames=contour_frames(c, cfg))
+    run = measure_contour(d, sim.q_act, sim.q_ref, machine_for(cfg.kinematics), WINDOW_MM, ran=c)
+    run.saturated = sim.saturated
+    run.frame_cost = sim.frame_cost
+    return k, run, sim.steps, sim.settled
