@@ -211,8 +211,6 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
       cncilc run gcode_samples/saddle.nc --trace saddle.csv --plot saddle.png
       cncilc run saddle.nc --log machine-run.csv --json
     """
-    from .run import run_program
-
     cfg, prog = _load(config, program, coords, sets, controller)
     if feed_override != 100.0:
         prog = prog.with_feed_scale(feed_override / 100.0)
@@ -230,19 +228,22 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
         res = measure_log(prog, ref, ref, log, cfg, machine)
         _report_run(res, program, trace, plot, as_json)
         return
+    from .stream import stream_program
+
     bar = _Progress(0, "simulating", quiet)
     try:
-        if bar.bar is not None:
-            from .feed import build_reference
+        if bar.bar is not None:       # the total at the programmed feeds, without sampling anything
+            from .feed import programmed_time
             from .machine import Machine
 
-            ref = build_reference(prog, cfg, Machine(cfg.kinematics))
+            machine = Machine(cfg.kinematics)
+            total = sum(programmed_time(prog, k, machine) for k in range(len(prog.contours)))
             bar.close()
-            bar = _Progress(ref.cycle_time_s / cfg.feed.servo_period, "simulating", quiet)
-        res = run_program(prog, cfg, progress=bar, jobs=jobs)
+            bar = _Progress(total / cfg.feed.servo_period, "simulating", quiet)
+        res = stream_program(prog, cfg, progress=bar, jobs=jobs, trace=trace)
     finally:
         bar.close()
-    _report_run(res, program, trace, plot, as_json)
+    _report_run(res, program, None, plot, as_json)
 
 
 def _report_run(res, program, trace, plot, as_json) -> None:
@@ -343,6 +344,63 @@ def learn(original, current, trace, config, sets, coords, method, alpha, output,
     else:
         click.echo(run.to_text())
         click.echo(f"wrote {output}")
+
+
+@main.command()
+@click.argument("spec", type=click.Path(exists=True, dir_okay=False))
+@click.option("--scheduler", "scheduler", default=None, metavar="ADDRESS",
+              help="A running Dask distributed scheduler (default: a local cluster sized to the machine).")
+@click.option("--workers", "workers", type=click.IntRange(1, 1024), default=None,
+              help="Worker processes of the local cluster (default: all cores).")
+@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
+              help="RESULTS.csv: rewritten after every cell; a rerun skips the cells done in it.")
+@click.option("--json", "as_json", is_flag=True, help="Print the rows as one JSON list.")
+@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+              help="PNG of eps_p RMS against the first grid key, a line per value of the second.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def sweep(spec, scheduler, workers, output, as_json, plot, quiet):
+    """Run a grid of programs x config overrides x a command as Dask tasks, one row per cell.
+
+    \b
+    Example spec (sweep.yaml):
+      programs: [gcode_samples/saddle.nc]
+      command: compensate
+      options: {iters: 3}
+      grid: {ilc.alpha: [0.3, 0.5, 0.7], ilc.q_filter_cutoff_mm: [0.25, 0.5, 1.0]}
+    \b
+      cncilc sweep sweep.yaml -o results.csv --plot sweep.png
+    """
+    from .sweep import METRICS, load_spec, run_sweep
+
+    sp = load_spec(spec)
+    show = not quiet and sys.stderr.isatty()
+    bar = click.progressbar(length=len(sp.cells()), label="cells", file=sys.stderr) if show else None
+    state = {"n": 0}
+
+    def progress(done, total):
+        if bar is not None:
+            bar.update(done - state["n"])
+        state["n"] = done
+    try:
+        rows = run_sweep(sp, output, scheduler=scheduler, workers=workers, progress=progress)
+    finally:
+        if bar is not None:
+            bar.render_finish()
+    if plot:
+        from .plot import plot_sweep
+
+        plot_sweep(sp, rows, plot, protect=(spec, *sp.programs))
+    if as_json:
+        _echo_json(rows)
+        return
+    keys = [k for k, _ in sp.grid]
+    click.echo("  ".join(["program", *keys, "eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "error"]))
+    for r in rows:
+        vals = [str(r.get(k, "")) for k in keys]
+        nums = [f"{float(r[m]):.4g}" if r.get(m) not in (None, "") else "-" for m in METRICS[:3]]
+        from pathlib import Path as _P
+
+        click.echo("  ".join([_P(r["program"]).name, *vals, *nums, r.get("error", "")]).rstrip())
 
 
 from .cli_ident import excite as _excite  # noqa: E402  (the commands use the helpers above)

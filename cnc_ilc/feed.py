@@ -333,7 +333,7 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep])
 
 
-def _programmed_time(program, k: int, machine: Machine) -> float:
+def programmed_time(program, k: int, machine: Machine) -> float:
     """Contour k's time at its programmed feeds (tool-tip length / feed, or 1/F in G93), s."""
     qk, feed, inv = program.contour_knots(k)
     P = program_to_pose(program, machine, qk)[0]
@@ -371,7 +371,7 @@ def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool
             line = program.blocks[program.contours[k].blocks[0]].line_no
             warnings.append(f"contour at line {line}: runs away beyond the travel; not sampled (its time "
                             f"is estimated at the programmed feeds)")
-            estimated += _programmed_time(program, k, machine)
+            estimated += programmed_time(program, k, machine)
             continue
         r = contour_reference(program, k, cfg, machine)
         if r is not None and check:
@@ -384,6 +384,12 @@ def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool
             refs.append(r)
     for r in refs:
         warnings.extend(r.plan.warnings)
+    return Reference(refs, rapid_time(program, cfg), warnings, estimated)
+
+
+def rapid_time(program, cfg: Config) -> float:
+    """Time of a program's rapids, s: each a per-axis move at the rapid feed, limited by each
+    axis's velocity (rapids are timed, not simulated)."""
     rapid_t = 0.0
     prev = np.zeros(len(cfg.axes))
     vmax = np.array([a.vmax for a in cfg.axes])
@@ -395,4 +401,4 @@ def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool
             d = np.abs(tgt - prev)
             rapid_t += float(max(np.max(d / vmax), np.linalg.norm(d[:3]) / cfg.feed.rapid_feed))
         prev = tgt
-    return Reference(refs, rapid_t, warnings, estimated)
+    return rapid_t

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 
@@ -46,6 +48,14 @@ def run_curve(res, label="run"):
     """(label, s, ε_p µm, ε_o rad) of a RunResult, contours laid end to end."""
     s_all, ep, eo = [], [], []
     s0 = 0.0
+    if not res.contours and res.stats:            # a streamed run: its decimated curves
+        for st in res.stats:
+            s, e, o = st.curve
+            s_all.append(s + s0)
+            ep.append(e)
+            eo.append(o)
+            s0 += s[-1]
+        return label, np.concatenate(s_all), np.concatenate(ep), np.concatenate(eo)
     for c in res.contours:
         n = c.n_des
         s_all.append(c.s[:n] + s0)
@@ -82,6 +92,31 @@ def plot_fit(result, path, protect=()):
         top.legend(fontsize=7)
         top.grid(alpha=0.3)
         bot.grid(alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path, protect)
+    plt.close(fig)
+
+
+def plot_sweep(spec, rows, path, metric="eps_p_rms_um", protect=()):
+    """A sweep's metric against its first grid key, one line per value of the second (if any)."""
+    plt = _figure()
+    keys = [k for k, _ in spec.grid]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    good = [r for r in rows if not r.get("error") and r.get(metric) not in (None, "")]
+    if keys:
+        groups = {}
+        for r in good:
+            label = ", ".join(f"{k} = {r[k]}" for k in keys[1:]) or Path(r["program"]).name
+            groups.setdefault((Path(r["program"]).name, label), []).append(r)
+        for (prog, label), rs in groups.items():
+            rs = sorted(rs, key=lambda r: float(r[keys[0]]))
+            ax.plot([float(r[keys[0]]) for r in rs], [float(r[metric]) for r in rs], "o-", lw=1,
+                    label=label if len(spec.programs) == 1 else f"{prog}: {label}")
+        ax.set_xlabel(keys[0])
+        ax.legend(fontsize=8)
+    ax.set_ylabel(metric)
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{Path(spec.path).name}: {spec.command}", fontsize=9)
     fig.tight_layout()
     _save(fig, path, protect)
     plt.close(fig)

@@ -56,9 +56,118 @@ class ContourRun:
     frame_cost: np.ndarray | None = None
 
 
+#: points per contour kept for plots of a streamed run (ε_p maxima per bin are kept)
+CURVE_POINTS = 4000
+
+
+@dataclass
+class ContourStats:
+    """What a run's metrics and plots need of one contour, reduced: a few numbers and a short curve.
+
+    Sums are over the desired samples; ``signed`` and ``unsigned`` hold (n, mean, M2) of ε_p in µm
+    (M2 the sum of squared deviations, combined across contours by Chan's formula).
+    """
+
+    n: int
+    ep_max_um: float
+    ep_sq_um2: float
+    eo_max_rad: float
+    eo_sq_rad2: float
+    signed: tuple[int, float, float]
+    unsigned: tuple[int, float, float]
+    z_min: float
+    z_max: float
+    track: tuple[float, ...]
+    saturated: int
+    frame_cost_max: float | None
+    curve: tuple[np.ndarray, np.ndarray, np.ndarray]      # s mm, ε_p µm, ε_o rad (decimated)
+
+
+def _moments(x: np.ndarray) -> tuple[int, float, float]:
+    m = float(np.mean(x)) if len(x) else 0.0
+    return len(x), m, float(np.sum((x - m) ** 2))
+
+
+def _combine(parts) -> tuple[int, float, float]:
+    n, mean, M2 = 0, 0.0, 0.0
+    for nb, mb, M2b in parts:
+        if nb == 0:
+            continue
+        if n == 0:
+            n, mean, M2 = nb, mb, M2b
+            continue
+        d = mb - mean
+        tot = n + nb
+        mean += d * nb / tot
+        M2 += M2b + d * d * n * nb / tot
+        n = tot
+    return n, mean, M2
+
+
+def _left_sign(c: ContourRun) -> np.ndarray:
+    Pd = c.Pd[:c.n_des]
+    t = np.gradient(Pd, axis=0) if len(Pd) > 1 else np.zeros_like(Pd)
+    left = np.column_stack([-t[:, 1], t[:, 0]])
+    d = (c.err.Pc[:c.n_des] - Pd)[:, :2]
+    return np.where(np.sum(d * left, axis=1) < 0.0, -1.0, 1.0)
+
+
+def _decimate(s, ep, eo, n: int = CURVE_POINTS):
+    if len(s) <= n:
+        return s.copy(), ep.copy(), eo.copy()
+    edges = np.linspace(0, len(s), n + 1).astype(int)
+    i = np.array([a + int(np.argmax(ep[a:b])) for a, b in zip(edges[:-1], edges[1:], strict=True)])
+    return s[i], ep[i], eo[i]
+
+
+def contour_stats(c: ContourRun, cfg: Config) -> ContourStats:
+    """Reduce one contour's run to its :class:`ContourStats`."""
+    K = c.n_des
+    ep = c.err.eps_p[:K] * 1e3
+    eo = c.err.eps_o[:K]
+    sc = np.array([180.0 / math.pi if a.rotary else 1.0 for a in cfg.axes])
+    track = tuple(float(x) for x in np.abs(c.q_ref - c.q_act).max(axis=0) * sc)
+    z = c.Pd[:K, 2]
+    return ContourStats(
+        n=K, ep_max_um=float(ep.max()), ep_sq_um2=float(np.sum(ep**2)), eo_max_rad=float(eo.max()),
+        eo_sq_rad2=float(np.sum(eo**2)), signed=_moments(ep * _left_sign(c)), unsigned=_moments(ep),
+        z_min=float(z.min()), z_max=float(z.max()), track=track,
+        saturated=int(np.count_nonzero(c.saturated)) if c.saturated is not None else 0,
+        frame_cost_max=float(np.max(c.frame_cost)) if c.frame_cost is not None else None,
+        curve=_decimate(c.s[:K], ep, eo))
+
+
+def stats_metrics(stats: list[ContourStats], cfg: Config, cycle_time_s: float) -> dict:
+    """Program-wide metrics from per-contour stats ([L] §IV.A: MAX and RMS over the whole path)."""
+    n = sum(s.n for s in stats)
+    planar = (max(s.z_max for s in stats) - min(s.z_min for s in stats)) < 1e-6
+    _, mean, M2 = _combine([s.signed if planar else s.unsigned for s in stats])
+    out = {
+        "eps_p_max_um": max(s.ep_max_um for s in stats),
+        "eps_p_rms_um": math.sqrt(sum(s.ep_sq_um2 for s in stats) / n),
+        "eps_o_max_rad": max(s.eo_max_rad for s in stats),
+        "eps_o_rms_rad": math.sqrt(sum(s.eo_sq_rad2 for s in stats) / n),
+        "eps_p_mean_um": mean,
+        "eps_p_std_um": math.sqrt(M2 / n),
+        "saturated_samples": sum(s.saturated for s in stats),
+        "tracking_max": {a.name: max(s.track[j] for s in stats) for j, a in enumerate(cfg.axes)},
+        "cycle_time_s": cycle_time_s,
+        "samples": n,
+        "controller": cfg.controller.type,
+    }
+    costs = [s.frame_cost_max for s in stats if s.frame_cost_max is not None]
+    if costs:
+        out["frame_cost_max"] = max(costs)
+    return out
+
+
 @dataclass
 class RunResult:
-    """A whole program's run: per-contour arrays and program-wide metrics."""
+    """A whole program's run: per-contour arrays and program-wide metrics.
+
+    A run streamed by :func:`stream_program` keeps no contour arrays (``contours`` is empty):
+    only its per-contour ``stats``, from which the metrics and plots come.
+    """
 
     program: Program
     cfg: Config
@@ -66,16 +175,22 @@ class RunResult:
     contours: list[ContourRun]
     sim_steps: int = 0
     warnings: list[str] = field(default_factory=list)
+    stats: list[ContourStats] | None = None
 
     # ---------------------------------------------------------------- metrics
+    def contour_stats(self) -> list[ContourStats]:
+        if self.stats is None:
+            self.stats = [contour_stats(c, self.cfg) for c in self.contours]
+        return self.stats
+
     def _cat(self, name: str) -> np.ndarray:
         return np.concatenate([getattr(c.err, name)[:c.n_des] for c in self.contours])
 
     @property
     def planar(self) -> bool:
         """True when every desired tool tip lies in one plane z = const (a contour in XY)."""
-        z = np.concatenate([c.Pd[:c.n_des, 2] for c in self.contours])
-        return bool(np.ptp(z) < 1e-6)
+        st = self.contour_stats()
+        return bool(max(s.z_max for s in st) - min(s.z_min for s in st) < 1e-6)
 
     def signed_eps_p(self) -> np.ndarray:
         """ε_p (N,) mm with a sign on planar paths: positive where the actual path lies to the
@@ -83,44 +198,12 @@ class RunResult:
         ep = self._cat("eps_p")
         if not self.planar:
             return ep
-        out = []
-        for c in self.contours:
-            Pd = c.Pd[:c.n_des]
-            t = np.gradient(Pd, axis=0) if len(Pd) > 1 else np.zeros_like(Pd)
-            left = np.column_stack([-t[:, 1], t[:, 0]])
-            d = (c.err.Pc[:c.n_des] - Pd)[:, :2]
-            out.append(np.where(np.sum(d * left, axis=1) < 0.0, -1.0, 1.0))
-        return ep * np.concatenate(out)
+        return ep * np.concatenate([_left_sign(c) for c in self.contours])
 
     @property
     def metrics(self) -> dict:
         """The four metrics of [L] (ε_p in µm, ε_o in rad), axis tracking maxima, cycle time."""
-        ep = self._cat("eps_p") * 1e3
-        eo = self._cat("eps_o")
-        track = {}
-        for j, a in enumerate(self.cfg.axes):
-            sc = 180.0 / math.pi if a.rotary else 1.0
-            m = max(float(np.abs(c.q_ref[:, j] - c.q_act[:, j]).max()) for c in self.contours)
-            track[a.name] = m * sc
-        signed = self.signed_eps_p() * 1e3
-        out = {
-            "eps_p_max_um": float(ep.max()),
-            "eps_p_rms_um": float(np.sqrt(np.mean(ep**2))),
-            "eps_o_max_rad": float(eo.max()),
-            "eps_o_rms_rad": float(np.sqrt(np.mean(eo**2))),
-            "eps_p_mean_um": float(np.mean(signed)),
-            "eps_p_std_um": float(np.std(signed)),
-            "saturated_samples": int(sum(int(np.count_nonzero(c.saturated)) for c in self.contours
-                                         if c.saturated is not None)),
-            "tracking_max": track,
-            "cycle_time_s": self.reference.cycle_time_s,
-            "samples": len(ep),
-            "controller": self.cfg.controller.type,
-        }
-        costs = [c.frame_cost for c in self.contours if c.frame_cost is not None]
-        if costs:
-            out["frame_cost_max"] = float(max(np.max(fc) for fc in costs))
-        return out
+        return stats_metrics(self.contour_stats(), self.cfg, self.reference.cycle_time_s)
 
     def to_dict(self) -> dict:
         d = {"program": self.program.path, **self.metrics,
@@ -172,6 +255,8 @@ class RunResult:
 
     def to_csv(self, path=None) -> str:
         """The trace as CSV text (one row per servo sample); written atomically to ``path`` if given."""
+        if not self.contours and self.stats:
+            raise ValueError("a streamed run keeps no arrays: its trace is written by stream_program(trace=...)")
         buf = io.StringIO()
         buf.write(",".join(self.trace_columns()) + "\n")
         arr = self.trace_array()

@@ -1,0 +1,197 @@
+"""A run in constant memory: contour by contour, the trace written as it is produced.
+
+``run`` on an hour-long program holds one contour at a time (``jobs`` at a
+time on workers): each contour's reference is built, simulated and measured,
+its trace rows are appended to the output and it is reduced to its
+:class:`~cnc_ilc.run.ContourStats`; nothing else is kept. Workers build their
+contour's reference themselves from a :class:`ContourJob` (the contour's
+knots, feeds and line numbers), so neither the program nor the references
+travel between processes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .config import Config
+from .contour import WINDOW_MM
+from .feed import Reference, contour_reference
+from .gcode import Program, atomic_output
+from .machine import Machine
+from .run import RunResult, contour_frames, contour_stats, measure_contour
+from .servo import simulate
+
+
+@dataclass(frozen=True)
+class _Block:
+    line_no: int
+
+
+@dataclass(frozen=True)
+class _Contour:
+    blocks: tuple[int, ...]
+
+
+@dataclass
+class ContourJob:
+    """What building contour k's reference needs of its program (a picklable view of it)."""
+
+    k: int
+    path: str
+    coords: str
+    knots: np.ndarray
+    feed: np.ndarray
+    inverse_time: np.ndarray
+    block_idx: tuple[int, ...]
+    lines: dict = field(default_factory=dict)
+
+    # the parts of the Program interface contour_reference and the limit checks use
+    def contour_knots(self, k: int):
+        return self.knots, self.feed, self.inverse_time
+
+    @property
+    def contours(self):
+        return {self.k: _Contour(self.block_idx)}
+
+    @property
+    def blocks(self):
+        return {i: _Block(n) for i, n in self.lines.items()}
+
+
+def job_of(program: Program, k: int) -> ContourJob:
+    q, f, inv = program.contour_knots(k)
+    idx = tuple(program.contours[k].blocks)
+    return ContourJob(k, program.path, program.coords, q, f, inv, idx,
+                      {i: program.blocks[i].line_no for i in idx})
+
+
+def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool):
+    """Build, simulate and measure one contour: (k, stats, trace rows or None, steps, warnings, duration)."""
+    from .limits import check_reference_travel
+
+    c = contour_reference(job, job.k, cfg, machine)
+    if c is None:
+        line = job.lines[job.block_idx[0]]
+        return job.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
+                                      f"skipped"], 0.0
+    check_reference_travel(job, c, cfg)
+    sim = simulate(c.q, cfg, rng_offset=job.k, frames=contour_frames(c, cfg))
+    run = measure_contour(c, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
+    run.saturated = sim.saturated
+    run.frame_cost = sim.frame_cost
+    warn = list(c.plan.warnings)
+    if not sim.settled:
+        warn.append(f"contour {job.k}: axes did not settle within {cfg.sim.settle_max:g} s")
+    rows = _trace_rows(run, cfg) if trace else None
+    return job.k, contour_stats(run, cfg), rows, sim.steps, warn, float(c.t[-1])
+
+
+def _worker(task):
+    from .parallel import machine_for
+
+    job, cfg, trace = task
+    return run_job(job, cfg, machine_for(cfg.kinematics), trace)
+
+
+def _trace_rows(c, cfg: Config) -> np.ndarray:
+    sc = np.array([180.0 / math.pi if a.rotary else 1.0 for a in cfg.axes])
+    return np.column_stack([c.t, c.s, c.Pd, c.Od, c.Pa, c.Oa, c.q_ref * sc, c.q_act * sc,
+                            c.err.eps_p * 1e3, c.err.eps_o])
+
+
+def _results(jobs_list, cfg, machine, jobs: int, trace: bool):
+    """Per-contour results in order; at most 2 × jobs contours in flight."""
+    if jobs <= 1 or len(jobs_list) <= 1:
+        for j in jobs_list:
+            yield run_job(j, cfg, machine, trace)
+        return
+    from collections import deque
+
+    from .parallel import pool
+
+    ex = pool(jobs)
+    pending: deque = deque()
+    it = iter(jobs_list)
+    for j in it:
+        pending.append(ex.submit(_worker, (j, cfg, trace)))
+        if len(pending) >= 2 * jobs:
+            break
+    while pending:
+        out = pending.popleft().result()
+        nxt = next(it, None)
+        if nxt is not None:
+            pending.append(ex.submit(_worker, (nxt, cfg, trace)))
+        yield out
+
+
+#: points of plot curves kept over a whole streamed run (3 float64 each): past it they are halved
+CURVE_BUDGET = 1_000_000
+
+
+def _keep_curves_bounded(stats) -> None:
+    from .run import _decimate
+
+    if sum(len(s.curve[0]) for s in stats) <= CURVE_BUDGET:
+        return
+    for s in stats:
+        if len(s.curve[0]) > 16:
+            s.curve = _decimate(*s.curve, n=len(s.curve[0]) // 2)
+
+
+def stream_program(program: Program, cfg: Config, machine: Machine | None = None, progress=None,
+                   jobs: int = 1, trace: str | Path | None = None) -> RunResult:
+    """Simulate and measure a program contour by contour, in memory bounded by one contour per job.
+
+    Parameters
+    ----------
+    trace : path, optional
+        The trace CSV (the columns of :meth:`RunResult.trace_columns`), written as the contours
+        finish, to a temporary file renamed at the end.
+
+    Returns
+    -------
+    RunResult
+        With ``stats`` and no contour arrays; the same metrics as :func:`~cnc_ilc.run.run_program`.
+    """
+    from .errors import GcodeError
+    from .feed import rapid_time
+    from .limits import check_travel
+
+    machine = machine or Machine(cfg.kinematics)
+    check_travel(program, cfg, machine)
+    rapid = rapid_time(program, cfg)
+    result = RunResult(program, cfg, Reference([], rapid, []), [], 0, [], stats=[])
+    work = [job_of(program, k) for k in range(len(program.contours))]
+    Ts = cfg.feed.servo_period
+    duration = 0.0
+    with contextlib.ExitStack() as stack:
+        fh = None
+        if trace is not None:
+            tmp = stack.enter_context(atomic_output(trace, (program.path,), suffix=".csv"))
+            fh = stack.enter_context(open(tmp, "w", encoding="utf-8", newline="\n"))
+            fh.write(",".join(result.trace_columns()) + "\n")
+        t0 = 0.0
+        for _k, st, rows, steps, warn, dur in _results(work, cfg, machine, jobs, trace is not None):
+            result.warnings += warn
+            if st is None:
+                continue
+            result.stats.append(st)
+            _keep_curves_bounded(result.stats)
+            result.sim_steps += steps
+            duration += dur
+            if fh is not None:
+                i = len(result.stats) - 1
+                block = np.column_stack([np.full(len(rows), i), rows[:, :1] + t0, rows[:, 1:]])
+                np.savetxt(fh, block, fmt=["%d"] + ["%.12g"] * (block.shape[1] - 1), delimiter=",")
+                t0 += rows[-1, 0] + Ts
+            if progress is not None:
+                progress(int(round(dur / Ts)))
+        if not result.stats:
+            raise GcodeError(program.path, 0, "no feed move (G01) moves the tool tip: nothing to simulate")
+    result.reference = Reference([], rapid, [], duration)
+    return result
