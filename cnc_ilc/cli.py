@@ -370,6 +370,8 @@ def sweep(spec, scheduler, workers, output, as_json, plot, quiet):
     \b
       cncilc sweep sweep.yaml -o results.csv --plot sweep.png
     """
+    from pathlib import Path
+
     from .sweep import METRICS, load_spec, run_sweep
 
     sp = load_spec(spec)
@@ -398,9 +400,7 @@ def sweep(spec, scheduler, workers, output, as_json, plot, quiet):
     for r in rows:
         vals = [str(r.get(k, "")) for k in keys]
         nums = [f"{float(r[m]):.4g}" if r.get(m) not in (None, "") else "-" for m in METRICS[:3]]
-        from pathlib import Path as _P
-
-        click.echo("  ".join([_P(r["program"]).name, *vals, *nums, r.get("error", "")]).rstrip())
+        click.echo("  ".join([Path(r["program"]).name, *vals, *nums, r.get("error", "")]).rstrip())
 
 
 from .cli_ident import excite as _excite  # noqa: E402  (the commands use the helpers above)

@@ -7,6 +7,7 @@ MAX and RMS of ε_p and ε_o over the whole path) and ``to_csv``.
 from __future__ import annotations
 
 import io
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -116,7 +117,7 @@ def _decimate(s, ep, eo, n: int = CURVE_POINTS):
     if len(s) <= n:
         return s.copy(), ep.copy(), eo.copy()
     edges = np.linspace(0, len(s), n + 1).astype(int)
-    i = np.array([a + int(np.argmax(ep[a:b])) for a, b in zip(edges[:-1], edges[1:], strict=True)])
+    i = np.array([a + int(np.argmax(ep[a:b])) for a, b in itertools.pairwise(edges)])
     return s[i], ep[i], eo[i]
 
 

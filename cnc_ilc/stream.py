@@ -190,7 +190,7 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
                 np.savetxt(fh, block, fmt=["%d"] + ["%.12g"] * (block.shape[1] - 1), delimiter=",")
                 t0 += rows[-1, 0] + Ts
             if progress is not None:
-                progress(int(round(dur / Ts)))
+                progress(round(dur / Ts))
         if not result.stats:
             raise GcodeError(program.path, 0, "no feed move (G01) moves the tool tip: nothing to simulate")
     result.reference = Reference([], rapid, [], duration)

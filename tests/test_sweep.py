@@ -44,7 +44,8 @@ def test_sweep_on_a_local_cluster_equals_the_cells_one_by_one(spec_path, client,
     assert len(rows) == 4
     ok = [r for r in rows if not r["error"]]
     bad = [r for r in rows if r["error"]]
-    assert len(ok) == 2 and len(bad) == 2                    # a failed cell does not stop the others
+    assert len(ok) == 2
+    assert len(bad) == 2
     assert all("beyond its travel [-1, 1] mm" in r["error"] for r in bad)
     assert all(r["eps_p_max_um"] > 0 for r in ok)
     on_disk = read_results(out)
