@@ -20,6 +20,9 @@ from .machine import Machine
 
 #: slack on a travel limit, mm or rad (rounding of the program's words)
 TRAVEL_EPS = 1e-9
+#: how far cncilc's smooth path between in-travel knots may pass a travel limit, mm (and 1e-5 rad):
+#: the model's overshoot of G01 corners; the machine's own interpolation stays inside
+SPLINE_SLACK_MM = 1e-3
 
 
 @dataclass(frozen=True)
@@ -110,14 +113,15 @@ def check_travel(program, cfg: Config, machine: Machine) -> None:
 
 
 def check_reference_travel(program, ref, cfg: Config) -> None:
-    """Refuse a sampled contour reference that leaves an axis's travel between in-travel knots
-    (the spline's overshoot), naming the block it happens in."""
+    """Refuse a sampled contour reference that leaves an axis's travel by more than
+    ``SPLINE_SLACK_MM`` between in-travel knots (the spline's overshoot), naming the block."""
     for j, ax in enumerate(cfg.axes):
         lo, hi = ax.travel
         col = ref.q[:, j]
-        if col.min() >= lo - TRAVEL_EPS and col.max() <= hi + TRAVEL_EPS:
+        slack = SPLINE_SLACK_MM * (0.01 if ax.rotary else 1.0)
+        if col.min() >= lo - slack and col.max() <= hi + slack:
             continue
-        k = int(np.argmax((col < lo - TRAVEL_EPS) | (col > hi + TRAVEL_EPS)))
+        k = int(np.argmax((col < lo - slack) | (col > hi + slack)))
         span = int(ref.spline.block_of(np.array([ref.s[k]]))[0])
         b = int(ref.knot_block[min(span + 1, len(ref.knot_block) - 1)])
         line = program.blocks[b].line_no

@@ -7,7 +7,6 @@ MAX and RMS of ε_p and ε_o over the whole path) and ``to_csv``.
 from __future__ import annotations
 
 import io
-import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -114,10 +113,14 @@ def _left_sign(c: ContourRun) -> np.ndarray:
 
 
 def _decimate(s, ep, eo, n: int = CURVE_POINTS):
+    """At most about n points: the sample of largest ε_p in each bin of equal length."""
     if len(s) <= n:
         return s.copy(), ep.copy(), eo.copy()
-    edges = np.linspace(0, len(s), n + 1).astype(int)
-    i = np.array([a + int(np.argmax(ep[a:b])) for a, b in itertools.pairwise(edges)])
+    size = -(-len(s) // n)
+    nb = -(-len(s) // size)
+    pad = np.full(nb * size, -np.inf)
+    pad[:len(ep)] = ep
+    i = np.argmax(pad.reshape(nb, size), axis=1) + np.arange(nb) * size
     return s[i], ep[i], eo[i]
 
 
@@ -325,7 +328,9 @@ def contour_frames(c: ContourRef, cfg: Config) -> np.ndarray | None:
         return None
     sp = c.spline
     u = np.clip(sp.u_of_s(np.clip(c.s, 0.0, sp.length)), 0.0, sp.u_knots[-1])
-    return frenet_frames(sp.pos.derivative(1)(u), sp.pos.derivative(2)(u))
+    from .spline import bern
+
+    return frenet_frames(bern(sp.pos.derivative(1), u), bern(sp.pos.derivative(2), u))
 
 
 def run_program(program: Program, cfg: Config, machine: Machine | None = None,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.interpolate import BPoly, CubicHermiteSpline
 
@@ -24,6 +25,47 @@ from .errors import GcodeError
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
 _SUB = 4        # least sub-intervals per span in the arc-length table
 _SUB_MM = 0.05  # longest sub-interval, mm: keeps the inverse map u(s) accurate to ~1e-9 relative
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _bern_eval(c, x, xq, out):  # pragma: no cover - compiled
+    """Evaluate a piecewise Bernstein polynomial (scipy BPoly layout: c (k+1, m, d), breaks x (m+1,))
+    at xq (N,), extrapolating with the end pieces as scipy does."""
+    k = c.shape[0] - 1
+    m = c.shape[1]
+    d = c.shape[2]
+    binom = np.ones(k + 1)
+    for j in range(1, k + 1):
+        binom[j] = binom[j - 1] * (k - j + 1) / j
+    tp = np.empty(k + 1)
+    sp = np.empty(k + 1)
+    for n in range(xq.shape[0]):
+        v = xq[n]
+        i = np.searchsorted(x, v, side="right") - 1
+        if i < 0:
+            i = 0
+        elif i > m - 1:
+            i = m - 1
+        h = x[i + 1] - x[i]
+        t = (v - x[i]) / h
+        tp[0] = 1.0
+        sp[0] = 1.0
+        for j in range(1, k + 1):
+            tp[j] = tp[j - 1] * t
+            sp[j] = sp[j - 1] * (1.0 - t)
+        for e in range(d):
+            acc = 0.0
+            for j in range(k + 1):
+                acc += c[j, i, e] * binom[j] * tp[j] * sp[k - j]
+            out[n, e] = acc
+
+
+def bern(poly: BPoly, xq) -> np.ndarray:
+    """``poly(xq)`` for a vector-valued BPoly, compiled (scipy's loop is the slow part of a run)."""
+    xq = np.ascontiguousarray(np.asarray(xq, float).ravel())
+    out = np.empty((len(xq), poly.c.shape[2]))
+    _bern_eval(np.ascontiguousarray(poly.c, float), np.ascontiguousarray(poly.x, float), xq, out)
+    return out
 
 
 def knot_derivatives(u: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -131,10 +173,11 @@ class PathSpline:
         ut = np.concatenate([u[span] + chord[span] * frac, [u[-1]]])
         a, b = ut[:-1], ut[1:]
         xq = (a[:, None] + b[:, None]) / 2 + (b - a)[:, None] / 2 * _GL_X[None, :]
-        speed = np.linalg.norm(pos.derivative(1)(xq.ravel()), axis=1).reshape(xq.shape)
+        dpos = pos.derivative(1)
+        speed = np.linalg.norm(bern(dpos, xq.ravel()), axis=1).reshape(xq.shape)
         seg = (b - a) / 2 * (speed @ _GL_W)
         st = np.concatenate([[0.0], np.cumsum(seg)])
-        sp_t = np.linalg.norm(pos.derivative(1)(ut), axis=1)
+        sp_t = np.linalg.norm(bern(dpos, ut), axis=1)
         u_of_s = CubicHermiteSpline(st, ut, 1.0 / sp_t)
         s_knots = st[np.concatenate([first, [len(st) - 1]])]
         return cls(pos, ori, u, s_knots, u_of_s, float(st[-1]))
@@ -143,10 +186,10 @@ class PathSpline:
         """Tool tip (N, 3) mm and unit tool axis (N, 3) at arc lengths s (N,) mm."""
         u = self.u_of_s(np.clip(s, 0.0, self.length))
         u = np.clip(u, 0.0, self.u_knots[-1])
-        P = self.pos(u)
+        P = bern(self.pos, u)
         O = None
         if self.ori is not None:
-            O = self.ori(u)
+            O = bern(self.ori, u)
             O = O / np.linalg.norm(O, axis=1)[:, None]
         return P, O
 
