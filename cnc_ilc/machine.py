@@ -40,6 +40,60 @@ def _rot(axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
     return np.eye(3)[None] + s * K[None] + (1 - c) * (K @ K)[None]
 
 
+@numba.njit(cache=True)
+def _fk_chain(q, kind, axis, LR, Lp, qi, sign, P, O):  # pragma: no cover - compiled
+    """Forward kinematics along the chain for each pose: the same products as the numpy form
+    (placement, then the joint: Rodrigues rotation or a prismatic shift), one pose at a time."""
+    R = np.empty((3, 3))
+    T = np.empty((3, 3))
+    Q = np.empty((3, 3))
+    for n in range(q.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                R[a, b] = 1.0 if a == b else 0.0
+        p0 = 0.0
+        p1 = 0.0
+        p2 = 0.0
+        for L in range(kind.shape[0]):
+            p0 += R[0, 0] * Lp[L, 0] + R[0, 1] * Lp[L, 1] + R[0, 2] * Lp[L, 2]
+            p1 += R[1, 0] * Lp[L, 0] + R[1, 1] * Lp[L, 1] + R[1, 2] * Lp[L, 2]
+            p2 += R[2, 0] * Lp[L, 0] + R[2, 1] * Lp[L, 1] + R[2, 2] * Lp[L, 2]
+            for a in range(3):
+                for b in range(3):
+                    T[a, b] = R[a, 0] * LR[L, 0, b] + R[a, 1] * LR[L, 1, b] + R[a, 2] * LR[L, 2, b]
+            v = sign[L] * q[n, qi[L]]
+            k0, k1, k2 = axis[L, 0], axis[L, 1], axis[L, 2]
+            if kind[L]:
+                s = np.sin(v)
+                c = 1.0 - np.cos(v)
+                # Rodrigues: I + s K + (1 - cos) K²
+                Q[0, 0] = 1.0 + c * (-k2 * k2 - k1 * k1)
+                Q[0, 1] = -s * k2 + c * (k0 * k1)
+                Q[0, 2] = s * k1 + c * (k0 * k2)
+                Q[1, 0] = s * k2 + c * (k0 * k1)
+                Q[1, 1] = 1.0 + c * (-k2 * k2 - k0 * k0)
+                Q[1, 2] = -s * k0 + c * (k1 * k2)
+                Q[2, 0] = -s * k1 + c * (k0 * k2)
+                Q[2, 1] = s * k0 + c * (k1 * k2)
+                Q[2, 2] = 1.0 + c * (-k1 * k1 - k0 * k0)
+                for a in range(3):
+                    for b in range(3):
+                        R[a, b] = T[a, 0] * Q[0, b] + T[a, 1] * Q[1, b] + T[a, 2] * Q[2, b]
+            else:
+                for a in range(3):
+                    for b in range(3):
+                        R[a, b] = T[a, b]
+                p0 += (T[0, 0] * k0 + T[0, 1] * k1 + T[0, 2] * k2) * v
+                p1 += (T[1, 0] * k0 + T[1, 1] * k1 + T[1, 2] * k2) * v
+                p2 += (T[2, 0] * k0 + T[2, 1] * k1 + T[2, 2] * k2) * v
+        P[n, 0] = p0
+        P[n, 1] = p1
+        P[n, 2] = p2
+        O[n, 0] = R[0, 2]
+        O[n, 1] = R[1, 2]
+        O[n, 2] = R[2, 2]
+
+
 @dataclass(frozen=True)
 class _Link:
     kind: str              # "R" revolute or "P" prismatic
@@ -105,6 +159,13 @@ class Machine:
         self._data = model.createData()
         # pinocchio q order is (C, tilt, X, Y, Z)
         self._perm = np.array([link.q_index for link in self._links])
+        # the chain as arrays for the compiled forward kinematics
+        self._chain_kind = np.array([link.kind == "R" for link in self._links])
+        self._chain_axis = np.array([link.axis for link in self._links], float)
+        self._chain_R = np.array([link.R for link in self._links], float)
+        self._chain_p = np.array([link.p for link in self._links], float)
+        self._chain_q = np.array([link.q_index for link in self._links], np.int64)
+        self._chain_sign = np.array([link.sign for link in self._links], float)
 
     def __repr__(self) -> str:
         k = self.kin
@@ -127,20 +188,12 @@ class Machine:
         O : ndarray (N, 3)
             Unit tool axis, in workpiece frame.
         """
-        q = np.atleast_2d(np.asarray(q, float))
-        N = q.shape[0]
-        R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
-        p = np.zeros((N, 3))
-        for link in self._links:
-            # parent placement
-            p = p + R @ link.p
-            R = R @ link.R
-            v = link.sign * q[:, link.q_index]
-            if link.kind == "R":
-                R = R @ _rot(link.axis, v)
-            else:
-                p = p + (R @ link.axis) * v[:, None]
-        return p, R[:, :, 2].copy()
+        q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, float)))
+        P = np.empty((q.shape[0], 3))
+        O = np.empty((q.shape[0], 3))
+        _fk_chain(q, self._chain_kind, self._chain_axis, self._chain_R, self._chain_p, self._chain_q,
+                  self._chain_sign, P, O)
+        return P, O
 
     def fk_pin(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics of one pose by Pinocchio, q : ndarray (5,), mm and rad."""
