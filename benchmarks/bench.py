@@ -115,6 +115,90 @@ def repeated_saddle(k: int, path: Path) -> None:
     path.write_text("\n".join(out + lines[i1:]) + "\n")
 
 
+def long_program(hours: float, path: Path) -> int:
+    """The saddle (F1000, 5 mm chords, about 100 blocks a minute like a CAM finishing pass) repeated
+    as separate contours, each reached by a rapid, for at least ``hours`` of cycle time; the repeats."""
+    from cnc_ilc.config import load_config
+    from cnc_ilc.samples import sample_program
+
+    lines = sample_program("saddle", load_config(None), 1000.0, 5.0).splitlines()
+    i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
+    i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
+    n = int(np.ceil(hours * 3600.0 / 16.63))          # 16.63 s a lap
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines[:i0]) + "\n")
+        for _ in range(n):
+            fh.write("\n".join(lines[i0:i1]) + "\n")
+        fh.write("\n".join(lines[i1:]) + "\n")
+    return n
+
+
+def _time_rss(args) -> tuple[float, float]:
+    """Wall time (s) and peak RSS (MB) of one cncilc command, in a wrapper that reads its child's rusage."""
+    code = ("import resource, subprocess, sys, time; t = time.perf_counter(); "
+            "subprocess.run(sys.argv[1:], check=True, stdout=subprocess.DEVNULL); "
+            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    out = subprocess.run([sys.executable, "-c", code, CNCILC, *args], check=True, capture_output=True,
+                         text=True, cwd=ROOT).stdout.split()
+    return round(float(out[0]), 2), round(float(out[1]) / 1024.0, 1)
+
+
+def bench_long(out: dict) -> None:
+    """Hour-long programs: time and memory of run (and compensate), run over the servo kernel, inspect."""
+    import cnc_ilc.servo.loop as loop
+    from cnc_ilc.config import load_config
+    from cnc_ilc.gcode import read_program
+    from cnc_ilc.report import inspect_program
+    from cnc_ilc.stream import stream_program
+
+    with tempfile.TemporaryDirectory() as d:
+        one, ten = Path(d) / "saddle_1h.nc", Path(d) / "saddle_10h.nc"
+        long_program(1.0, one)
+        out["run_long_laps"] = long_program(10.0, ten)
+        out["run_1h_s"], out["run_1h_rss_mb"] = _time_rss(["run", str(one), "--quiet", "-j", "1"])
+        out["run_1h_s_all_cores"], _ = _time_rss(["run", str(one), "--quiet"])
+        out["compensate_1h_iters1_s"], out["compensate_1h_rss_mb"] = _time_rss(
+            ["compensate", str(one), "--quiet", "-j", "1", "--iters", "1", "--out-dir", str(Path(d) / "c")])
+        out["run_long_s"], out["run_long_rss_mb"] = _time_rss(["run", str(ten), "--quiet", "-j", "1"])
+        out["run_long_over_1h_rss"] = round(out["run_long_rss_mb"] / out["run_1h_rss_mb"], 3)
+        out["compensate_over_run_rss_1h"] = round(out["compensate_1h_rss_mb"] / out["run_1h_rss_mb"], 3)
+        # in process: run against the servo kernel alone, and inspect's throughput
+        cfg = load_config(None)
+        prog = read_program(one, cfg.kinematics.axes)
+        stream_program(read_program(ROOT / "gcode_samples" / "saddle.nc", cfg.kinematics.axes), cfg)  # warm
+        kernel = loop.run_periods
+        acc = [0.0]
+
+        def timed(*a):
+            t = time.perf_counter()
+            kernel(*a)
+            acc[0] += time.perf_counter() - t
+        loop.run_periods = timed
+        try:
+            t = time.perf_counter()
+            res = stream_program(prog, cfg)
+            total = time.perf_counter() - t
+        finally:
+            loop.run_periods = kernel
+        out["run_over_kernel"] = round(total / acc[0], 3)
+        t = time.perf_counter()
+        rep = inspect_program(prog, cfg)
+        ti = time.perf_counter() - t
+        out["inspect_samples_per_s"] = round(rep.cycle_time_s / cfg.feed.servo_period / ti, 0)
+        del res
+        # a runaway program (G91 left on after a block) is refused, whatever its path length
+        lines = (ROOT / "gcode_samples" / "saddle.nc").read_text().splitlines()
+        k = [i for i, ln in enumerate(lines) if ln.startswith(("G1", "X"))][100]
+        bad = Path(d) / "runaway.nc"
+        bad.write_text("\n".join([*lines[:k + 1], "G91", *lines[k + 1:]]) + "\n")
+        t = time.perf_counter()
+        subprocess.run([CNCILC, "run", str(bad), "--quiet"], capture_output=True, cwd=ROOT)
+        out["runaway_refusal_s"] = round(time.perf_counter() - t, 3)
+        t = time.perf_counter()
+        subprocess.run([CNCILC, "inspect", str(bad)], capture_output=True, cwd=ROOT, check=True)
+        out["runaway_inspect_s"] = round(time.perf_counter() - t, 3)
+
+
 def main():
     from cnc_ilc import __version__
 
@@ -155,6 +239,7 @@ def main():
                 ["compensate", str(comp), "--iters", "7", "--out-dir", d, "--quiet"], repeat=2), 3)
         except subprocess.CalledProcessError:
             out["compensate_saddle_7_s"] = None
+    bench_long(out)
     print(json.dumps(out, indent=2))
 
 

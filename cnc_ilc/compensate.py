@@ -20,13 +20,13 @@ import numpy as np
 from . import __version__
 from .config import Config
 from .contour import estimate
-from .errors import CncIlcError
+from .errors import CncIlcError, GcodeError
 from .feed import Reference, build_reference
 from .gcode import Program, parse_text, read_program, render_program, write_atomic
 from .ilc import ContourState, contour_texts, update
 from .logs import measure_log
 from .machine import Machine
-from .run import RunResult, run_program, sync_index
+from .run import RunResult, sync_index
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
 
@@ -39,16 +39,61 @@ def learned_state(method: str, original: Reference, current: Reference) -> list[
     with any tangential re-timing removed. Tracking ILC: program K's joint
     reference at the original sample times (its G93 blocks keep that time base).
     """
-    out = []
-    for o, c in zip(original.contours, current.contours, strict=True):
-        if method == "silc":
-            err = estimate(o.P, o.O, c.P, c.O, start=sync_index(o, c))
-            out.append(ContourState(err.Pc.copy(), err.Oc.copy(), o.q.copy()))
-        else:
-            K = len(o.t)
-            q = c.q[:K] if len(c.q) >= K else np.vstack([c.q, np.repeat(c.q[-1:], K - len(c.q), 0)])
-            out.append(ContourState(o.P.copy(), o.O.copy(), q.copy()))
-    return out
+    return [learned_state_contour(method, o, c)
+            for o, c in zip(original.contours, current.contours, strict=True)]
+
+
+def learned_state_contour(method: str, o, c) -> ContourState:
+    """:func:`learned_state` of one contour: original ``o``, program K's ``c``."""
+    if method == "silc":
+        err = estimate(o.P, o.O, c.P, c.O, start=sync_index(o, c))
+        return ContourState(err.Pc.copy(), err.Oc.copy(), o.q.copy())
+    K = len(o.t)
+    q = c.q[:K] if len(c.q) >= K else np.vstack([c.q, np.repeat(c.q[-1:], K - len(c.q), 0)])
+    return ContourState(o.P.copy(), o.O.copy(), q.copy())
+
+
+@dataclass
+class Pass:
+    """One streamed learning pass: program K's run (as per-contour stats) and program K+1's blocks."""
+
+    run: RunResult
+    texts: dict
+
+
+def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
+                  alpha: float, k: int, jobs: int = 1) -> Pass:
+    """Run program K contour by contour, measuring against the original and learning as it goes.
+
+    Memory is bounded by the contours in flight: each contour's references, run and learned
+    state are reduced to its stats and its replacement blocks before the next one.
+    """
+    from .feed import Reference, rapid_time
+    from .limits import check_travel
+    from .stream import job_of, learn_job, ordered_map
+
+    check_travel(current, cfg, machine)
+    if len(current.contours) != len(original.contours):
+        raise CncIlcError(f"{current.path}: has {len(current.contours)} contour(s), the original "
+                          f"{len(original.contours)}")
+    what = f"iteration {k} ({method})"
+    tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what)
+             for i in range(len(original.contours)))
+    run = RunResult(current, cfg, Reference([], rapid_time(current, cfg), []), [], 0, [], stats=[])
+    texts = {}
+    duration = 0.0
+    for i, st, text, steps, warn, dur in ordered_map(learn_job, tasks, jobs if len(original.contours) > 1 else 1):
+        run.warnings += warn
+        if st is None:
+            continue
+        run.stats.append(st)
+        run.sim_steps += steps
+        duration += dur
+        texts[i] = text
+    if not run.stats:
+        raise GcodeError(current.path, 0, "no feed move (G01) moves the tool tip: nothing to simulate")
+    run.reference = Reference([], run.reference.rapid_time_s, [], duration)
+    return Pass(run, texts)
 
 
 def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
@@ -172,21 +217,18 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     t0 = time.perf_counter()
     machine = Machine(cfg.kinematics)
     original = read_program(src, cfg.kinematics.axes, coords or cfg.coords)
-    orig_ref = build_reference(original, cfg, machine)
     res = CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256)
-    current, cur_ref = original, orig_ref
+    current = original
     best_rms = math.inf
     prev_rms = math.inf
     a = alpha
     k = 0
     halvings: list[str] = []
     while True:
-        if cur_ref is None:
-            cur_ref = build_reference(current, cfg, machine)
-        run = run_program(current, cfg, machine, original=orig_ref, ref=cur_ref, jobs=jobs)
-        m = run.metrics
-        res.warnings += [f"iteration {k}, {current.path}: {w}" for w in run.warnings]
-        res.curves.append((f"iter {k}", *_curve(run)))
+        ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
+        m = ps.run.metrics
+        res.warnings += [f"iteration {k}, {current.path}: {w}" for w in ps.run.warnings]
+        res.curves.append((f"iter {k}", *_curve(ps.run)))
         rec = Iteration(k, m, 0.0, a)
         res.iterations.append(rec)
         if m["eps_p_rms_um"] < best_rms:
@@ -205,12 +247,13 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             best = res.best_program
             current = original if res.best_iter == 0 else read_program(
                 best, cfg.kinematics.axes, original.coords)
-            cur_ref = build_reference(current, cfg, machine)
-            run = run_program(current, cfg, machine, original=orig_ref, ref=cur_ref, jobs=jobs)
-            m = run.metrics
+            ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
+            m = ps.run.metrics
         prev_rms = m["eps_p_rms_um"]
         done_target = target_um is not None and m["eps_p_max_um"] <= target_um
-        text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, a, k)
+        head = header_lines(original.path, cfg, method, a, k, m)
+        text = render_program(original, ps.texts, head, cfg.decimals)
+        del ps
         out = out_dir / f"{src.stem}.iter{k}.nc"
         write_atomic(out, text, protect=(src,))
         rec.output = str(out)
@@ -225,7 +268,6 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             res.stop = "iterations done"
             break
         current = parse_text(text, str(out), cfg.kinematics.axes, original.coords)
-        cur_ref = None
         k += 1
         t0 = time.perf_counter()
     if halvings:

@@ -299,17 +299,23 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
     return ContourText(pose_to_program(program, machine, q), 1.0 / dur, True)
 
 
+def contour_text(method: str, program, c: ContourRef, st: ContourState, cfg, machine, what: str) -> ContourText:
+    """Replacement blocks for one contour of the original program."""
+    if method == "silc":
+        return silc_contour_text(program, c, st, cfg, machine, what)
+    return tracking_contour_text(program, c, st, cfg, machine, what, keep_time=(method == "tracking"))
+
+
 def contour_texts(method: str, program: Program, original: Reference, states, cfg, machine,
                   what: str) -> dict[int, ContourText]:
     """Replacement blocks for every contour of the original program."""
-    out = {}
-    for c, st in zip(original.contours, states, strict=True):
-        if method == "silc":
-            out[c.index] = silc_contour_text(program, c, st, cfg, machine, what)
-        else:
-            out[c.index] = tracking_contour_text(program, c, st, cfg, machine, what,
-                                                 keep_time=(method == "tracking"))
-    return out
+    return {c.index: contour_text(method, program, c, st, cfg, machine, what)
+            for c, st in zip(original.contours, states, strict=True)}
+
+
+def update_contour(method: str, state: ContourState, run_c, cfg: Config, alpha: float) -> ContourState:
+    """One learning step for one contour."""
+    return silc_update(state, run_c, cfg, alpha) if method == "silc" else tracking_update(state, run_c, alpha)
 
 
 def update(method: str, states, run: RunResult, cfg: Config, alpha: float):

@@ -219,7 +219,7 @@ class RunResult:
     def to_text(self) -> str:
         m = self.metrics
         lines = [
-            f"program    {self.program.path}  ({len(self.contours)} contour(s), {m['samples']} samples)",
+            f"program    {self.program.path}  ({len(self.contour_stats())} contour(s), {m['samples']} samples)",
             f"config     {self.cfg.source}  sha256 {self.cfg.sha256}",
             "",
             "               MAX          RMS",

@@ -30,6 +30,8 @@ from .servo import simulate
 @dataclass(frozen=True)
 class _Block:
     line_no: int
+    feed: float = float("nan")
+    inverse_time: bool = False
 
 
 @dataclass(frozen=True)
@@ -54,13 +56,10 @@ class ContourJob:
     def contour_knots(self, k: int):
         return self.knots, self.feed, self.inverse_time
 
-    @property
-    def contours(self):
-        return {self.k: _Contour(self.block_idx)}
-
-    @property
-    def blocks(self):
-        return {i: _Block(n) for i, n in self.lines.items()}
+    def __post_init__(self):
+        self.contours = {self.k: _Contour(self.block_idx)}
+        self.blocks = {i: _Block(n, float(self.feed[j]), bool(self.inverse_time[j]))
+                       for j, (i, n) in enumerate(self.lines.items())}
 
 
 def job_of(program: Program, k: int) -> ContourJob:
@@ -68,6 +67,44 @@ def job_of(program: Program, k: int) -> ContourJob:
     idx = tuple(program.contours[k].blocks)
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
                       {i: program.blocks[i].line_no for i in idx})
+
+
+def learn_job(task):
+    """One contour of a learning pass (see :func:`cnc_ilc.compensate.learning_pass`), in any process."""
+    from .parallel import machine_for
+
+    oj, cj, cfg, method, alpha, what = task
+    return learn_contour(oj, cj, cfg, machine_for(cfg.kinematics), method, alpha, what)
+
+
+def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine, method: str, alpha: float,
+                  what: str):
+    """Run program K's contour, measure it against the original's, learn program K+1's blocks.
+
+    Returns (k, stats, ContourText, steps, warnings, duration); stats and text are None for a
+    contour whose feed moves do not move the tool tip.
+    """
+    from .compensate import learned_state_contour
+    from .ilc import contour_text, update_contour
+    from .limits import check_reference_travel
+
+    o = contour_reference(oj, oj.k, cfg, machine)
+    c = contour_reference(cj, cj.k, cfg, machine)
+    if o is None or c is None:
+        line = oj.lines[oj.block_idx[0]]
+        return oj.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
+                                     f"skipped"], 0.0
+    check_reference_travel(cj, c, cfg)
+    sim = simulate(c.q, cfg, rng_offset=cj.k, frames=contour_frames(c, cfg))
+    run = measure_contour(o, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
+    run.saturated = sim.saturated
+    run.frame_cost = sim.frame_cost
+    warn = list(c.plan.warnings)
+    if not sim.settled:
+        warn.append(f"contour {cj.k}: axes did not settle within {cfg.sim.settle_max:g} s")
+    state = update_contour(method, learned_state_contour(method, o, c), run, cfg, alpha)
+    text = contour_text(method, oj, o, state, cfg, machine, what)
+    return oj.k, contour_stats(run, cfg), text, sim.steps, warn, float(c.t[-1])
 
 
 def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool):
@@ -104,11 +141,13 @@ def _trace_rows(c, cfg: Config) -> np.ndarray:
                             c.err.eps_p * 1e3, c.err.eps_o])
 
 
-def _results(jobs_list, cfg, machine, jobs: int, trace: bool):
-    """Per-contour results in order; at most 2 × jobs contours in flight."""
-    if jobs <= 1 or len(jobs_list) <= 1:
-        for j in jobs_list:
-            yield run_job(j, cfg, machine, trace)
+def ordered_map(fn, tasks, jobs: int):
+    """fn(task) for every task, results in order: here, or on ``jobs`` workers with at most
+    2 × jobs tasks in flight (so memory stays bounded by the contours being worked on)."""
+    tasks = iter(tasks)
+    if jobs <= 1:
+        for t in tasks:
+            yield fn(t)
         return
     from collections import deque
 
@@ -116,17 +155,25 @@ def _results(jobs_list, cfg, machine, jobs: int, trace: bool):
 
     ex = pool(jobs)
     pending: deque = deque()
-    it = iter(jobs_list)
-    for j in it:
-        pending.append(ex.submit(_worker, (j, cfg, trace)))
+    for t in tasks:
+        pending.append(ex.submit(fn, t))
         if len(pending) >= 2 * jobs:
             break
     while pending:
         out = pending.popleft().result()
-        nxt = next(it, None)
+        nxt = next(tasks, None)
         if nxt is not None:
-            pending.append(ex.submit(_worker, (nxt, cfg, trace)))
+            pending.append(ex.submit(fn, nxt))
         yield out
+
+
+def _results(jobs_list, cfg, machine, jobs: int, trace: bool):
+    """Per-contour results in order; at most 2 × jobs contours in flight."""
+    if jobs <= 1 or len(jobs_list) <= 1:
+        for j in jobs_list:
+            yield run_job(j, cfg, machine, trace)
+        return
+    yield from ordered_map(_worker, ((j, cfg, trace) for j in jobs_list), jobs)
 
 
 #: points of plot curves kept over a whole streamed run (3 float64 each): past it they are halved
