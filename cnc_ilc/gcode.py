@@ -83,7 +83,7 @@ def _check_modal_groups(gs: list[float], ms: list[str], path: str, no: int) -> N
             seen[group] = name
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Block:
     """One source line of a program, after parsing.
 

@@ -97,26 +97,28 @@ def plot_fit(result, path, protect=()):
     plt.close(fig)
 
 
-def plot_sweep(spec, rows, path, metric="eps_p_rms_um", protect=()):
-    """A sweep's metric against its first grid key, one line per value of the second (if any)."""
+def plot_sweep(spec, rows, path, metrics=("eps_p_max_um", "eps_p_rms_um"), protect=()):
+    """A sweep's metrics against its first grid key, one line per value of the second (if any)."""
     plt = _figure()
     keys = [k for k, _ in spec.grid]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    good = [r for r in rows if not r.get("error") and r.get(metric) not in (None, "")]
-    if keys:
+    fig, axes = plt.subplots(1, len(metrics), figsize=(6 * len(metrics), 4.5), squeeze=False)
+    for ax, metric in zip(axes[0], metrics, strict=True):
+        good = [r for r in rows if not r.get("error") and r.get(metric) not in (None, "")]
         groups = {}
         for r in good:
             label = ", ".join(f"{k} = {r[k]}" for k in keys[1:]) or Path(r["program"]).name
             groups.setdefault((Path(r["program"]).name, label), []).append(r)
         for (prog, label), rs in groups.items():
-            rs = sorted(rs, key=lambda r: float(r[keys[0]]))
-            ax.plot([float(r[keys[0]]) for r in rs], [float(r[metric]) for r in rs], "o-", lw=1,
+            if keys:
+                rs = sorted(rs, key=lambda r: float(r[keys[0]]))
+            xs = [float(r[keys[0]]) for r in rs] if keys else list(range(len(rs)))
+            ax.plot(xs, [float(r[metric]) for r in rs], "o-", lw=1,
                     label=label if len(spec.programs) == 1 else f"{prog}: {label}")
-        ax.set_xlabel(keys[0])
+        ax.set_xlabel(keys[0] if keys else "cell")
+        ax.set_ylabel(metric)
+        ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    ax.set_ylabel(metric)
-    ax.grid(alpha=0.3)
-    ax.set_title(f"{Path(spec.path).name}: {spec.command}", fontsize=9)
+    fig.suptitle(f"{Path(spec.path).name}: {spec.command}", fontsize=9)
     fig.tight_layout()
     _save(fig, path, protect)
     plt.close(fig)

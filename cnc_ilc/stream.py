@@ -169,7 +169,7 @@ def ordered_map(fn, tasks, jobs: int):
 
 def _results(jobs_list, cfg, machine, jobs: int, trace: bool):
     """Per-contour results in order; at most 2 × jobs contours in flight."""
-    if jobs <= 1 or len(jobs_list) <= 1:
+    if jobs <= 1:
         for j in jobs_list:
             yield run_job(j, cfg, machine, trace)
         return
@@ -177,7 +177,7 @@ def _results(jobs_list, cfg, machine, jobs: int, trace: bool):
 
 
 #: points of plot curves kept over a whole streamed run (3 float64 each): past it they are halved
-CURVE_BUDGET = 1_000_000
+CURVE_BUDGET = 250_000
 
 
 def _keep_curves_bounded(stats) -> None:
@@ -213,7 +213,7 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
     check_travel(program, cfg, machine)
     rapid = rapid_time(program, cfg)
     result = RunResult(program, cfg, Reference([], rapid, []), [], 0, [], stats=[])
-    work = [job_of(program, k) for k in range(len(program.contours))]
+    work = (job_of(program, k) for k in range(len(program.contours)))    # built as they are taken
     Ts = cfg.feed.servo_period
     duration = 0.0
     with contextlib.ExitStack() as stack:
@@ -223,6 +223,7 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
             fh = stack.enter_context(open(tmp, "w", encoding="utf-8", newline="\n"))
             fh.write(",".join(result.trace_columns()) + "\n")
         t0 = 0.0
+        jobs = jobs if len(program.contours) > 1 else 1
         for _k, st, rows, steps, warn, dur in _results(work, cfg, machine, jobs, trace is not None):
             result.warnings += warn
             if st is None:

@@ -334,3 +334,24 @@ def test_compensate_jobs_give_byte_identical_programs(tmp_path):
         outs.append({f.name: f.read_bytes() for f in sorted(d.iterdir())})
     assert outs[0] == outs[1]
     assert len(outs[0]) == 3
+
+
+def test_streamed_learning_pass_writes_the_in_memory_program():
+    """The contour-by-contour pass learns the same next program as the whole-program path."""
+    from cnc_ilc.compensate import header_lines, learning_pass, next_program
+    from cnc_ilc.feed import build_reference
+    from cnc_ilc.gcode import read_program, render_program
+    from cnc_ilc.machine import Machine
+    from cnc_ilc.run import run_program
+
+    cfg = load_config(None)
+    machine = Machine(cfg.kinematics)
+    prog = read_program(SADDLE, cfg.kinematics.axes)
+    for method in ("silc", "tracking"):
+        ref = build_reference(prog, cfg, machine)
+        run = run_program(prog, cfg, machine, original=ref, ref=ref)
+        whole = next_program(method, prog, ref, ref, run, cfg, machine, 0.5, 0)
+        ps = learning_pass(method, prog, prog, cfg, machine, 0.5, 0)
+        streamed = render_program(prog, ps.texts, header_lines(prog.path, cfg, method, 0.5, 0, ps.run.metrics),
+                                  cfg.decimals)
+        assert streamed == whole

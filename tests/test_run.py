@@ -132,3 +132,25 @@ def test_jobs_give_byte_identical_runs(tmp_path):
         out[j] = (tr.read_bytes(), res.stdout)
     assert out[1] == out[2]
     assert out[1][0].count(b"\n2,") > 1000                         # the third contour is there
+
+
+def test_streamed_run_equals_the_in_memory_run(tmp_path):
+    """stream_program keeps one contour at a time, and gives run_program's metrics and trace exactly."""
+    from cnc_ilc.config import load_config
+    from cnc_ilc.gcode import read_program
+    from cnc_ilc.run import run_program
+    from cnc_ilc.stream import stream_program
+
+    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
+    i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
+    i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
+    p = tmp_path / "two.nc"
+    p.write_text("\n".join(lines[:i0] + lines[i0:i1] * 2 + lines[i1:]) + "\n")
+    cfg = load_config(None)
+    prog = read_program(p, cfg.kinematics.axes)
+    a = run_program(prog, cfg)
+    b = stream_program(prog, cfg, trace=tmp_path / "b.csv")
+    assert b.contours == [] and len(b.stats) == 2
+    assert a.metrics == b.metrics
+    assert a.warnings == b.warnings
+    assert a.to_csv() == (tmp_path / "b.csv").read_text()
