@@ -22,7 +22,7 @@ from .config import Config
 from .contour import estimate
 from .errors import CncIlcError, GcodeError
 from .feed import Reference, build_reference
-from .gcode import Program, parse_text, read_program, render_program, write_atomic
+from .gcode import Program, read_program, render_lines, render_program, write_atomic, write_lines_atomic
 from .ilc import ContourState, contour_texts, update
 from .logs import measure_log
 from .machine import Machine
@@ -246,16 +246,16 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             # go on from the best program so far
             best = res.best_program
             current = original if res.best_iter == 0 else read_program(
-                best, cfg.kinematics.axes, original.coords)
+                best, cfg.kinematics.axes, original.coords, compact=True)
             ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
             m = ps.run.metrics
         prev_rms = m["eps_p_rms_um"]
         done_target = target_um is not None and m["eps_p_max_um"] <= target_um
         head = header_lines(original.path, cfg, method, a, k, m)
-        text = render_program(original, ps.texts, head, cfg.decimals)
-        del ps
         out = out_dir / f"{src.stem}.iter{k}.nc"
-        write_atomic(out, text, protect=(src,))
+        # written line by line, and read back as arrays: a long program's text is never held whole
+        write_lines_atomic(out, render_lines(original, ps.texts, head, cfg.decimals), protect=(src,))
+        del ps
         rec.output = str(out)
         res.outputs.append(str(out))
         rec.seconds = time.perf_counter() - t0
@@ -267,7 +267,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         if k >= iters:
             res.stop = "iterations done"
             break
-        current = parse_text(text, str(out), cfg.kinematics.axes, original.coords)
+        current = read_program(out, cfg.kinematics.axes, original.coords, compact=True)
         k += 1
         t0 = time.perf_counter()
     if halvings:

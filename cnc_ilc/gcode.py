@@ -29,10 +29,13 @@ blending, G28/G30/G92, dwells and any axis word the machine does not have.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
 import os
 import re
 import tempfile
+from array import array
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -114,6 +117,45 @@ class Block:
     feed: float = float("nan")
     inverse_time: bool = False
     codes: tuple[str, ...] = ()
+
+
+_MOTIONS = (None, "rapid", "feed")
+
+
+class CompactBlocks(Sequence):
+    """A program's blocks kept as arrays — line numbers, motion, targets, feeds, G93 flags — without
+    their source text or codes: what simulating and learning need of a program that is never
+    rendered again (compensate's program K), at about 60 bytes a block instead of 450.
+
+    Indexing gives a :class:`Block` built on the fly (``source`` empty, ``codes`` empty).
+    """
+
+    def __init__(self, n_axes: int):
+        self._n = n_axes
+        self._line = array("q")
+        self._motion = array("b")
+        self._target = array("d")
+        self._feed = array("d")
+        self._inv = array("b")
+
+    def append(self, b: Block) -> None:
+        self._line.append(b.line_no)
+        self._motion.append(_MOTIONS.index(b.motion))
+        self._target.extend(b.target)
+        self._feed.append(b.feed)
+        self._inv.append(1 if b.inverse_time else 0)
+
+    def __len__(self) -> int:
+        return len(self._line)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        if i < 0:
+            i += len(self)
+        n = self._n
+        return Block(self._line[i], "", _MOTIONS[self._motion[i]], tuple(self._target[i * n:(i + 1) * n]),
+                     self._feed[i], bool(self._inv[i]), ())
 
 
 @dataclass(frozen=True)
@@ -213,8 +255,10 @@ def _strip_comments(line: str, path: str, no: int) -> str:
     return "".join(out)
 
 
-def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis") -> Program:
-    """Parse G-code text.
+def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis",
+               compact: bool = False) -> Program:
+    """Parse G-code text (``compact``: keep the blocks as :class:`CompactBlocks`, for a program
+    that is simulated but never rendered).
 
     Parameters
     ----------
@@ -244,9 +288,9 @@ def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis"
     motion_mode = None
     feed = float("nan")          # mm/s for G94, 1/s for G93 (must be given per block)
     ended = False
-    blocks: list[Block] = []
+    blocks = CompactBlocks(len(axes)) if compact else []
     state: dict = {"work_offset": "G54", "tool": None, "length_offset": None, "spindle": None}
-    lines = text.splitlines()
+    lines = text.splitlines() if isinstance(text, str) else text      # or an iterable of lines
     for no, raw in enumerate(lines, start=1):
         if ended:
             blocks.append(Block(no, raw, None, tuple(pos)))
@@ -404,20 +448,30 @@ def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis"
         prev_target = b.target
     if run:
         contours.append(Contour(start, tuple(run)))
-    return Program(path, tuple(axes), coords, tuple(blocks), tuple(contours),
+    return Program(path, tuple(axes), coords, blocks if compact else tuple(blocks), tuple(contours),
                    metric is not False, state)
 
 
-def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis") -> Program:
-    """Read and parse a G-code file; see :func:`parse_text`."""
+def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis", compact: bool = False) -> Program:
+    """Read and parse a G-code file; see :func:`parse_text` (``compact`` reads it line by line)."""
     p = Path(path)
+    if compact:
+        try:
+            with open(p, encoding="utf-8", errors="strict", newline=None) as fh:
+                first = fh.readline()
+                lines = (ln.rstrip("\r\n") for ln in itertools.chain([first.lstrip("\ufeff")], fh))
+                return parse_text(lines, str(p), axes, coords, compact=True)
+        except UnicodeDecodeError:
+            raise GcodeError(str(p), 0, "file is not UTF-8/ASCII text") from None
+        except OSError as exc:
+            raise GcodeError(str(p), 0, f"cannot read ({exc.strerror})") from None
     try:
         text = p.read_text(encoding="utf-8", errors="strict")
     except UnicodeDecodeError:
         raise GcodeError(str(p), 0, "file is not UTF-8/ASCII text") from None
     except OSError as exc:
         raise GcodeError(str(p), 0, f"cannot read ({exc.strerror})") from None
-    return parse_text(text.lstrip("\ufeff"), str(p), axes, coords)   # a UTF-8 BOM is not G-code
+    return parse_text(text.lstrip("\ufeff"), str(p), axes, coords, compact)   # a UTF-8 BOM is not G-code
 
 
 # --------------------------------------------------------------------------- writing
@@ -459,7 +513,13 @@ class ContourText:
 
 def render_program(program: Program, replacements: dict[int, ContourText], header: list[str],
                    decimals: int) -> str:
-    """Text of ``program`` with the feed moves of some contours replaced.
+    """Text of ``program`` with the feed moves of some contours replaced; see :func:`render_lines`."""
+    return "\n".join(render_lines(program, replacements, header, decimals)) + "\n"
+
+
+def render_lines(program: Program, replacements: dict[int, ContourText], header: list[str],
+                 decimals: int):
+    """The lines (without newlines) of ``program`` with the feed moves of some contours replaced.
 
     Non-motion lines, rapids and untouched contours are kept verbatim, so the
     preamble and postamble (units, offsets, spindle, M30) survive. New blocks
@@ -471,14 +531,12 @@ def render_program(program: Program, replacements: dict[int, ContourText], heade
     comments after a leading ``%``.
     """
     axes = program.axes
-    out: list[str] = []
-    lines = [b.source for b in program.blocks]
     head = [f"( {h.replace('(', '[').replace(')', ']')} )" for h in header]
     first = 0
-    if lines and lines[0].strip() == "%":
-        out.append(lines[0])
+    if len(program.blocks) and program.blocks[0].source.strip() == "%":
+        yield program.blocks[0].source
         first = 1
-    out.extend(head)
+    yield from head
     spans = {program.contours[k].span[0]: k for k in replacements}
     skip_until = -1
     fix_rapid = False
@@ -489,7 +547,7 @@ def render_program(program: Program, replacements: dict[int, ContourText], heade
     last_f_word = None
     for i in range(first, len(program.blocks)):
         b = program.blocks[i]
-        text = lines[i]
+        text = b.source
         if i in spans:
             k = spans[i]
             rep = replacements[k]
@@ -499,10 +557,10 @@ def render_program(program: Program, replacements: dict[int, ContourText], heade
                      if program.blocks[j].motion is None]
             for blk in inner:   # keep non-motion lines of the contour (e.g. M codes)
                 if any(code.startswith("M") for code in blk.codes):
-                    out.append(blk.source)
+                    yield (blk.source)
             if not absolute:
-                out.append("G90")
-            out.append("G93" if rep.inverse_time else "G94")
+                yield ("G90")
+            yield ("G93" if rep.inverse_time else "G94")
             qs = np.asarray(rep.q)
             fs = np.asarray(rep.feed)
             prev_f = None
@@ -514,7 +572,7 @@ def render_program(program: Program, replacements: dict[int, ContourText], heade
                     fw = f"F{_fmt(fv, decimals)}"
                     fw = None if fw == prev_f else fw
                     prev_f = fw if fw is not None else prev_f
-                out.append(format_move(axes, qs[j], decimals, metric, fw, "G1" if j == 0 else ""))
+                yield (format_move(axes, qs[j], decimals, metric, fw, "G1" if j == 0 else ""))
             # state of the original at the end of the contour
             for j in range(i, last + 1):
                 absolute, metric, inverse, last_f_word = _track(program.blocks[j], absolute,
@@ -527,25 +585,24 @@ def render_program(program: Program, replacements: dict[int, ContourText], heade
             if not inverse and last_f_word is not None:
                 restore.append(last_f_word)
             if restore:
-                out.append(" ".join(restore))
+                yield (" ".join(restore))
             skip_until = last
             fix_rapid = True
             continue
         if i <= skip_until:
             continue
         absolute, metric, inverse, last_f_word = _track(b, absolute, metric, inverse, last_f_word)
-        out.append(text)
+        yield (text)
         if fix_rapid and b.motion is not None:
             fix_rapid = False
             if b.motion == "rapid" and "G53" not in b.codes:
                 # axes this rapid leaves out would inherit the compensated end point:
                 # after it, bring every axis to the original target
                 move = format_move(axes, b.target, decimals, metric, prefix="G0")
-                out.append(("G90 " if not absolute else "") + move
+                yield (("G90 " if not absolute else "") + move
                            + f" (cncilc: full target of line {b.line_no})")
                 if not absolute:
-                    out.append("G91")
-    return "\n".join(out) + "\n"
+                    yield ("G91")
 
 
 def _strip_comments_safe(line: str) -> str:
@@ -604,6 +661,15 @@ def atomic_output(path: str | Path, protect: tuple[str | Path, ...] = (), suffix
     finally:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+
+
+def write_lines_atomic(path: str | Path, lines, protect: tuple[str | Path, ...] = ()) -> Path:
+    """Write an iterable of lines (newlines added) atomically, as :func:`write_atomic` does a text."""
+    with atomic_output(path, protect) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        for ln in lines:
+            fh.write(ln)
+            fh.write("\n")
+    return Path(path)
 
 
 def write_atomic(path: str | Path, text: str, protect: tuple[str | Path, ...] = ()) -> Path:

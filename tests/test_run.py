@@ -150,7 +150,8 @@ def test_streamed_run_equals_the_in_memory_run(tmp_path):
     prog = read_program(p, cfg.kinematics.axes)
     a = run_program(prog, cfg)
     b = stream_program(prog, cfg, trace=tmp_path / "b.csv")
-    assert b.contours == [] and len(b.stats) == 2
+    assert b.contours == []
+    assert len(b.stats) == 2
     assert a.metrics == b.metrics
     assert a.warnings == b.warnings
     assert a.to_csv() == (tmp_path / "b.csv").read_text()
