@@ -70,7 +70,7 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     """
     from .feed import Reference, rapid_time
     from .limits import check_travel
-    from .stream import job_of, learn_job, ordered_map
+    from .stream import job_of, keep_curves_bounded, learn_job, ordered_map
 
     check_travel(current, cfg, machine)
     if len(current.contours) != len(original.contours):
@@ -87,6 +87,7 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
         if st is None:
             continue
         run.stats.append(st)
+        keep_curves_bounded(run.stats)
         run.sim_steps += steps
         duration += dur
         texts[i] = text

@@ -256,8 +256,8 @@ def _strip_comments(line: str, path: str, no: int) -> str:
 
 
 def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis",
-               compact: bool = False) -> Program:
-    """Parse G-code text (``compact``: keep the blocks as :class:`CompactBlocks`, for a program
+               compact_blocks: bool = False) -> Program:
+    """Parse G-code text (``compact_blocks``: keep the blocks as :class:`CompactBlocks`, for a program
     that is simulated but never rendered).
 
     Parameters
@@ -288,7 +288,7 @@ def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis"
     motion_mode = None
     feed = float("nan")          # mm/s for G94, 1/s for G93 (must be given per block)
     ended = False
-    blocks = CompactBlocks(len(axes)) if compact else []
+    blocks = CompactBlocks(len(axes)) if compact_blocks else []
     state: dict = {"work_offset": "G54", "tool": None, "length_offset": None, "spindle": None}
     lines = text.splitlines() if isinstance(text, str) else text      # or an iterable of lines
     for no, raw in enumerate(lines, start=1):
@@ -443,13 +443,18 @@ def parse_text(text: str, path: str, axes: tuple[str, ...], coords: str = "axis"
                 start = prev_target
             run.append(i)
         elif b.motion == "rapid" and run:
-            contours.append(Contour(start, tuple(run)))
+            contours.append(Contour(start, _indices(run, compact_blocks)))
             run = []
         prev_target = b.target
     if run:
-        contours.append(Contour(start, tuple(run)))
-    return Program(path, tuple(axes), coords, blocks if compact else tuple(blocks), tuple(contours),
+        contours.append(Contour(start, _indices(run, compact_blocks)))
+    return Program(path, tuple(axes), coords, blocks if compact_blocks else tuple(blocks), tuple(contours),
                    metric is not False, state)
+
+
+def _indices(run: list[int], compact: bool):
+    """A contour's block indices: a tuple, or a compact int array for a compact program."""
+    return np.array(run, dtype=np.int64) if compact else tuple(run)
 
 
 def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis", compact: bool = False) -> Program:
@@ -460,7 +465,7 @@ def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis", 
             with open(p, encoding="utf-8", errors="strict", newline=None) as fh:
                 first = fh.readline()
                 lines = (ln.rstrip("\r\n") for ln in itertools.chain([first.lstrip("\ufeff")], fh))
-                return parse_text(lines, str(p), axes, coords, compact=True)
+                return parse_text(lines, str(p), axes, coords, compact_blocks=True)
         except UnicodeDecodeError:
             raise GcodeError(str(p), 0, "file is not UTF-8/ASCII text") from None
         except OSError as exc:
@@ -471,7 +476,7 @@ def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis", 
         raise GcodeError(str(p), 0, "file is not UTF-8/ASCII text") from None
     except OSError as exc:
         raise GcodeError(str(p), 0, f"cannot read ({exc.strerror})") from None
-    return parse_text(text.lstrip("\ufeff"), str(p), axes, coords, compact)   # a UTF-8 BOM is not G-code
+    return parse_text(text.lstrip("\ufeff"), str(p), axes, coords)   # a UTF-8 BOM is not G-code
 
 
 # --------------------------------------------------------------------------- writing

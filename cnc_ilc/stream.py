@@ -180,7 +180,7 @@ def _results(jobs_list, cfg, machine, jobs: int, trace: bool):
 CURVE_BUDGET = 250_000
 
 
-def _keep_curves_bounded(stats) -> None:
+def keep_curves_bounded(stats) -> None:
     from .run import _decimate
 
     if sum(len(s.curve[0]) for s in stats) <= CURVE_BUDGET:
@@ -229,7 +229,7 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
             if st is None:
                 continue
             result.stats.append(st)
-            _keep_curves_bounded(result.stats)
+            keep_curves_bounded(result.stats)
             result.sim_steps += steps
             duration += dur
             if fh is not None:
