@@ -58,13 +58,7 @@ def machine_for(kin):
 
 def run_contour(task):
     """Simulate and measure one contour: (k, ran, desired, cfg) → (k, ContourRun, steps, settled)."""
-    from .contour import WINDOW_MM
-    from .run import contour_frames, measure_contour
-    from .servo import simulate
+    from .run import simulate_contour
 
     k, c, d, cfg = task
-    sim = simulate(c.q, cfg, rng_offset=k, frames=contour_frames(c, cfg))
-    run = measure_contour(d, sim.q_act, sim.q_ref, machine_for(cfg.kinematics), WINDOW_MM, ran=c)
-    run.saturated = sim.saturated
-    run.frame_cost = sim.frame_cost
-    return k, run, sim.steps, sim.settled
+    return (k, *simulate_contour(c, d, cfg, machine_for(cfg.kinematics), k))

@@ -379,15 +379,21 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     return RunResult(program, cfg, desired, runs, steps, warnings)
 
 
+def simulate_contour(c: ContourRef, d: ContourRef, cfg: Config, machine: Machine, k: int,
+                     progress=None) -> tuple[ContourRun, int, bool]:
+    """Simulate contour ``c`` (noise stream ``k``) and measure it against ``d``: (run, sub-steps, settled)."""
+    sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg))
+    run = measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
+    run.saturated = sim.saturated
+    run.frame_cost = sim.frame_cost
+    return run, sim.steps, sim.settled
+
+
 def _contour_runs(pairs, cfg: Config, machine: Machine, progress, jobs: int):
     """(k, ContourRun, steps, settled) per contour, in order: in this process, or on ``jobs`` workers."""
     if jobs <= 1 or len(pairs) <= 1:
         for k, (c, d) in enumerate(pairs):
-            sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg))
-            run = measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
-            run.saturated = sim.saturated
-            run.frame_cost = sim.frame_cost
-            yield k, run, sim.steps, sim.settled
+            yield (k, *simulate_contour(c, d, cfg, machine, k, progress))
         return
     from .parallel import pool, run_contour
 

@@ -19,12 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from .config import Config
-from .contour import WINDOW_MM
 from .feed import Reference, contour_reference
 from .gcode import Program, atomic_output
 from .machine import Machine
-from .run import RunResult, contour_frames, contour_stats, measure_contour
-from .servo import simulate
+from .run import RunResult, contour_stats, simulate_contour
 
 
 @dataclass(frozen=True)
@@ -86,7 +84,6 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     """
     from .compensate import learned_state_contour
     from .ilc import contour_text, update_contour
-    from .limits import check_reference_travel
 
     o = contour_reference(oj, oj.k, cfg, machine)
     c = contour_reference(cj, cj.k, cfg, machine)
@@ -94,38 +91,34 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
         line = oj.lines[oj.block_idx[0]]
         return oj.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
                                      f"skipped"], 0.0
-    check_reference_travel(cj, c, cfg)
-    sim = simulate(c.q, cfg, rng_offset=cj.k, frames=contour_frames(c, cfg))
-    run = measure_contour(o, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
-    run.saturated = sim.saturated
-    run.frame_cost = sim.frame_cost
-    warn = list(c.plan.warnings)
-    if not sim.settled:
-        warn.append(f"contour {cj.k}: axes did not settle within {cfg.sim.settle_max:g} s")
+    run, steps, warn = _run_contour(cj, c, o, cfg, machine)
     state = update_contour(method, learned_state_contour(method, o, c), run, cfg, alpha)
     text = contour_text(method, oj, o, state, cfg, machine, what)
-    return oj.k, contour_stats(run, cfg), text, sim.steps, warn, float(c.t[-1])
+    return oj.k, contour_stats(run, cfg), text, steps, warn, float(c.t[-1])
+
+
+def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
+    """Check, simulate and measure one built contour: (ContourRun, sub-steps, warnings)."""
+    from .limits import check_reference_travel
+
+    check_reference_travel(job, c, cfg)
+    run, steps, settled = simulate_contour(c, desired, cfg, machine, job.k)
+    warn = list(c.plan.warnings)
+    if not settled:
+        warn.append(f"contour {job.k}: axes did not settle within {cfg.sim.settle_max:g} s")
+    return run, steps, warn
 
 
 def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool):
     """Build, simulate and measure one contour: (k, stats, trace rows or None, steps, warnings, duration)."""
-    from .limits import check_reference_travel
-
     c = contour_reference(job, job.k, cfg, machine)
     if c is None:
         line = job.lines[job.block_idx[0]]
         return job.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
                                       f"skipped"], 0.0
-    check_reference_travel(job, c, cfg)
-    sim = simulate(c.q, cfg, rng_offset=job.k, frames=contour_frames(c, cfg))
-    run = measure_contour(c, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
-    run.saturated = sim.saturated
-    run.frame_cost = sim.frame_cost
-    warn = list(c.plan.warnings)
-    if not sim.settled:
-        warn.append(f"contour {job.k}: axes did not settle within {cfg.sim.settle_max:g} s")
+    run, steps, warn = _run_contour(job, c, c, cfg, machine)
     rows = _trace_rows(run, cfg) if trace else None
-    return job.k, contour_stats(run, cfg), rows, sim.steps, warn, float(c.t[-1])
+    return job.k, contour_stats(run, cfg), rows, steps, warn, float(c.t[-1])
 
 
 def _worker(task):
