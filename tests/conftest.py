@@ -44,3 +44,12 @@ def wild(name: str) -> Path:
     if not p.exists():
         pytest.skip(f"{p} not present (the shared/ test data sits beside the checkout)")
     return p
+
+
+def saddle_contours(path: Path, n: int) -> Path:
+    """The saddle sample with its contour (and the rapid to it) repeated n times: n contours."""
+    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
+    i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
+    i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
+    path.write_text("\n".join(lines[:i0] + lines[i0:i1] * n + lines[i1:]) + "\n")
+    return path

@@ -16,7 +16,7 @@ from cnc_ilc.compensate import compensate
 from cnc_ilc.config import LuGre, load_config
 from cnc_ilc.gcode import read_program
 
-from .conftest import CONFIGS, SAMPLES
+from .conftest import CONFIGS, SAMPLES, saddle_contours
 
 SADDLE = str(SAMPLES / "saddle.nc")
 
@@ -320,11 +320,7 @@ def test_learn_matches_compensate_on_an_ac_machine(tmp_path):
 
 
 def test_compensate_jobs_give_byte_identical_programs(tmp_path):
-    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
-    i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
-    i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
-    p = tmp_path / "two.nc"
-    p.write_text("\n".join(lines[:i0] + lines[i0:i1] * 2 + lines[i1:]) + "\n")
+    p = saddle_contours(tmp_path / "two.nc", 2)
     outs = []
     for j in (1, 2):
         d = tmp_path / f"o{j}"

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from cnc_ilc.cli import main
 
-from .conftest import SAMPLES
+from .conftest import SAMPLES, saddle_contours
 
 
 @pytest.fixture(scope="module")
@@ -119,11 +119,7 @@ def test_run_log_measures_a_logged_run(runner, tmp_path):
 
 def test_jobs_give_byte_identical_runs(tmp_path):
     """-j 2 against -j 1 on a three-contour program: the same trace and metrics, bit for bit."""
-    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
-    i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
-    i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
-    p = tmp_path / "three.nc"
-    p.write_text("\n".join(lines[:i0] + lines[i0:i1] * 3 + lines[i1:]) + "\n")
+    p = saddle_contours(tmp_path / "three.nc", 3)
     out = {}
     for j in (1, 2):
         tr = tmp_path / f"t{j}.csv"
@@ -141,11 +137,7 @@ def test_streamed_run_equals_the_in_memory_run(tmp_path):
     from cnc_ilc.run import run_program
     from cnc_ilc.stream import stream_program
 
-    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
-    i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
-    i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
-    p = tmp_path / "two.nc"
-    p.write_text("\n".join(lines[:i0] + lines[i0:i1] * 2 + lines[i1:]) + "\n")
+    p = saddle_contours(tmp_path / "two.nc", 2)
     cfg = load_config(None)
     prog = read_program(p, cfg.kinematics.axes)
     a = run_program(prog, cfg)
