@@ -40,6 +40,39 @@ def _rot(axis: np.ndarray, ang: np.ndarray) -> np.ndarray:
     return np.eye(3)[None] + s * K[None] + (1 - c) * (K @ K)[None]
 
 
+def _skew(k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """K and K @ K of _rot's Rodrigues formula for the unit axis k."""
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return K, K @ K
+
+
+@numba.njit(cache=True)
+def _tip_chain(P, t, c, Kz, KKz, Kt, KKt, pC, off, pB, out):  # pragma: no cover - compiled
+    """tip_to_joints one pose at a time, in the same operations as the numpy form:
+    v = Rot_C(c) (P − p_C) + off, out = p_B + Rot_tilt(t) v, with Rot = I + s K + (1 − cos) K²."""
+    R = np.empty((3, 3))
+    for n in range(P.shape[0]):
+        s = np.sin(c[n])
+        co = 1.0 - np.cos(c[n])
+        for a in range(3):
+            for b in range(3):
+                R[a, b] = ((1.0 if a == b else 0.0) + s * Kz[a, b]) + co * KKz[a, b]
+        d0 = P[n, 0] - pC[0]
+        d1 = P[n, 1] - pC[1]
+        d2 = P[n, 2] - pC[2]
+        v0 = ((R[0, 0] * d0 + R[0, 1] * d1) + R[0, 2] * d2) + off[0]
+        v1 = ((R[1, 0] * d0 + R[1, 1] * d1) + R[1, 2] * d2) + off[1]
+        v2 = ((R[2, 0] * d0 + R[2, 1] * d1) + R[2, 2] * d2) + off[2]
+        s = np.sin(t[n])
+        co = 1.0 - np.cos(t[n])
+        for a in range(3):
+            for b in range(3):
+                R[a, b] = ((1.0 if a == b else 0.0) + s * Kt[a, b]) + co * KKt[a, b]
+        out[n, 0] = pB[0] + ((R[0, 0] * v0 + R[0, 1] * v1) + R[0, 2] * v2)
+        out[n, 1] = pB[1] + ((R[1, 0] * v0 + R[1, 1] * v1) + R[1, 2] * v2)
+        out[n, 2] = pB[2] + ((R[2, 0] * v0 + R[2, 1] * v1) + R[2, 2] * v2)
+
+
 @numba.njit(cache=True)
 def _fk_chain(q, kind, axis, LR, Lp, qi, sign, P, O):  # pragma: no cover - compiled
     """Forward kinematics along the chain for each pose: the same products as the numpy form
@@ -159,6 +192,9 @@ class Machine:
         self._data = model.createData()
         # pinocchio q order is (C, tilt, X, Y, Z)
         self._perm = np.array([link.q_index for link in self._links])
+        if self.kin.five_axis:       # the two rotations of tip_to_joints as Rodrigues terms
+            self._Kz, self._KKz = _skew(np.array([0.0, 0.0, 1.0]))
+            self._Kt, self._KKt = _skew(np.asarray(self._tilt_axis, float))
         # the chain as arrays for the compiled forward kinematics
         self._chain_kind = np.array([link.kind == "R" for link in self._links])
         self._chain_axis = np.array([link.axis for link in self._links], float)
@@ -273,9 +309,12 @@ class Machine:
         """
         if not self.kin.five_axis:
             return np.array(P, float)
-        ez = np.array([0.0, 0.0, 1.0])
-        v = np.einsum("nij,nj->ni", _rot(ez, c), P - self._pC) + self._off
-        return self._pB + np.einsum("nij,nj->ni", _rot(self._tilt_axis, t), v)
+        P = np.ascontiguousarray(P, float)
+        out = np.empty((len(P), 3))
+        _tip_chain(P, np.ascontiguousarray(t, float), np.ascontiguousarray(c, float), self._Kz, self._KKz,
+                   self._Kt, self._KKt, np.asarray(self._pC, float), np.asarray(self._off, float),
+                   np.asarray(self._pB, float), out)
+        return out
 
     def tool_axis(self, t: np.ndarray, c: np.ndarray) -> np.ndarray:
         """Tool axis (N, 3) in workpiece frame for tilt and C angles (rad)."""
