@@ -81,24 +81,25 @@ class InspectReport:
 def limit_warnings(program: Program, ref: Reference, cfg: Config) -> list[str]:
     """Warnings about travel, velocity and acceleration limits and singularity crossings."""
     out = list(ref.warnings)
+    Ts = cfg.feed.servo_period
     for c in ref.contours:
         line = program.blocks[program.contours[c.index].blocks[0]].line_no
-        Ts = cfg.feed.servo_period
-        v = np.diff(c.q, axis=0) / Ts
-        a = np.diff(c.q, 2, axis=0) / Ts**2
+        qmin, qmax = c.q.min(axis=0), c.q.max(axis=0)
+        vpk = np.abs(np.diff(c.q, axis=0)).max(axis=0) / Ts if len(c.q) > 1 else np.zeros(len(cfg.axes))
+        apk = np.abs(np.diff(c.q, 2, axis=0)).max(axis=0) / Ts**2 if len(c.q) > 2 else np.zeros(len(cfg.axes))
         for j, ax in enumerate(cfg.axes):
             u, sc = _unit(ax.name)
             lo, hi = ax.travel
-            if c.q[:, j].min() < lo - 1e-9 or c.q[:, j].max() > hi + 1e-9:
+            if qmin[j] < lo - 1e-9 or qmax[j] > hi + 1e-9:
                 k = int(np.argmax((c.q[:, j] < lo) | (c.q[:, j] > hi)))
                 out.append(f"contour at line {line}: axis {ax.name} leaves its travel "
                            f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {c.q[k, j] * sc:.4f} {u})")
-            if len(v) and np.abs(v[:, j]).max() > ax.vmax * (1 + 1e-6):
+            if len(c.q) > 1 and vpk[j] > ax.vmax * (1 + 1e-6):
                 out.append(f"contour at line {line}: axis {ax.name} velocity "
-                           f"{np.abs(v[:, j]).max() * sc:.3f} {u}/s exceeds {ax.vmax * sc:g}")
-            if len(a) and np.abs(a[:, j]).max() > ax.amax * (1 + 1e-6):
+                           f"{vpk[j] * sc:.3f} {u}/s exceeds {ax.vmax * sc:g}")
+            if len(c.q) > 2 and apk[j] > ax.amax * (1 + 1e-6):
                 out.append(f"contour at line {line}: axis {ax.name} acceleration "
-                           f"{np.abs(a[:, j]).max() * sc:.2f} {u}/s² exceeds {ax.amax * sc:g}")
+                           f"{apk[j] * sc:.2f} {u}/s² exceeds {ax.amax * sc:g}")
         if not cfg.kinematics.five_axis:
             continue
         tilt = np.abs(c.q[:, 3])
@@ -138,8 +139,8 @@ def inspect_report(program: Program, ref: Reference, cfg: Config) -> InspectRepo
         from .machine import Machine
 
         targets = program_to_pose(program, Machine(cfg.kinematics), targets)[2]
-    allq = [targets] + [c.q for c in ref.contours]
-    q = np.vstack(allq)
+    qmin = np.min([targets.min(axis=0)] + [c.q.min(axis=0) for c in ref.contours], axis=0)
+    qmax = np.max([targets.max(axis=0)] + [c.q.max(axis=0) for c in ref.contours], axis=0)
     Ts = cfg.feed.servo_period
     vmax = dict.fromkeys(names, 0.0)
     amax = dict.fromkeys(names, 0.0)
@@ -156,8 +157,8 @@ def inspect_report(program: Program, ref: Reference, cfg: Config) -> InspectRepo
         config_sha256=cfg.sha256, motion_blocks=program.motion_blocks,
         rapid_blocks=program.rapid_blocks, contours=len(program.contours),
         tip_path_length_mm=ref.tip_path_length_mm, cycle_time_s=ref.cycle_time_s,
-        axis_min={n: float(q[:, j].min() * sc[n]) for j, n in enumerate(names)},
-        axis_max={n: float(q[:, j].max() * sc[n]) for j, n in enumerate(names)},
+        axis_min={n: float(qmin[j] * sc[n]) for j, n in enumerate(names)},
+        axis_max={n: float(qmax[j] * sc[n]) for j, n in enumerate(names)},
         peak_velocity={n: vmax[n] * sc[n] for n in names},
         peak_acceleration={n: amax[n] * sc[n] for n in names},
         warnings=limit_warnings(program, ref, cfg),
