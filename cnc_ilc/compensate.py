@@ -20,7 +20,7 @@ import numpy as np
 from . import __version__
 from .config import Config
 from .contour import estimate
-from .errors import CncIlcError, GcodeError
+from .errors import CncIlcError
 from .feed import Reference, build_reference
 from .gcode import Program, read_program, render_lines, render_program, write_atomic, write_lines_atomic
 from .ilc import ContourState, contour_texts, update
@@ -68,9 +68,8 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     Memory is bounded by the contours in flight: each contour's references, run and learned
     state are reduced to its stats and its replacement blocks before the next one.
     """
-    from .feed import Reference, rapid_time
     from .limits import check_travel
-    from .stream import job_of, keep_curves_bounded, learn_job, ordered_map
+    from .stream import StreamedRun, job_of, learn_job, ordered_map
 
     check_travel(current, cfg, machine)
     if len(current.contours) != len(original.contours):
@@ -79,22 +78,12 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     what = f"iteration {k} ({method})"
     tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what)
              for i in range(len(original.contours)))
-    run = RunResult(current, cfg, Reference([], rapid_time(current, cfg), []), [], 0, [], stats=[])
+    acc = StreamedRun(current, cfg)
     texts = {}
-    duration = 0.0
     for i, st, text, steps, warn, dur in ordered_map(learn_job, tasks, jobs if len(original.contours) > 1 else 1):
-        run.warnings += warn
-        if st is None:
-            continue
-        run.stats.append(st)
-        keep_curves_bounded(run.stats)
-        run.sim_steps += steps
-        duration += dur
-        texts[i] = text
-    if not run.stats:
-        raise GcodeError(current.path, 0, "no feed move (G01) moves the tool tip: nothing to simulate")
-    run.reference = Reference([], run.reference.rapid_time_s, [], duration)
-    return Pass(run, texts)
+        if acc.add(st, steps, warn, dur):
+            texts[i] = text
+    return Pass(acc.finish(), texts)
 
 
 def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,

@@ -54,11 +54,3 @@ def machine_for(kin):
     if key not in _MACHINES:
         _MACHINES[key] = Machine(kin)
     return _MACHINES[key]
-
-
-def run_contour(task):
-    """Simulate and measure one contour: (k, ran, desired, cfg) → (k, ContourRun, steps, settled)."""
-    from .run import simulate_contour
-
-    k, c, d, cfg = task
-    return (k, *simulate_contour(c, d, cfg, machine_for(cfg.kinematics), k))

@@ -335,7 +335,7 @@ def contour_frames(c: ContourRef, cfg: Config) -> np.ndarray | None:
 
 def run_program(program: Program, cfg: Config, machine: Machine | None = None,
                 progress=None, original: Reference | None = None,
-                ref: Reference | None = None, jobs: int = 1) -> RunResult:
+                ref: Reference | None = None) -> RunResult:
     """Simulate a program on the configured machine and measure its contour errors.
 
     Parameters
@@ -352,8 +352,6 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
         Learning always measures against the original program's path.
     ref : Reference, optional
         The program's own reference, if already built.
-    jobs : int
-        Worker processes for the contours (:mod:`.parallel`); the result does not depend on it.
     """
     machine = machine or Machine(cfg.kinematics)
     ref = ref or build_reference(program, cfg, machine)
@@ -370,38 +368,22 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     runs = []
     steps = 0
     warnings = list(ref.warnings)
-    pairs = list(zip(ref.contours, desired.contours, strict=False))
-    for k, run, n_steps, settled in _contour_runs(pairs, cfg, machine, progress, jobs):
+    for c, d in zip(ref.contours, desired.contours, strict=False):
+        run, n_steps, settled = simulate_contour(c, d, cfg, machine, c.index, progress)
         steps += n_steps
         if not settled:
-            warnings.append(f"contour {k}: axes did not settle within {cfg.sim.settle_max:g} s")
+            warnings.append(f"contour {c.index}: axes did not settle within {cfg.sim.settle_max:g} s")
         runs.append(run)
     return RunResult(program, cfg, desired, runs, steps, warnings)
 
 
 def simulate_contour(c: ContourRef, d: ContourRef, cfg: Config, machine: Machine, k: int,
                      progress=None) -> tuple[ContourRun, int, bool]:
-    """Simulate contour ``c`` (noise stream ``k``) and measure it against ``d``: (run, sub-steps, settled)."""
+    """Simulate contour ``c`` (noise stream ``k``, its index in the program) and measure it against ``d``:
+    (run, sub-steps, settled). One contour of every path: in-process, streamed, or on a worker."""
     sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg))
     run = measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
     run.saturated = sim.saturated
     run.frame_cost = sim.frame_cost
     return run, sim.steps, sim.settled
-
-
-def _contour_runs(pairs, cfg: Config, machine: Machine, progress, jobs: int):
-    """(k, ContourRun, steps, settled) per contour, in order: in this process, or on ``jobs`` workers."""
-    if jobs <= 1 or len(pairs) <= 1:
-        for k, (c, d) in enumerate(pairs):
-            yield (k, *simulate_contour(c, d, cfg, machine, k, progress))
-        return
-    from .parallel import pool, run_contour
-
-    Ts = cfg.feed.servo_period
-    futures = [pool(jobs).submit(run_contour, (k, c, d, cfg)) for k, (c, d) in enumerate(pairs)]
-    for (c, _), f in zip(pairs, futures, strict=True):
-        out = f.result()
-        if progress is not None:
-            progress(round(c.duration / Ts))
-        yield out
 

@@ -160,27 +160,51 @@ def ordered_map(fn, tasks, jobs: int):
         yield out
 
 
-def _results(jobs_list, cfg, machine, jobs: int, trace: bool):
-    """Per-contour results in order; at most 2 × jobs contours in flight."""
-    if jobs <= 1:
-        for j in jobs_list:
-            yield run_job(j, cfg, machine, trace)
-        return
-    yield from ordered_map(_worker, ((j, cfg, trace) for j in jobs_list), jobs)
-
-
 #: points of plot curves kept over a whole streamed run (3 float64 each): past it they are halved
 CURVE_BUDGET = 250_000
 
 
-def keep_curves_bounded(stats) -> None:
-    from .run import _decimate
+class StreamedRun:
+    """Gathers a streamed pass's contours into a :class:`RunResult` with stats and no arrays.
 
-    if sum(len(s.curve[0]) for s in stats) <= CURVE_BUDGET:
-        return
-    for s in stats:
-        if len(s.curve[0]) > 16:
-            s.curve = _decimate(*s.curve, n=len(s.curve[0]) // 2)
+    The plot curves of all contours stay under ``CURVE_BUDGET`` points: past it every curve is halved
+    (a running total, so the check costs nothing per contour).
+    """
+
+    def __init__(self, program: Program, cfg: Config):
+        from .feed import rapid_time
+
+        self.result = RunResult(program, cfg, Reference([], rapid_time(program, cfg), []), [], 0, [], stats=[])
+        self.duration = 0.0
+        self._points = 0
+
+    def add(self, st, steps: int, warn: list[str], duration: float) -> bool:
+        """Take one contour's outcome; False for a contour that was skipped (no stats)."""
+        from .run import _decimate
+
+        r = self.result
+        r.warnings += warn
+        if st is None:
+            return False
+        r.stats.append(st)
+        r.sim_steps += steps
+        self.duration += duration
+        self._points += len(st.curve[0])
+        if self._points > CURVE_BUDGET:
+            for s in r.stats:
+                if len(s.curve[0]) > 16:
+                    s.curve = _decimate(*s.curve, n=len(s.curve[0]) // 2)
+            self._points = sum(len(s.curve[0]) for s in r.stats)
+        return True
+
+    def finish(self) -> RunResult:
+        from .errors import GcodeError
+
+        r = self.result
+        if not r.stats:
+            raise GcodeError(r.program.path, 0, "no feed move (G01) moves the tool tip: nothing to simulate")
+        r.reference = Reference([], r.reference.rapid_time_s, [], self.duration)
+        return r
 
 
 def stream_program(program: Program, cfg: Config, machine: Machine | None = None, progress=None,
@@ -198,17 +222,14 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
     RunResult
         With ``stats`` and no contour arrays; the same metrics as :func:`~cnc_ilc.run.run_program`.
     """
-    from .errors import GcodeError
-    from .feed import rapid_time
     from .limits import check_travel
 
     machine = machine or Machine(cfg.kinematics)
     check_travel(program, cfg, machine)
-    rapid = rapid_time(program, cfg)
-    result = RunResult(program, cfg, Reference([], rapid, []), [], 0, [], stats=[])
-    work = (job_of(program, k) for k in range(len(program.contours)))    # built as they are taken
+    acc = StreamedRun(program, cfg)
+    result = acc.result
+    tasks = ((job_of(program, k), cfg, trace is not None) for k in range(len(program.contours)))
     Ts = cfg.feed.servo_period
-    duration = 0.0
     with contextlib.ExitStack() as stack:
         fh = None
         if trace is not None:
@@ -217,14 +238,9 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
             fh.write(",".join(result.trace_columns()) + "\n")
         t0 = 0.0
         jobs = jobs if len(program.contours) > 1 else 1
-        for _k, st, rows, steps, warn, dur in _results(work, cfg, machine, jobs, trace is not None):
-            result.warnings += warn
-            if st is None:
+        for _k, st, rows, steps, warn, dur in ordered_map(_worker, tasks, jobs):
+            if not acc.add(st, steps, warn, dur):
                 continue
-            result.stats.append(st)
-            keep_curves_bounded(result.stats)
-            result.sim_steps += steps
-            duration += dur
             if fh is not None:
                 i = len(result.stats) - 1
                 block = np.column_stack([np.full(len(rows), i), rows[:, :1] + t0, rows[:, 1:]])
@@ -232,7 +248,5 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
                 t0 += rows[-1, 0] + Ts
             if progress is not None:
                 progress(round(dur / Ts))
-        if not result.stats:
-            raise GcodeError(program.path, 0, "no feed move (G01) moves the tool tip: nothing to simulate")
-    result.reference = Reference([], rapid, [], duration)
+        acc.finish()
     return result

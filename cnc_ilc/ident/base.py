@@ -9,7 +9,6 @@ reads it, or any log whose columns the config's ``trace`` section maps.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -261,10 +260,6 @@ def _clean(obj):
 def r_squared(y: np.ndarray, resid: np.ndarray) -> float:
     ss = float(np.sum((y - np.mean(y)) ** 2))
     return 1.0 - float(np.sum(resid**2)) / ss if ss > 0 else float("nan")
-
-
-def dumps(result: IdentResult) -> str:
-    return json.dumps(result.to_json(), sort_keys=False)
 
 
 @dataclass(frozen=True)
