@@ -105,6 +105,15 @@ def static_friction(v, fc, fs, vs, visc, a3):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, error_model="numpy")
+def static_friction_curve(v, a0, a1, v0, a2, a3):  # pragma: no cover - compiled
+    """:func:`static_friction` at every velocity of v (N,)."""
+    out = np.empty(v.shape[0])
+    for i in range(v.shape[0]):
+        out[i] = static_friction(v[i], a0, a1, v0, a2, a3)
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
 def pd_ff_loop(ref, kp, kd, par, rip, dist, x0, n_sub, Ts, noise, ffpar, ffrip, out_x, out_cmd):  # pragma: no cover
     """The validation loop of [Z] §2.6: PD on the encoder plus friction and ripple feedforward.
 

@@ -33,11 +33,11 @@ def need_force_drive(cfg: Config, what: str) -> None:
                          f"controller.type {cfg.controller.type} commands velocity (use one of {names})")
 
 
-def noise(cfg: Config, K: int, offset: int) -> np.ndarray:
-    """The config's seeded measurement noise (K,), mm (zeros when sim.noise is off)."""
-    if not cfg.sim.noise or cfg.sim.noise_std_mm == 0:
-        return np.zeros(K)
-    return np.random.default_rng(cfg.sim.seed + offset).standard_normal(K) * cfg.sim.noise_std_mm
+def noise(cfg: Config, K: int, offset: int, axis: str) -> np.ndarray:
+    """The config's seeded measurement noise (K,) of one axis, mm: the simulator's own stream."""
+    from ..servo.loop import measurement_noise
+
+    return measurement_noise(cfg, K, offset)[:, cfg.axis_names.index(axis)]
 
 
 def ripple_force(a: Axis, x: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -66,7 +66,7 @@ def excite(cfg: Config, axis: str) -> Excitation:
     sn = [(an, bn, math.sin(2 * math.pi * n * mid / a.ripple.pitch_mm + qn)) for n, an, bn, qn in a.ripple.harmonics]
     u = ((sum(bn * s for _, bn, s in sn) + A * np.sin(2 * math.pi * fd.freq_hz * t))
          / (1 - sum(an * s for an, _, s in sn)))
-    x = run_open_loop(model, u, rest_state(mid), noise=noise(cfg, K, 41))
+    x = run_open_loop(model, u, rest_state(mid), noise=noise(cfg, K, 41, axis))
     if not (a.travel[0] <= x.min() and x.max() <= a.travel[1]):
         raise IdentError(f"friction-dynamic: the sinusoid drives {axis} out of its travel; lower "
                          f"identify.friction_dynamic.amplitude_frac")

@@ -24,6 +24,7 @@ from scipy.optimize import least_squares
 
 from ..config import Config
 from ..errors import IdentError
+from .axis_sim import static_friction_curve
 from .base import AxisLog, Excitation, IdentResult, Procedure, r_squared
 from .common import Jog, axis_of, constant_speed_segments, need_force_drive, run_jogs, whole_periods
 from .pso import pso
@@ -81,10 +82,9 @@ def gcode(cfg: Config, axis: str) -> str:
 
 
 def model(th: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """[Z] eq 37 for th = (a0, a1, a2, a3, v0)."""
-    a0, a1, a2, a3, v0 = th
-    sg = np.sign(v)
-    return a0 * sg + a1 * np.exp(-(v / v0) ** 2) * sg + a2 * v - (v < 0) * a3
+    """[Z] eq 37 for th = (a0, a1, a2, a3, v0): the compiled curve the validation feedforward uses."""
+    a0, a1, a2, a3, v0 = (float(x) for x in th)
+    return static_friction_curve(np.ascontiguousarray(v, float), a0, a1, v0, a2, a3)
 
 
 def steady_points(logs: list[AxisLog], cfg: Config, axis: str) -> tuple[np.ndarray, np.ndarray]:

@@ -58,7 +58,7 @@ def excite(cfg: Config, axis: str) -> Excitation:
     v_top, v_low = 0.6 * a.vmax, 0.24 * a.vmax
     xs, us = [], []
     st = rest_state(hi if d < 0 else lo)
-    nz = noise(cfg, 400000, 11)
+    nz = noise(cfg, 400000, 11, axis)
     k = 0
     w = max(1, round(0.01 / Ts))
     for _s in range(rb.strokes):

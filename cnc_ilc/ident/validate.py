@@ -68,7 +68,7 @@ def excite(cfg: Config, axis: str, model_cfg: Config | None = None) -> Excitatio
     ff = AxisModel.of(mc, axis)
     kp, kd = gains(mc, axis)
     ref = reference(cfg, axis, plant.Ts)
-    x, u = run_pd_ff(plant, ff, ref, kp, kd, noise(cfg, len(ref), 51))
+    x, u = run_pd_ff(plant, ff, ref, kp, kd, noise(cfg, len(ref), 51, axis))
     return Excitation("validate", axis, plant.Ts, x, u, ref,
                       meta={"kp": f"{kp:.10g}", "kd": f"{kd:.10g}", "model_sha256": mc.sha256[:16],
                             "config_sha256": cfg.sha256[:16]})

@@ -149,7 +149,10 @@ def _padded(a: np.ndarray, total: int) -> np.ndarray:
     return out
 
 
-def _noise(cfg: Config, total: int, n: int, rng_offset: int) -> np.ndarray:
+def measurement_noise(cfg: Config, total: int, rng_offset: int) -> np.ndarray:
+    """The encoder noise (total, n) of ``sim.noise``, mm or rad per axis, from the stream
+    ``sim.noise.seed + rng_offset`` (zeros when it is off)."""
+    n = len(cfg.axes)
     if not cfg.sim.noise:
         return np.zeros((total, n))
     rng = np.random.default_rng(cfg.sim.seed + rng_offset)
@@ -199,7 +202,7 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
     geo = np.ascontiguousarray(_padded(geo, total))
     ref = np.ascontiguousarray(reference_rows(_padded(q_ref, total), Ts))
     ref[K:, :, 1:] = 0.0            # at rest over the run-out
-    noise = _noise(cfg, total, n, rng_offset)
+    noise = measurement_noise(cfg, total, rng_offset)
     tol = settle_tolerance(cfg)
     pstate = initial_plant_state(q_ref[0])
     cpar = np.ascontiguousarray(ctl.params(settings, cfg), dtype=float)
