@@ -55,9 +55,11 @@ def block_joints(program, machine: Machine) -> tuple[np.ndarray, np.ndarray]:
     return idx, targets
 
 
-def travel_violations(program, cfg: Config, machine: Machine) -> list[TravelViolation]:
-    """Per axis, the first motion block whose target leaves that axis's travel (in block order)."""
-    idx, q = block_joints(program, machine)
+def travel_violations(program, cfg: Config, machine: Machine, joints=None) -> list[TravelViolation]:
+    """Per axis, the first motion block whose target leaves that axis's travel (in block order).
+
+    ``joints``: :func:`block_joints` of the program, if already computed."""
+    idx, q = joints if joints is not None else block_joints(program, machine)
     out = []
     for j, ax in enumerate(cfg.axes):
         lo, hi = ax.travel
@@ -73,10 +75,10 @@ def travel_violations(program, cfg: Config, machine: Machine) -> list[TravelViol
 SAMPLE_OUT_OF_TRAVEL = 10.0
 
 
-def runaway_contours(program, cfg: Config, machine: Machine) -> set[int]:
+def runaway_contours(program, cfg: Config, machine: Machine, joints=None) -> set[int]:
     """Contours that leave the travel *and* are longer than ``SAMPLE_OUT_OF_TRAVEL`` × the travel's
     diagonal (joint-space polyline of their knots): ``inspect`` does not sample them."""
-    idx, q = block_joints(program, machine)
+    idx, q = joints if joints is not None else block_joints(program, machine)
     if len(q) == 0:
         return set()
     lo = np.array([a.travel[0] for a in cfg.axes]) - TRAVEL_EPS

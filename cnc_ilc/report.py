@@ -117,12 +117,14 @@ def inspect_program(program: Program, cfg: Config) -> InspectReport:
     except runaway ones (beyond the travel and over ten times its diagonal long), which are not
     sampled, so that the work stays bounded whatever the program."""
     from .feed import build_reference
-    from .limits import runaway_contours, travel_violations
+    from .limits import block_joints, runaway_contours, travel_violations
     from .machine import Machine
 
     machine = Machine(cfg.kinematics)
-    pre = [v.message(program.path) for v in travel_violations(program, cfg, machine)]
-    ref = build_reference(program, cfg, machine, skip=runaway_contours(program, cfg, machine), check=False)
+    joints = block_joints(program, machine)          # one IK of the blocks for both checks
+    pre = [v.message(program.path) for v in travel_violations(program, cfg, machine, joints)]
+    ref = build_reference(program, cfg, machine, skip=runaway_contours(program, cfg, machine, joints),
+                          check=False)
     rep = inspect_report(program, ref, cfg)
     rep.warnings = pre + rep.warnings
     return rep
