@@ -22,6 +22,74 @@ from .run import RunResult, measure_contour
 
 
 @dataclass
+class Table:
+    """A log file's numbers: column names (None for a headerless file), values (K, C), the file's
+    line number of each row, and its comment lines."""
+
+    names: list[str] | None
+    data: np.ndarray
+    line_no: np.ndarray
+    comments: list[str]
+
+
+def read_table(path: str | Path, need: int = 0) -> Table:
+    """Read a CSV with a header row, or a whitespace-separated file without one (halsampler).
+
+    ``#`` lines are comments; a headerless file keeps its first ``need`` columns (all, if 0).
+
+    Raises
+    ------
+    TraceError
+        Unreadable file, no data, a short row or a non-numeric value (with its line).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TraceError(f"{p}: cannot read log ({getattr(exc, 'strerror', None) or exc})") from None
+    comments, lines = [], []
+    for no, ln in enumerate(text.splitlines(), start=1):
+        s = ln.strip()
+        if s.startswith("#"):
+            comments.append(s)
+        elif s:
+            lines.append((no, s))
+    if not lines:
+        raise TraceError(f"{p}: empty log")
+    sep = "," if "," in lines[0][1] else None
+    first = [h.strip() for h in lines[0][1].split(sep)]
+    try:
+        [float(x) for x in first]
+        names, body = None, lines
+        width = need or len(first)
+    except ValueError:
+        names, body = first, lines[1:]
+        width = len(first)
+    rows = []
+    for no, ln in body:
+        parts = ln.split(sep)
+        if len(parts) < width:
+            raise TraceError(f"{p}:{no}: expected {width} columns, found {len(parts)}")
+        try:
+            rows.append([float(x) for x in parts[:width]])
+        except ValueError:
+            raise TraceError(f"{p}:{no}: non-numeric value") from None
+    return Table(names, np.array(rows, float).reshape(-1, width), np.array([n for n, _ in body]), comments)
+
+
+def check_samples(p, t: np.ndarray, values: np.ndarray) -> None:
+    """Refuse NaN or infinite values and a time that does not strictly increase, naming the sample."""
+    data = np.column_stack([t, values])
+    if not np.all(np.isfinite(data)):
+        k = int(np.argmax(~np.isfinite(data).all(axis=1)))
+        raise TraceError(f"{p}: NaN or infinite value in sample {k + 1}")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise TraceError(f"{p}: time is not strictly increasing at sample {k + 2} "
+                         f"({t[k]:g} then {t[k + 1]:g} s)")
+
+
+@dataclass
 class Log:
     """A controller log: time (s) and axis positions (mm and rad), optional reference columns."""
 
@@ -44,57 +112,22 @@ def read_log(path: str | Path, cfg: Config) -> Log:
         Missing columns, non-numeric or NaN values, non-monotonic time.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TraceError(f"{p}: cannot read log ({getattr(exc, 'strerror', None) or exc})") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise TraceError(f"{p}: empty log")
-    sep = "," if "," in lines[0] else None
-    first = lines[0].split(sep)
-    try:
-        [float(x) for x in first]
-        header = None
-        body = lines
-    except ValueError:
-        header = [h.strip() for h in first]
-        body = lines[1:]
     tc = cfg.trace
     axes = cfg.kinematics.axes
-    if header is None:
-        names = [tc.time, *[c for _, c in tc.columns]]
-        need = len(names)
-    else:
-        names = header
-        need = len(header)
-    rows = []
-    for i, ln in enumerate(body, start=2 if header else 1):
-        parts = ln.split(sep)
-        if len(parts) < need:
-            raise TraceError(f"{p}:{i}: expected {need} columns, found {len(parts)}")
-        try:
-            rows.append([float(x) for x in parts[:need]])
-        except ValueError:
-            raise TraceError(f"{p}:{i}: non-numeric value") from None
-    if len(rows) < 4:
-        raise TraceError(f"{p}: too few samples ({len(rows)})")
-    arr = np.array(rows)
-    col = {n: arr[:, j] for j, n in enumerate(names)}
-    missing = [n for n in [tc.time, *[c for _, c in tc.columns]] if n not in col]
+    wanted = [tc.time, *[c for _, c in tc.columns]]
+    tab = read_table(p, need=len(wanted))
+    names = tab.names if tab.names is not None else wanted
+    if len(tab.data) < 4:
+        raise TraceError(f"{p}: too few samples ({len(tab.data)})")
+    col = {n: tab.data[:, j] for j, n in enumerate(names)}
+    missing = [n for n in wanted if n not in col]
     if missing:
         raise TraceError(f"{p}: missing column(s) {', '.join(missing)} "
                          f"(set trace.columns / trace.time in the config)")
     ang = math.pi / 180.0 if tc.angle_unit == "deg" else 1.0
     q = np.column_stack([col[c] * (ang if a in "ABC" else 1.0) for a, c in tc.columns])
     t = col[tc.time] * tc.time_scale
-    if not np.all(np.isfinite(q)) or not np.all(np.isfinite(t)):
-        k = int(np.argmax(~np.isfinite(np.column_stack([t, q])).all(axis=1)))
-        raise TraceError(f"{p}: NaN or infinite value in sample {k + 1}")
-    if np.any(np.diff(t) <= 0):
-        k = int(np.argmax(np.diff(t) <= 0))
-        raise TraceError(f"{p}: time is not strictly increasing at sample {k + 2} "
-                         f"({t[k]:g} then {t[k + 1]:g} s)")
+    check_samples(p, t, q)
     ref_names = [f"{a}_ref_{'deg' if a in 'ABC' else 'mm'}" for a in axes]
     q_ref = None
     if all(n in col for n in ref_names):

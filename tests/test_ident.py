@@ -12,7 +12,7 @@ import pytest
 
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config
-from cnc_ilc.errors import ConfigError, IdentError
+from cnc_ilc.errors import ConfigError, TraceError
 from cnc_ilc.ident import REGISTRY, excite, identify, read_axis_log
 from cnc_ilc.ident import demo as demo_mod
 from cnc_ilc.ident.pso import pso
@@ -352,5 +352,5 @@ def test_read_axis_log_uneven_sampling_is_refused(tmp_path):
     t = np.cumsum(np.r_[0, np.full(99, 0.001)])
     t[50:] += 0.0005
     p.write_text("t_s,X_act_mm,X_cmd\n" + "".join(f"{a},{0.0},{0.0}\n" for a in t))
-    with pytest.raises(IdentError, match="uneven sampling"):
+    with pytest.raises(TraceError, match="uneven sampling"):
         read_axis_log(p, load_config(MM), "X")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import Config
-from ..errors import IdentError
+from ..errors import IdentError, TraceError
 
 #: time steps may differ from their median by this fraction (a real controller's jitter)
 TS_JITTER = 0.02
@@ -89,21 +89,8 @@ class Excitation:
         return "\n".join(lines) + "\n"
 
 
-def _numbers(p: Path, lines: list[tuple[int, str]], sep, need: int) -> np.ndarray:
-    rows = []
-    for no, ln in lines:
-        parts = ln.split(sep)
-        if len(parts) < need:
-            raise IdentError(f"{p}:{no}: expected {need} columns, found {len(parts)}")
-        try:
-            rows.append([float(v) for v in parts[:need]])
-        except ValueError:
-            raise IdentError(f"{p}:{no}: non-numeric value") from None
-    return np.array(rows, float).reshape(-1, need)
-
-
 def read_axis_log(path: str | Path, cfg: Config, axis: str) -> AxisLog:
-    """Read one axis's log.
+    """Read one axis's log (:func:`cnc_ilc.logs.read_table`).
 
     A header row names the columns: ``trace.time`` (default ``t_s``), the axis's
     ``trace.columns`` entry (``<AXIS>_act_mm``), its ``trace.commands`` entry
@@ -113,69 +100,44 @@ def read_axis_log(path: str | Path, cfg: Config, axis: str) -> AxisLog:
 
     Raises
     ------
-    IdentError
+    TraceError
         Unreadable file, missing columns, NaN, uneven or non-increasing time.
     """
+    from ..logs import check_samples, read_table
+
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-        text = raw.decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise IdentError(f"{p}: cannot read log ({getattr(exc, 'strerror', None) or exc})") from None
+    tab = read_table(p)
     meta: dict = {}
-    lines = []
-    for no, ln in enumerate(text.splitlines(), start=1):
-        s = ln.strip()
+    for s in tab.comments:
         if s.startswith("# cncilc excite"):
-            meta = dict(w.split("=", 1) for w in s.split()[3:] if "=" in w)
-            meta["procedure"] = s.split()[3] if len(s.split()) > 3 else ""
-        elif s and not s.startswith("#"):
-            lines.append((no, s))
-    if not lines:
-        raise IdentError(f"{p}: empty log")
-    sep = "," if "," in lines[0][1] else None
-    first = [h.strip() for h in lines[0][1].split(sep)]
-    try:
-        [float(v) for v in first]
-        header = None
-    except ValueError:
-        header = first
+            words = s.split()
+            meta = dict(w.split("=", 1) for w in words[3:] if "=" in w)
+            meta["procedure"] = words[3] if len(words) > 3 else ""
     tc = cfg.trace
     act, cmd, ref = tc.column(axis), tc.command(axis), f"{axis}_ref_mm"
-    if header is None:
-        arr = _numbers(p, lines, sep, 3)
-        ncol = len(lines[0][1].split(sep))
-        if ncol >= 4:
-            arr = _numbers(p, lines, sep, 4)
-        cols = {tc.time: arr[:, 0], act: arr[:, 1], cmd: arr[:, 2]}
-        if ncol >= 4:
-            cols[ref] = arr[:, 3]
+    if tab.names is None:
+        if tab.data.shape[1] < 3:
+            raise TraceError(f"{p}: expected 3 columns (time, position, command), found {tab.data.shape[1]}")
+        names = [tc.time, act, cmd] + ([ref] if tab.data.shape[1] >= 4 else [])
     else:
-        missing = [c for c in (tc.time, act, cmd) if c not in header]
+        names = tab.names
+        missing = [c for c in (tc.time, act, cmd) if c not in names]
         if missing:
-            raise IdentError(f"{p}: missing column(s) {', '.join(missing)} (has {', '.join(header)}; "
+            raise TraceError(f"{p}: missing column(s) {', '.join(missing)} (has {', '.join(names)}; "
                              f"map them with trace.time, trace.columns.{axis}, trace.commands.{axis})")
-        arr = _numbers(p, lines[1:], sep, len(header))
-        cols = {h: arr[:, j] for j, h in enumerate(header)}
+    cols = {h: tab.data[:, j] for j, h in enumerate(names)}
     t = cols[tc.time] * tc.time_scale
-    x, u = cols[act], cols[cmd]
-    r = cols.get(ref)
-    data = np.column_stack([t, x, u] + ([r] if r is not None else []))
-    if len(t) and not np.all(np.isfinite(data)):
-        k = int(np.argmax(~np.isfinite(data).all(axis=1)))
-        raise IdentError(f"{p}: NaN or infinite value in sample {k + 1}")
+    x, u, r = cols[act], cols[cmd], cols.get(ref)
     if len(t) < 4:
-        raise IdentError(f"{p}: too short ({len(t)} samples)")
+        raise TraceError(f"{p}: too short ({len(t)} samples)")
+    check_samples(p, t, np.column_stack([x, u] + ([r] if r is not None else [])))
     dt = np.diff(t)
-    if np.any(dt <= 0):
-        k = int(np.argmax(dt <= 0))
-        raise IdentError(f"{p}: time is not strictly increasing at sample {k + 2}")
     med = float(np.median(dt))
     if np.max(np.abs(dt - med)) > TS_JITTER * med:
         k = int(np.argmax(np.abs(dt - med)))
-        raise IdentError(f"{p}: uneven sampling at sample {k + 2} ({dt[k]:g} s against a period of {med:g} s); "
+        raise TraceError(f"{p}: uneven sampling at sample {k + 2} ({dt[k]:g} s against a period of {med:g} s); "
                          f"identification needs one row per servo period")
-    return AxisLog(str(p), t - t[0], x, u, r, meta, hashlib.sha256(raw).hexdigest())
+    return AxisLog(str(p), t - t[0], x, u, r, meta, hashlib.sha256(p.read_bytes()).hexdigest())
 
 
 @dataclass
