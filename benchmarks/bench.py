@@ -181,10 +181,14 @@ def bench_long(out: dict) -> None:
         finally:
             loop.run_periods = kernel
         out["run_over_kernel"] = round(total / acc[0], 3)
-        t = time.perf_counter()
-        rep = inspect_program(prog, cfg)
-        ti = time.perf_counter() - t
-        out["inspect_samples_per_s"] = round(rep.cycle_time_s / cfg.feed.servo_period / ti, 0)
+        from cnc_ilc.parallel import default_jobs
+
+        for key, jobs in (("inspect_samples_per_s", default_jobs()), ("inspect_samples_per_s_j1", 1)):
+            inspect_program(prog, cfg, jobs=jobs)        # start the pool
+            t = time.perf_counter()
+            rep = inspect_program(prog, cfg, jobs=jobs)
+            ti = time.perf_counter() - t
+            out[key] = round(rep.cycle_time_s / cfg.feed.servo_period / ti, 0)
         del res
         # a runaway program (G91 left on after a block) is refused, whatever its path length
         lines = (ROOT / "gcode_samples" / "saddle.nc").read_text().splitlines()

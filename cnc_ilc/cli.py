@@ -150,7 +150,8 @@ def sample(name, config, sets, feed, step, radius, output):
 @_set_opt
 @_coords_opt
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def inspect(program, config, sets, coords, as_json):
+@_jobs_opt
+def inspect(program, config, sets, coords, as_json, jobs):
     """Read a program, map it through the kinematics, and summarise its reference motion.
 
     \b
@@ -161,7 +162,7 @@ def inspect(program, config, sets, coords, as_json):
     from .report import inspect_program
 
     cfg, prog = _load(config, program, coords, sets)
-    _emit(inspect_program(prog, cfg), as_json)
+    _emit(inspect_program(prog, cfg, jobs=jobs), as_json)
 
 
 class _Progress:

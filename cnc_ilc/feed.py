@@ -33,11 +33,14 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
+import scipy.linalg
 from scipy.interpolate import CubicSpline, PchipInterpolator
-from scipy.ndimage import minimum_filter1d
+from scipy.ndimage import convolve1d, minimum_filter1d
+from scipy.signal import savgol_coeffs
 
 from .config import Config
 from .machine import Machine
+from .rows import row_min
 from .spline import PathSpline
 
 #: longest FIR (jerk) filter, s: bounds how far a slow-down spreads along the path
@@ -74,9 +77,50 @@ class FeedPlan:
 DERIV_WINDOW_MM = 1.0
 
 
-def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: float):
-    from scipy.signal import savgol_filter
+def _edge_fit(x: np.ndarray) -> np.ndarray:
+    """Cubic coefficients (4, d), highest power first, of x (win, d) over sample numbers 0..win-1:
+    the fit ``savgol_filter(mode="interp")`` makes at an edge, done the same way (scaled Vandermonde,
+    ``scipy.linalg.lstsq``), so that the result has the same bits."""
+    t = np.arange(x.shape[0], dtype=float)
+    lhs = t[:, None] ** np.arange(3, -1, -1, dtype=float)[None, :]
+    scale = np.sqrt(np.sum(lhs * lhs, axis=0))
+    lhs /= scale
+    c = scipy.linalg.lstsq(lhs, x, cond=x.shape[0] * np.finfo(float).eps)[0]
+    return (c.T / scale).T
 
+
+def _edge_values(c: np.ndarray, deriv: int, t: np.ndarray, h: float) -> np.ndarray:
+    """The deriv-th derivative (len(t), d) of the cubics c (4, d) at sample numbers t, per unit of h."""
+    dp = c[:-deriv].copy()
+    for k in range(deriv):
+        dp *= np.arange(3 - k, deriv - k - 1, -1, dtype=float)[:, None]
+    y = np.zeros((len(t), 1))
+    for j in range(dp.shape[0]):
+        y = y * t[:, None] + dp[j]
+    return y / h**deriv
+
+
+def _sg_derivs(q: np.ndarray, win: int, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """1st–3rd derivatives of q (n, d) sampled at step h by a local cubic least-squares fit.
+
+    Bit for bit ``scipy.signal.savgol_filter(q, win, 3, deriv=k, delta=h, axis=0, mode="interp")``
+    for k = 1, 2, 3 (a test pins them), with each edge fitted once for the three derivatives:
+    scipy fits both edges again for each one, a fifth of the reference-building time.
+    """
+    n, half = len(q), win // 2
+    lo, hi = _edge_fit(q[:win]), _edge_fit(q[n - win:])
+    t_lo = np.arange(0, half, dtype=float)
+    t_hi = np.arange(win - half, win, dtype=float)
+    out = []
+    for k in (1, 2, 3):
+        d = convolve1d(q, savgol_coeffs(win, 3, deriv=k, delta=h), axis=0, mode="constant")
+        d[:half] = _edge_values(lo, k, t_lo, h)
+        d[n - half:] = _edge_values(hi, k, t_hi, h)
+        out.append(d)
+    return out[0], out[1], out[2]
+
+
+def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: float):
     n = max(int(np.ceil(spline.length / ds)), 8)
     sg = np.linspace(0.0, spline.length, n + 1)
     P, O = spline.at(sg)
@@ -88,11 +132,10 @@ def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: floa
         d2 = np.gradient(d1, h, axis=0)
         d3 = np.gradient(d2, h, axis=0)
         return sg, q, d1, d2, d3
-    d1 = savgol_filter(q, win, 3, deriv=1, delta=h, axis=0, mode="interp")
-    d2 = savgol_filter(q, win, 3, deriv=2, delta=h, axis=0, mode="interp")
-    d3 = savgol_filter(q, win, 3, deriv=3, delta=h, axis=0, mode="interp")
+    d1, d2, d3 = _sg_derivs(q, win, h)
     # the fit must not hide a real peak of |q'|: keep the larger of fit and difference
-    d1 = np.where(np.abs(d1) >= np.abs(np.gradient(q, h, axis=0)), d1, np.gradient(q, h, axis=0))
+    g = np.gradient(q, h, axis=0)
+    d1 = np.where(np.abs(d1) >= np.abs(g), d1, g)
     return sg, q, d1, d2, d3
 
 
@@ -131,13 +174,13 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     v_lim = fb[blk]
     # local tangential acceleration limit, and a global jerk limit
     with np.errstate(divide="ignore"):
-        A_loc = np.min(amax / (2.0 * np.abs(d1)), axis=1)
+        A_loc = row_min(amax / (2.0 * np.abs(d1)))
     a1 = np.abs(d1).max(axis=0)
     J = float(np.min(jmax / (3.0 * np.maximum(a1, 1e-12))))
     with np.errstate(divide="ignore"):
-        v_lim = np.minimum(v_lim, np.min(vmax / np.abs(d1), axis=1))
-        v_lim = np.minimum(v_lim, np.min(np.sqrt(amax / (2.0 * np.abs(d2))), axis=1))
-        v_lim = np.minimum(v_lim, np.min(np.cbrt(jmax / (3.0 * np.abs(d3))), axis=1))
+        v_lim = np.minimum(v_lim, row_min(vmax / np.abs(d1)))
+        v_lim = np.minimum(v_lim, row_min(np.sqrt(amax / (2.0 * np.abs(d2)))))
+        v_lim = np.minimum(v_lim, row_min(np.cbrt(jmax / (3.0 * np.abs(d3)))))
     h = sg[1] - sg[0]
     # the FIR window length needs the largest acceleration the profile may use,
     # and the erosion the distance that window spans: iterate once on both
@@ -146,14 +189,14 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     A_loc = np.minimum(A_loc, A_cap)
     A = A_cap
     for _ in range(2):
-        Vmax = float(np.minimum(v_lim, np.min(jmax / (9.0 * np.abs(d2) * A + 1e-300), axis=1)).max())
+        Vmax = float(np.minimum(v_lim, row_min(jmax / (9.0 * np.abs(d2) * A + 1e-300))).max())
         n_f = max(int(np.ceil(2.0 * A / (J * Ts))), 1)
         T_f = n_f * Ts
         w = int(np.ceil(Vmax * T_f / h)) + 1
         A_e = minimum_filter1d(A_loc, size=2 * w + 1, mode="nearest")
         A = float(A_e.max())
     with np.errstate(divide="ignore"):
-        v_lim = np.minimum(v_lim, np.min(jmax / (9.0 * np.abs(d2) * A_e[:, None]), axis=1))
+        v_lim = np.minimum(v_lim, row_min(jmax / (9.0 * np.abs(d2) * A_e[:, None])))
     v_e = minimum_filter1d(v_lim, size=2 * w + 1, mode="nearest")
     # forward–backward acceleration pass: v_i² ≤ v_{i-1}² + 2 A_i h
     v2 = v_e**2
@@ -305,16 +348,13 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     blocks = np.array([-1, *program.contours[k].blocks])
     P, O, qj = program_to_pose(program, machine, qk)
     # drop knots that do not move the tool tip (a block per knot remains)
-    keep = [0]
-    for i in range(1, len(P)):
-        if np.linalg.norm(P[i] - P[keep[-1]]) > 1e-7:
-            keep.append(i)
-        else:
-            if np.linalg.norm(O[i] - O[keep[-1]]) > 1e-6:
-                line = program.blocks[blocks[i]].line_no
-                raise GcodeError(program.path, line, "tool reorientation without tool-tip motion "
-                                                     "is not supported")
-    keep = np.array(keep)
+    keep = _moving_knots(P)
+    for i in np.setdiff1d(np.arange(len(P)), keep):
+        j = keep[np.searchsorted(keep, i) - 1]          # the kept knot it repeats
+        if np.linalg.norm(O[i] - O[j]) > 1e-6:
+            line = program.blocks[blocks[i]].line_no
+            raise GcodeError(program.path, line, "tool reorientation without tool-tip motion "
+                                                 "is not supported")
     line0 = program.blocks[program.contours[k].blocks[0]].line_no
     if len(keep) < 2:
         return None            # the feed moves do not move the tool tip
@@ -331,6 +371,18 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     Ps, Os = spline.at(plan.s)
     q = machine.ik(Ps, Os, q_prev=qj[0])
     return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep])
+
+
+def _moving_knots(P: np.ndarray) -> np.ndarray:
+    """Indices of the knots P (M, 3) mm that move the tool tip more than 0.1 nm from the last kept one."""
+    d = np.sqrt(np.sum(np.diff(P, axis=0) ** 2, axis=1))
+    if np.all(d > 2e-7):                  # the usual case (with a margin over the loop's rounding)
+        return np.arange(len(P))
+    keep = [0]
+    for i in range(1, len(P)):
+        if np.linalg.norm(P[i] - P[keep[-1]]) > 1e-7:
+            keep.append(i)
+    return np.array(keep)
 
 
 def programmed_time(program, k: int, machine: Machine) -> float:

@@ -26,6 +26,7 @@ import pinocchio as pin
 
 from .config import Config, Kinematics
 from .errors import KinematicsError
+from .rows import row_norm
 
 #: below this |sin(tilt)| the C angle is taken as free (singular pose) and held
 SINGULAR_SIN = 1e-12
@@ -285,7 +286,7 @@ class Machine:
         """
         P = np.atleast_2d(np.asarray(P, float))
         O = np.atleast_2d(np.asarray(O, float))
-        n = np.linalg.norm(O, axis=1)
+        n = row_norm(O)
         if np.any(~np.isfinite(n)) or np.any(n < 1e-12):
             raise KinematicsError("tool axis of zero length or not finite")
         O = O / n[:, None]

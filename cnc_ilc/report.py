@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from .config import Config
-from .feed import Reference
 from .gcode import Program
 
 #: a contour whose tilt comes closer than this to 0 (rad) is reported as
@@ -78,90 +78,178 @@ class InspectReport:
         return "\n".join(lines)
 
 
-def limit_warnings(program: Program, ref: Reference, cfg: Config) -> list[str]:
-    """Warnings about travel, velocity and acceleration limits and singularity crossings."""
-    out = list(ref.warnings)
+@numba.njit(cache=True)
+def _q_stats(q):  # pragma: no cover - compiled
+    """Per column of q (K, n): min, max, max |first difference|, max |second difference| (one pass)."""
+    K, n = q.shape
+    qmin = np.full(n, np.inf)
+    qmax = np.full(n, -np.inf)
+    d1 = np.zeros(n)
+    d2 = np.zeros(n)
+    for i in range(K):
+        for j in range(n):
+            x = q[i, j]
+            qmin[j] = min(qmin[j], x)
+            qmax[j] = max(qmax[j], x)
+            if i >= 1:
+                a = x - q[i - 1, j]
+                d1[j] = max(d1[j], abs(a))
+                if i >= 2:
+                    d2[j] = max(d2[j], abs(a - (q[i - 1, j] - q[i - 2, j])))
+    return qmin, qmax, d1, d2
+
+
+@dataclass
+class ContourSummary:
+    """What ``inspect`` keeps of one contour once its reference is built and dropped.
+
+    Attributes
+    ----------
+    index : int
+        Contour index in the program.
+    length_mm, duration_s : float
+        Tool-tip arc length and time (sampled, or at the programmed feeds if not sampled).
+    qmin, qmax : ndarray (n,), mm and rad
+        Extremes of the sampled joint reference (None if not sampled).
+    vpk, apk : ndarray (n,), mm/s and rad/s, mm/s² and rad/s²
+        Peak joint velocity and acceleration of the sampled reference (by differences).
+    ref_warnings, plan_warnings, limit_warnings : list of str
+    """
+
+    index: int
+    length_mm: float = 0.0
+    duration_s: float = 0.0
+    sampled: bool = False
+    qmin: np.ndarray | None = None
+    qmax: np.ndarray | None = None
+    vpk: np.ndarray | None = None
+    apk: np.ndarray | None = None
+    ref_warnings: list = field(default_factory=list)
+    plan_warnings: list = field(default_factory=list)
+    limit_warnings: list = field(default_factory=list)
+
+
+def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -> ContourSummary:
+    """Build contour k's reference, reduce it to a :class:`ContourSummary` and drop it.
+
+    ``program`` is a :class:`~cnc_ilc.gcode.Program` or a :class:`~cnc_ilc.stream.ContourJob`.
+    A contour in ``skip`` (a runaway) is not sampled: its time is estimated at the programmed feeds.
+    """
+    from .feed import contour_reference, programmed_time
+
+    line = program.blocks[program.contours[k].blocks[0]].line_no
+    out = ContourSummary(k)
+    if skip:
+        out.ref_warnings.append(f"contour at line {line}: runs away beyond the travel; not sampled (its "
+                                f"time is estimated at the programmed feeds)")
+        out.duration_s = programmed_time(program, k, machine)
+        return out
+    c = contour_reference(program, k, cfg, machine)
+    if c is None:
+        out.ref_warnings.append(f"contour at line {line}: its feed moves do not move the tool tip; skipped")
+        return out
     Ts = cfg.feed.servo_period
-    for c in ref.contours:
-        line = program.blocks[program.contours[c.index].blocks[0]].line_no
-        qmin, qmax = c.q.min(axis=0), c.q.max(axis=0)
-        vpk = np.abs(np.diff(c.q, axis=0)).max(axis=0) / Ts if len(c.q) > 1 else np.zeros(len(cfg.axes))
-        apk = np.abs(np.diff(c.q, 2, axis=0)).max(axis=0) / Ts**2 if len(c.q) > 2 else np.zeros(len(cfg.axes))
-        for j, ax in enumerate(cfg.axes):
-            u, sc = _unit(ax.name)
-            lo, hi = ax.travel
-            if qmin[j] < lo - 1e-9 or qmax[j] > hi + 1e-9:
-                k = int(np.argmax((c.q[:, j] < lo) | (c.q[:, j] > hi)))
-                out.append(f"contour at line {line}: axis {ax.name} leaves its travel "
-                           f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {c.q[k, j] * sc:.4f} {u})")
-            if len(c.q) > 1 and vpk[j] > ax.vmax * (1 + 1e-6):
-                out.append(f"contour at line {line}: axis {ax.name} velocity "
-                           f"{vpk[j] * sc:.3f} {u}/s exceeds {ax.vmax * sc:g}")
-            if len(c.q) > 2 and apk[j] > ax.amax * (1 + 1e-6):
-                out.append(f"contour at line {line}: axis {ax.name} acceleration "
-                           f"{apk[j] * sc:.2f} {u}/s² exceeds {ax.amax * sc:g}")
-        if not cfg.kinematics.five_axis:
-            continue
-        tilt = np.abs(c.q[:, 3])
-        if tilt.min() < SINGULAR_WARN_RAD:
-            k = int(np.argmin(tilt))
-            blk = c.spline.block_of(np.array([c.s[k]]))[0]
-            bl = program.blocks[c.knot_block[min(blk + 1, len(c.knot_block) - 1)]].line_no
-            out.append(f"contour at line {line}: passes within {math.degrees(tilt[k]):.3f} deg "
-                       f"of the {cfg.kinematics.tilt_axis} = 0 singularity near line {bl}")
+    out.sampled = True
+    out.length_mm, out.duration_s = float(c.spline.length), c.duration
+    out.qmin, out.qmax, d1, d2 = _q_stats(np.ascontiguousarray(c.q))
+    out.vpk, out.apk = d1 / Ts, d2 / Ts**2
+    if len(c.q) <= 2:           # too short to difference twice: no peaks
+        out.vpk, out.apk = np.zeros_like(d1), np.zeros_like(d2)
+    out.plan_warnings = list(c.plan.warnings)
+    out.limit_warnings = _limit_warnings(program, c, out, line, cfg)
     return out
 
 
-def inspect_program(program: Program, cfg: Config) -> InspectReport:
-    """Inspect a program: the travel pre-flight as warnings, then the reference of its contours,
-    except runaway ones (beyond the travel and over ten times its diagonal long), which are not
-    sampled, so that the work stays bounded whatever the program."""
-    from .feed import build_reference
+def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> list[str]:
+    """Travel, velocity and acceleration limits and singularity crossings of one sampled contour."""
+    out = []
+    n = len(c.q)
+    for j, ax in enumerate(cfg.axes):
+        u, sc = _unit(ax.name)
+        lo, hi = ax.travel
+        if sm.qmin[j] < lo - 1e-9 or sm.qmax[j] > hi + 1e-9:
+            i = int(np.argmax((c.q[:, j] < lo) | (c.q[:, j] > hi)))
+            out.append(f"contour at line {line}: axis {ax.name} leaves its travel "
+                       f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {c.q[i, j] * sc:.4f} {u})")
+        if n > 1 and sm.vpk[j] > ax.vmax * (1 + 1e-6):
+            out.append(f"contour at line {line}: axis {ax.name} velocity "
+                       f"{sm.vpk[j] * sc:.3f} {u}/s exceeds {ax.vmax * sc:g}")
+        if n > 2 and sm.apk[j] > ax.amax * (1 + 1e-6):
+            out.append(f"contour at line {line}: axis {ax.name} acceleration "
+                       f"{sm.apk[j] * sc:.2f} {u}/s² exceeds {ax.amax * sc:g}")
+    if not cfg.kinematics.five_axis:
+        return out
+    tilt = np.abs(c.q[:, 3])
+    if tilt.min() < SINGULAR_WARN_RAD:
+        i = int(np.argmin(tilt))
+        blk = c.spline.block_of(np.array([c.s[i]]))[0]
+        bl = program.blocks[c.knot_block[min(blk + 1, len(c.knot_block) - 1)]].line_no
+        out.append(f"contour at line {line}: passes within {math.degrees(tilt[i]):.3f} deg "
+                   f"of the {cfg.kinematics.tilt_axis} = 0 singularity near line {bl}")
+    return out
+
+
+def _summary_worker(task):
+    from .parallel import machine_for
+
+    job, cfg, skip = task
+    return contour_summary(job, job.k, cfg, machine_for(cfg.kinematics), skip)
+
+
+def inspect_program(program: Program, cfg: Config, jobs: int = 1) -> InspectReport:
+    """Inspect a program: the travel pre-flight as warnings, then each contour's reference,
+    built, reduced to a :class:`ContourSummary` and dropped (on ``jobs`` workers), so that memory
+    stays bounded by one contour whatever the program's length. Runaway contours (beyond the travel
+    and over ten times its diagonal long) are not sampled, so that the work stays bounded too."""
+    from .feed import rapid_time
     from .limits import block_joints, runaway_contours, travel_violations
     from .machine import Machine
+    from .stream import job_of, ordered_map
 
     machine = Machine(cfg.kinematics)
     joints = block_joints(program, machine)          # one IK of the blocks for both checks
     pre = [v.message(program.path) for v in travel_violations(program, cfg, machine, joints)]
-    ref = build_reference(program, cfg, machine, skip=runaway_contours(program, cfg, machine, joints),
-                          check=False)
-    rep = inspect_report(program, ref, cfg)
+    skip = runaway_contours(program, cfg, machine, joints)
+    ks = range(len(program.contours))
+    if jobs <= 1:
+        sums = [contour_summary(program, k, cfg, machine, k in skip) for k in ks]
+    else:
+        sums = list(ordered_map(_summary_worker, ((job_of(program, k), cfg, k in skip) for k in ks), jobs))
+    rep = inspect_report(program, sums, rapid_time(program, cfg), cfg, joints)
     rep.warnings = pre + rep.warnings
     return rep
 
 
-def inspect_report(program: Program, ref: Reference, cfg: Config) -> InspectReport:
-    """Build the :class:`InspectReport` of a program and its reference."""
+def inspect_report(program: Program, sums: list[ContourSummary], rapid_time_s: float, cfg: Config,
+                   joints: np.ndarray | None = None) -> InspectReport:
+    """Build the :class:`InspectReport` of a program from its contours' summaries.
+
+    ``joints``: :func:`~cnc_ilc.limits.block_joints` of the program, if already computed.
+    """
     names = cfg.axis_names
-    targets = np.array([b.target for b in program.blocks if b.motion is not None]
-                       or [np.zeros(len(names))])
-    if program.coords == "tcp":
-        targets = targets.copy()
-        from .feed import program_to_pose
+    if joints is None:
+        from .limits import block_joints
         from .machine import Machine
 
-        targets = program_to_pose(program, Machine(cfg.kinematics), targets)[2]
-    qmin = np.min([targets.min(axis=0)] + [c.q.min(axis=0) for c in ref.contours], axis=0)
-    qmax = np.max([targets.max(axis=0)] + [c.q.max(axis=0) for c in ref.contours], axis=0)
-    Ts = cfg.feed.servo_period
-    vmax = dict.fromkeys(names, 0.0)
-    amax = dict.fromkeys(names, 0.0)
-    for c in ref.contours:
-        if len(c.q) > 2:
-            v = np.abs(np.diff(c.q, axis=0)).max(axis=0) / Ts
-            a = np.abs(np.diff(c.q, 2, axis=0)).max(axis=0) / Ts**2
-            for j, n in enumerate(names):
-                vmax[n] = max(vmax[n], float(v[j]))
-                amax[n] = max(amax[n], float(a[j]))
+        joints = block_joints(program, Machine(cfg.kinematics))
+    targets = joints[1] if len(joints[1]) else np.zeros((1, len(names)))
+    done = [s for s in sums if s.sampled]
+    qmin = np.min([targets.min(axis=0)] + [s.qmin for s in done], axis=0)
+    qmax = np.max([targets.max(axis=0)] + [s.qmax for s in done], axis=0)
+    vpk = np.max([np.zeros(len(names))] + [s.vpk for s in done], axis=0)
+    apk = np.max([np.zeros(len(names))] + [s.apk for s in done], axis=0)
     sc = {n: _unit(n)[1] for n in names}
+    warnings = [w for s in sums for w in s.ref_warnings] + [w for s in sums for w in s.plan_warnings]
+    warnings += [w for s in sums for w in s.limit_warnings]
     return InspectReport(
         program=program.path, coords=program.coords, config_source=cfg.source,
         config_sha256=cfg.sha256, motion_blocks=program.motion_blocks,
         rapid_blocks=program.rapid_blocks, contours=len(program.contours),
-        tip_path_length_mm=ref.tip_path_length_mm, cycle_time_s=ref.cycle_time_s,
+        tip_path_length_mm=float(sum(s.length_mm for s in sums)),
+        cycle_time_s=float(sum(s.duration_s for s in sums) + rapid_time_s),
         axis_min={n: float(qmin[j] * sc[n]) for j, n in enumerate(names)},
         axis_max={n: float(qmax[j] * sc[n]) for j, n in enumerate(names)},
-        peak_velocity={n: vmax[n] * sc[n] for n in names},
-        peak_acceleration={n: amax[n] * sc[n] for n in names},
-        warnings=limit_warnings(program, ref, cfg),
+        peak_velocity={n: float(vpk[j] * sc[n]) for j, n in enumerate(names)},
+        peak_acceleration={n: float(apk[j] * sc[n]) for j, n in enumerate(names)},
+        warnings=warnings,
     )

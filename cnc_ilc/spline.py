@@ -20,6 +20,7 @@ import numpy as np
 from scipy.interpolate import BPoly, CubicHermiteSpline
 
 from .errors import GcodeError
+from .rows import row_norm
 
 #: Gauss–Legendre rule for the arc-length integral, per sub-interval
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
@@ -30,7 +31,10 @@ _SUB_MM = 0.05  # longest sub-interval, mm: keeps the inverse map u(s) accurate 
 @numba.njit(cache=True, error_model="numpy")
 def _bern_eval(c, x, xq, out):  # pragma: no cover - compiled
     """Evaluate a piecewise Bernstein polynomial (scipy BPoly layout: c (k+1, m, d), breaks x (m+1,))
-    at xq (N,), extrapolating with the end pieces as scipy does."""
+    at xq (N,), extrapolating with the end pieces as scipy does.
+
+    Queries usually come in increasing order (a path sampled along s): the span is then found
+    by walking on from the last one, and by bisection otherwise."""
     k = c.shape[0] - 1
     m = c.shape[1]
     d = c.shape[2]
@@ -39,13 +43,25 @@ def _bern_eval(c, x, xq, out):  # pragma: no cover - compiled
         binom[j] = binom[j - 1] * (k - j + 1) / j
     tp = np.empty(k + 1)
     sp = np.empty(k + 1)
+    cb = np.empty((k + 1, d))
+    i_last = -1
+    i = 0
     for n in range(xq.shape[0]):
         v = xq[n]
-        i = np.searchsorted(x, v, side="right") - 1
-        if i < 0:
-            i = 0
-        elif i > m - 1:
-            i = m - 1
+        if n > 0 and v >= xq[n - 1]:
+            while i < m - 1 and x[i + 1] <= v:      # searchsorted(x, v, "right") - 1, walking
+                i += 1
+        else:
+            i = np.searchsorted(x, v, side="right") - 1
+            if i < 0:
+                i = 0
+            elif i > m - 1:
+                i = m - 1
+        if i != i_last:
+            for j in range(k + 1):
+                for e in range(d):
+                    cb[j, e] = c[j, i, e] * binom[j]
+            i_last = i
         h = x[i + 1] - x[i]
         t = (v - x[i]) / h
         tp[0] = 1.0
@@ -56,7 +72,7 @@ def _bern_eval(c, x, xq, out):  # pragma: no cover - compiled
         for e in range(d):
             acc = 0.0
             for j in range(k + 1):
-                acc += c[j, i, e] * binom[j] * tp[j] * sp[k - j]
+                acc += cb[j, e] * tp[j] * sp[k - j]
             out[n, e] = acc
 
 
@@ -174,10 +190,10 @@ class PathSpline:
         a, b = ut[:-1], ut[1:]
         xq = (a[:, None] + b[:, None]) / 2 + (b - a)[:, None] / 2 * _GL_X[None, :]
         dpos = pos.derivative(1)
-        speed = np.linalg.norm(bern(dpos, xq.ravel()), axis=1).reshape(xq.shape)
+        speed = row_norm(bern(dpos, xq.ravel())).reshape(xq.shape)
         seg = (b - a) / 2 * (speed @ _GL_W)
         st = np.concatenate([[0.0], np.cumsum(seg)])
-        sp_t = np.linalg.norm(bern(dpos, ut), axis=1)
+        sp_t = row_norm(bern(dpos, ut))
         u_of_s = CubicHermiteSpline(st, ut, 1.0 / sp_t)
         s_knots = st[np.concatenate([first, [len(st) - 1]])]
         return cls(pos, ori, u, s_knots, u_of_s, float(st[-1]))
@@ -190,7 +206,7 @@ class PathSpline:
         O = None
         if self.ori is not None:
             O = bern(self.ori, u)
-            O = O / np.linalg.norm(O, axis=1)[:, None]
+            O = O / row_norm(O)[:, None]
         return P, O
 
     def block_of(self, s: np.ndarray) -> np.ndarray:

@@ -50,6 +50,16 @@ def test_inspect_boat_tcp(runner):
     assert d["tip_path_length_mm"] > 1000
 
 
+def test_inspect_on_workers_is_byte_identical(runner):
+    # inspect reduces each contour to a summary on -j workers: the same report as one process
+    boat = wild("boat-xyzbc.ngc")
+    args = ["inspect", str(boat), "-c", str(CONFIGS / "xyzbc-trt.yaml"), "--coords", "tcp", "--json"]
+    one = _ok(runner.invoke(main, [*args, "-j", "1"])).stdout
+    two = _ok(runner.invoke(main, [*args, "-j", "2"])).stdout
+    assert one == two
+    assert json.loads(one)["peak_velocity"]["C"] > 0
+
+
 @pytest.mark.parametrize(("line", "needle"), [
     ("G2 X1 Y1 I1 J0", "G02 circular interpolation is not supported"),
     ("G5.2 X1", "G5.2 spline interpolation is not supported"),

@@ -71,3 +71,32 @@ def test_inverse_time_blocks_take_their_time(cfg, machine):
     np.testing.assert_allclose(t_at_knots[1:-1], T[1:-1], atol=cfg.feed.servo_period)
     assert c.duration == pytest.approx(4.5, abs=cfg.feed.servo_period)
     assert not ref.warnings
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("win", [5, 21, 29])
+def test_shared_edge_fit_is_savgol_filter_bit_for_bit(seed, win):
+    from scipy.signal import savgol_filter
+
+    from cnc_ilc.feed import _sg_derivs
+
+    rng = np.random.default_rng(seed)
+    q = np.cumsum(rng.normal(size=(int(rng.integers(win, 800)), 5)), axis=0)
+    h = float(rng.uniform(0.01, 0.05))
+    got = _sg_derivs(q, win, h)
+    for k in range(3):
+        ref = savgol_filter(q, win, 3, deriv=k + 1, delta=h, axis=0, mode="interp")
+        assert np.array_equal(got[k], ref), k
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_row_reductions_are_numpys_bit_for_bit(seed):
+    from cnc_ilc.rows import row_min, row_norm
+
+    rng = np.random.default_rng(seed)
+    for d in (3, 5):
+        x = rng.normal(size=(5000, d)) * np.exp(5 * rng.normal(size=(5000, d)))
+        assert np.array_equal(row_norm(x), np.linalg.norm(x, axis=1))
+        x[7, d - 1] = np.nan
+        x[9, 0] = -np.inf
+        assert np.array_equal(row_min(x), np.min(x, axis=1), equal_nan=True)

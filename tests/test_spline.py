@@ -103,3 +103,18 @@ def test_arc_length_parameter_is_accurate(seed):
 def test_rejects_repeated_knots():
     with pytest.raises(GcodeError):
         PathSpline.through(np.array([[0, 0, 0], [1, 0, 0], [1, 0, 0.0]]))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_compiled_bernstein_matches_scipy_in_any_query_order(seed):
+    # sorted queries walk from span to span, unsorted ones bisect: the same bits either way
+    from cnc_ilc.spline import bern
+
+    rng = np.random.default_rng(seed)
+    x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 1.0, 40))])
+    poly = BPoly(rng.normal(size=(6, 40, 3)), x)
+    srt = np.sort(np.concatenate([rng.uniform(-0.5, x[-1] + 0.5, 5000), x]))   # and on the breaks
+    a = bern(poly, srt)
+    np.testing.assert_allclose(a, poly(srt), rtol=1e-12, atol=1e-9)
+    perm = rng.permutation(len(srt))
+    assert np.array_equal(bern(poly, srt[perm]), a[perm])
