@@ -10,8 +10,11 @@ of the simulation, so both commands write the same program from the same run.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import tempfile
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,7 +25,7 @@ from .config import Config
 from .contour import estimate
 from .errors import CncIlcError
 from .feed import Reference, build_reference
-from .gcode import Program, read_program, render_lines, render_program, write_atomic, write_lines_atomic
+from .gcode import ContourText, Program, read_program, render_lines, render_program, write_atomic, write_lines_atomic
 from .ilc import ContourState, contour_texts, update
 from .logs import measure_log
 from .machine import Machine
@@ -53,12 +56,46 @@ def learned_state_contour(method: str, o, c) -> ContourState:
     return ContourState(o.P.copy(), o.O.copy(), q.copy())
 
 
+class TextSpool(Mapping):
+    """Program K+1's replacement blocks, contour by contour, in a temporary file instead of memory.
+
+    A learned program has tens of times the original's blocks; held as arrays until the program is
+    rendered they were the largest part of ``compensate``'s memory. ``spool[k]`` reads contour k's
+    :class:`~cnc_ilc.gcode.ContourText` back (the same arrays, bit for bit).
+    """
+
+    def __init__(self):
+        self._fh = tempfile.TemporaryFile(prefix="cncilc-")  # noqa: SIM115 - owned, see close()
+        self._at: dict[int, tuple[int, bool]] = {}
+
+    def add(self, k: int, text: ContourText) -> None:
+        self._fh.seek(0, 2)
+        self._at[k] = (self._fh.tell(), bool(text.inverse_time))
+        np.save(self._fh, np.asarray(text.q, float), allow_pickle=False)
+        np.save(self._fh, np.asarray(text.feed, float), allow_pickle=False)
+
+    def __getitem__(self, k: int) -> ContourText:
+        at, inv = self._at[k]
+        self._fh.seek(at)
+        q = np.load(self._fh, allow_pickle=False)
+        return ContourText(q, np.load(self._fh, allow_pickle=False), inv)
+
+    def __iter__(self):
+        return iter(self._at)
+
+    def __len__(self) -> int:
+        return len(self._at)
+
+    def close(self) -> None:
+        self._fh.close()
+
+
 @dataclass
 class Pass:
     """One streamed learning pass: program K's run (as per-contour stats) and program K+1's blocks."""
 
     run: RunResult
-    texts: dict
+    texts: TextSpool
 
 
 def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
@@ -79,11 +116,16 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what)
              for i in range(len(original.contours)))
     acc = StreamedRun(current, cfg)
-    texts = {}
-    for i, st, text, steps, warn, dur in ordered_map(learn_job, tasks, jobs if len(original.contours) > 1 else 1):
-        if acc.add(st, steps, warn, dur):
-            texts[i] = text
-    return Pass(acc.finish(), texts)
+    texts = TextSpool()
+    try:
+        for i, st, text, steps, warn, dur in ordered_map(learn_job, tasks,
+                                                         jobs if len(original.contours) > 1 else 1):
+            if acc.add(st, steps, warn, dur):
+                texts.add(i, text)
+        return Pass(acc.finish(), texts)
+    except BaseException:
+        texts.close()
+        raise
 
 
 def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
@@ -226,6 +268,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             res.best_iter = k
         if k > 0 and m["eps_p_rms_um"] > 1.1 * prev_rms:
             if cfg.ilc.divergence == "stop":
+                ps.texts.close()
                 res.stop = (f"divergence: eps_p RMS rose from {prev_rms:.4f} to "
                             f"{m['eps_p_rms_um']:.4f} um at iteration {k}")
                 rec.seconds = time.perf_counter() - t0
@@ -237,6 +280,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             best = res.best_program
             current = original if res.best_iter == 0 else read_program(
                 best, cfg.kinematics.axes, original.coords, compact=True)
+            ps.texts.close()
             ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
             m = ps.run.metrics
         prev_rms = m["eps_p_rms_um"]
@@ -244,8 +288,12 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         head = header_lines(original.path, cfg, method, a, k, m)
         out = out_dir / f"{src.stem}.iter{k}.nc"
         # written line by line, and read back as arrays: a long program's text is never held whole
-        write_lines_atomic(out, render_lines(original, ps.texts, head, cfg.decimals), protect=(src,))
+        try:
+            write_lines_atomic(out, render_lines(original, ps.texts, head, cfg.decimals), protect=(src,))
+        finally:
+            ps.texts.close()
         del ps
+        _trim_heap()
         rec.output = str(out)
         res.outputs.append(str(out))
         rec.seconds = time.perf_counter() - t0
@@ -264,6 +312,16 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         res.stop += "; divergence: alpha halved at iteration " + ", ".join(halvings)
     _remove_stale(out_dir, src.stem, len(res.outputs))
     return res
+
+
+def _trim_heap() -> None:
+    """Give the heap freed by an iteration back to the system (glibc keeps it otherwise, and the
+    next iteration's peak would stack on it); a no-op where there is no ``malloc_trim``."""
+    import ctypes
+    import ctypes.util
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim(0)
 
 
 def _remove_stale(out_dir: Path, stem: str, n: int) -> None:

@@ -40,7 +40,7 @@ from scipy.signal import savgol_coeffs
 
 from .config import Config
 from .machine import Machine
-from .rows import row_min
+from .rows import row_min, row_norm
 from .spline import PathSpline
 
 #: longest FIR (jerk) filter, s: bounds how far a slow-down spreads along the path
@@ -442,15 +442,10 @@ def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool
 def rapid_time(program, cfg: Config) -> float:
     """Time of a program's rapids, s: each a per-axis move at the rapid feed, limited by each
     axis's velocity (rapids are timed, not simulated)."""
-    rapid_t = 0.0
-    prev = np.zeros(len(cfg.axes))
+    _idx, kind, tgt = program.motion_arrays()
+    if len(kind) == 0:
+        return 0.0
     vmax = np.array([a.vmax for a in cfg.axes])
-    for b in program.blocks:
-        if b.motion is None:
-            continue
-        tgt = np.array(b.target)
-        if b.motion == "rapid":
-            d = np.abs(tgt - prev)
-            rapid_t += float(max(np.max(d / vmax), np.linalg.norm(d[:3]) / cfg.feed.rapid_feed))
-        prev = tgt
-    return rapid_t
+    d = np.abs(np.diff(np.vstack([np.zeros(len(cfg.axes)), tgt]), axis=0))[kind == 1]
+    t = np.maximum(np.max(d / vmax, axis=1), row_norm(d[:, :3]) / cfg.feed.rapid_feed)
+    return float(sum(t.tolist()))            # summed in block order, as a running total

@@ -157,6 +157,13 @@ class CompactBlocks(Sequence):
         return Block(self._line[i], "", _MOTIONS[self._motion[i]], tuple(self._target[i * n:(i + 1) * n]),
                      self._feed[i], bool(self._inv[i]), ())
 
+    def motion_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`Program.motion_arrays` straight from the arrays (no Block is built)."""
+        kind = np.frombuffer(self._motion, dtype=np.int8)
+        idx = np.flatnonzero(kind != 0)
+        targets = np.frombuffer(self._target, dtype=float).reshape(-1, self._n)
+        return idx, kind[idx].copy(), targets[idx]
+
 
 @dataclass(frozen=True)
 class Contour:
@@ -203,11 +210,21 @@ class Program:
 
     @property
     def motion_blocks(self) -> int:
-        return sum(1 for b in self.blocks if b.motion == "feed")
+        return int(np.count_nonzero(self.motion_arrays()[1] == _MOTIONS.index("feed")))
 
     @property
     def rapid_blocks(self) -> int:
-        return sum(1 for b in self.blocks if b.motion == "rapid")
+        return int(np.count_nonzero(self.motion_arrays()[1] == _MOTIONS.index("rapid")))
+
+    def motion_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The motion blocks as arrays: their indices (B,) into :attr:`blocks`, their kind (B,)
+        (1 rapid, 2 feed) and their targets (B, n), mm and rad, program coordinates."""
+        if isinstance(self.blocks, CompactBlocks):
+            return self.blocks.motion_arrays()
+        idx = [i for i, b in enumerate(self.blocks) if b.motion is not None]
+        kind = np.array([_MOTIONS.index(self.blocks[i].motion) for i in idx], dtype=np.int8)
+        targets = np.array([self.blocks[i].target for i in idx], float).reshape(len(idx), len(self.axes))
+        return np.array(idx, dtype=int), kind, targets
 
     def contour_knots(self, k: int):
         """Knots of contour k: ndarray (M+1, n) mm and rad, and feeds (M,) and G93 flags (M,)."""

@@ -46,10 +46,9 @@ def block_joints(program, machine: Machine) -> tuple[np.ndarray, np.ndarray]:
     """Indices (B,) of the motion blocks and their joint targets (B, n), mm and rad."""
     from .feed import program_to_pose
 
-    idx = np.array([i for i, b in enumerate(program.blocks) if b.motion is not None], dtype=int)
+    idx, _kind, targets = program.motion_arrays()
     if len(idx) == 0:
         return idx, np.zeros((0, len(program.axes)))
-    targets = np.array([program.blocks[i].target for i in idx], float)
     if program.coords == "tcp":
         targets = program_to_pose(program, machine, targets)[2]
     return idx, targets

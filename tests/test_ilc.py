@@ -351,3 +351,22 @@ def test_streamed_learning_pass_writes_the_in_memory_program():
         streamed = render_program(prog, ps.texts, header_lines(prog.path, cfg, method, 0.5, 0, ps.run.metrics),
                                   cfg.decimals)
         assert streamed == whole
+
+
+def test_text_spool_gives_back_the_arrays_bit_for_bit():
+    # program K+1's blocks wait on disk, not in memory, until the program is rendered
+    from cnc_ilc.compensate import TextSpool
+    from cnc_ilc.gcode import ContourText
+
+    rng = np.random.default_rng(4)
+    texts = {k: ContourText(rng.normal(size=(int(rng.integers(1, 50)), 5)), rng.uniform(1, 30, 60)[:0 + 1 + k],
+                            bool(k % 2)) for k in (0, 3, 7)}
+    spool = TextSpool()
+    for k, t in texts.items():
+        spool.add(k, t)
+    assert sorted(spool) == [0, 3, 7] and len(spool) == 3
+    for k in (7, 0, 3, 7):                        # in any order, and more than once
+        got = spool[k]
+        assert np.array_equal(got.q, texts[k].q) and np.array_equal(got.feed, texts[k].feed)
+        assert got.inverse_time == texts[k].inverse_time
+    spool.close()
