@@ -133,7 +133,7 @@ def sample(name, config, sets, feed, step, radius, output):
       cncilc sample butterfly --feed 1500 -o gcode_samples/butterfly.nc
       cncilc sample guitar -c configs/micromill.yaml --feed 1800 -o guitar.nc
     """
-    from .gcode import write_atomic
+    from .io import write_atomic
     from .samples import sample_program
 
     cfg = _config(config, sets)

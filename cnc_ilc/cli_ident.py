@@ -40,9 +40,9 @@ _EXCITE_HELP = ("Run an identification experiment on the simulated machine and l
                    "(default: the machine's config).")
 def excite(procedure, config, sets, axis, output, gcode_out, model):
     from .config import load_config
-    from .gcode import write_atomic
     from .ident import excite as run_excite
     from .ident import gcode as make_gcode
+    from .io import write_atomic
 
     cfg = _config(config, sets)
     program = make_gcode(procedure, cfg, axis) if gcode_out else None
@@ -79,9 +79,9 @@ def identify(procedure, logs, config, sets, axis, as_json, output, plot):
       cncilc identify rigid-body rb.csv -c m1.yaml --axis X -o m2.yaml
     """
     from .errors import IdentError
-    from .gcode import write_atomic
     from .ident import identify as run_identify
     from .ident.configout import identified_config_text, source_text
+    from .io import write_atomic
 
     if output and procedure == "validate":
         raise IdentError("validate identifies nothing; it writes no config (drop -o)")

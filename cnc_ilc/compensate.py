@@ -25,8 +25,9 @@ from .config import Config
 from .contour import estimate
 from .errors import CncIlcError
 from .feed import Reference, build_reference
-from .gcode import ContourText, Program, read_program, render_lines, render_program, write_atomic, write_lines_atomic
+from .gcode import ContourText, Program, read_program, render_lines, render_program
 from .ilc import ContourState, contour_texts, update
+from .io import write_atomic, write_lines_atomic
 from .logs import measure_log
 from .machine import Machine
 from .run import RunResult, sync_index

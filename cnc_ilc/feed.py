@@ -278,6 +278,7 @@ class ContourRef:
     q : ndarray (K, 5), mm and rad — joint reference by IK.
     knots_q : ndarray (M, 5), mm and rad — joints at the (deduplicated) knots.
     knot_block : ndarray (M,) — program block index of each knot (-1 for the start).
+    span_speed : ndarray (M-1,), mm/s — programmed speed of each span (G93: its block's mean).
     """
 
     index: int
@@ -290,6 +291,7 @@ class ContourRef:
     plan: FeedPlan
     knots_q: np.ndarray
     knot_block: np.ndarray
+    span_speed: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -345,7 +347,7 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     from .errors import GcodeError
 
     qk, feed, inv = program.contour_knots(k)
-    blocks = np.array([-1, *program.contours[k].blocks])
+    blocks = program.contour_knot_blocks(k)
     P, O, qj = program_to_pose(program, machine, qk)
     # drop knots that do not move the tool tip (a block per knot remains)
     keep = _moving_knots(P)
@@ -370,7 +372,9 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     plan.warnings = [f"contour at line {line0}: {w}" for w in plan.warnings]
     Ps, Os = spline.at(plan.s)
     q = machine.ik(Ps, Os, q_prev=qj[0])
-    return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep])
+    fk, ik = feed[keep[1:] - 1], inv[keep[1:] - 1]
+    speed = np.where(ik, np.diff(spline.s_knots) * fk, fk)
+    return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep], speed)
 
 
 def _moving_knots(P: np.ndarray) -> np.ndarray:

@@ -251,25 +251,13 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     _check_travel(program, ref, q, ref.s[idx], cfg, what)
     qprog = pose_to_program(program, machine, q)
     # feed of the original block each new block ends in
-    _qk, _feed, _inv = program.contour_knots(ref.index)
-    lens = np.diff(ref.spline.s_knots)
-    blk = ref.spline.block_of(ref.s[idx] - 1e-9)
-    kb = ref.knot_block[1:]
-    fb = np.array([program.blocks[b].feed for b in kb])
-    ib = np.array([program.blocks[b].inverse_time for b in kb])
-    speed = np.where(ib, lens * fb, fb)
-    return ContourText(qprog, speed[np.clip(blk, 0, len(speed) - 1)], False)
+    return ContourText(qprog, _original_speed(ref, ref.s[idx]), False)
 
 
-def _original_speed(program: Program, ref: ContourRef, s: np.ndarray) -> np.ndarray:
+def _original_speed(ref: ContourRef, s: np.ndarray) -> np.ndarray:
     """Feed (mm/s) of the original block containing each arc length s (G93: its mean speed)."""
-    lens = np.diff(ref.spline.s_knots)
     blk = ref.spline.block_of(s - 1e-9)
-    kb = ref.knot_block[1:]
-    fb = np.array([program.blocks[b].feed for b in kb])
-    ib = np.array([program.blocks[b].inverse_time for b in kb])
-    speed = np.where(ib, lens * fb, fb)
-    return speed[np.clip(blk, 0, len(speed) - 1)]
+    return ref.span_speed[np.clip(blk, 0, len(ref.span_speed) - 1)]
 
 
 def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: Config,
@@ -293,7 +281,7 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
     _check_travel(program, ref, q, ref.s[idx], cfg, what)
     if not keep_time:
         return ContourText(pose_to_program(program, machine, q),
-                           _original_speed(program, ref, ref.s[idx]), False)
+                           _original_speed(ref, ref.s[idx]), False)
     Ts = cfg.feed.servo_period
     dur = np.diff(np.concatenate([[0], idx])) * Ts
     return ContourText(pose_to_program(program, machine, q), 1.0 / dur, True)

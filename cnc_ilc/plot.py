@@ -17,7 +17,7 @@ def _figure():
 
 
 def _save(fig, path, protect=()):
-    from .gcode import atomic_output  # the same atomic, input-protecting rule as every output
+    from .io import atomic_output  # the same atomic, input-protecting rule as every output
 
     with atomic_output(path, protect, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=120, metadata={"Software": None})

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from .compensate import METRICS, compensate
 from .config import load_config
-from .gcode import write_atomic
+from .io import write_atomic
 from .plot import plot_curves
 from .samples import sample_program
 

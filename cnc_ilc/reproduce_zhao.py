@@ -21,7 +21,8 @@ import numpy as np
 
 from .compensate import compensate
 from .config import load_config
-from .gcode import parse_text, write_atomic
+from .gcode import parse_text
+from .io import write_atomic
 from .plot import _figure, _save
 from .run import run_program
 from .samples import sample_program

@@ -15,7 +15,8 @@ import numpy as np
 from .config import Config
 from .contour import WINDOW_MM, ContourErrors, estimate
 from .feed import ContourRef, Reference, build_reference
-from .gcode import Program, write_atomic
+from .gcode import Program
+from .io import write_atomic
 from .machine import Machine
 from .servo import frenet_frames, simulate
 

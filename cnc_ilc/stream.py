@@ -20,7 +20,8 @@ import numpy as np
 
 from .config import Config
 from .feed import Reference, contour_reference
-from .gcode import Program, atomic_output
+from .gcode import Program
+from .io import atomic_output
 from .machine import Machine
 from .run import RunResult, contour_stats, simulate_contour
 
@@ -49,22 +50,29 @@ class ContourJob:
     inverse_time: np.ndarray
     block_idx: tuple[int, ...]
     lines: dict = field(default_factory=dict)
+    knot_blocks: np.ndarray | None = None
 
     # the parts of the Program interface contour_reference and the limit checks use
     def contour_knots(self, k: int):
         return self.knots, self.feed, self.inverse_time
 
+    def contour_knot_blocks(self, k: int) -> np.ndarray:
+        return self.knot_blocks
+
     def __post_init__(self):
         self.contours = {self.k: _Contour(self.block_idx)}
-        self.blocks = {i: _Block(n, float(self.feed[j]), bool(self.inverse_time[j]))
-                       for j, (i, n) in enumerate(self.lines.items())}
+        first = {}                                   # the first span of each block
+        for j, b in enumerate(self.knot_blocks[1:]):
+            first.setdefault(int(b), j)
+        self.blocks = {i: _Block(n, float(self.feed[first[i]]), bool(self.inverse_time[first[i]]))
+                       for i, n in self.lines.items()}
 
 
 def job_of(program: Program, k: int) -> ContourJob:
     q, f, inv = program.contour_knots(k)
-    idx = tuple(program.contours[k].blocks)
+    idx = tuple(int(i) for i in program.contours[k].blocks)
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
-                      {i: program.blocks[i].line_no for i in idx})
+                      {i: program.blocks[i].line_no for i in idx}, program.contour_knot_blocks(k))
 
 
 def learn_job(task):

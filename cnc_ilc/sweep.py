@@ -230,7 +230,7 @@ def run_sweep(spec: SweepSpec, output: str | Path | None = None, scheduler: str 
     Cells with a row without error in ``output`` are skipped; failed ones are run again.
     ``output`` is rewritten atomically after every finished cell.
     """
-    from .gcode import write_atomic
+    from .io import write_atomic
 
     cells = spec.cells(None if output is None else str(Path(output).with_suffix("")) + ".cells")
     done = read_results(output) if output else {}

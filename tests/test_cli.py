@@ -61,8 +61,8 @@ def test_inspect_on_workers_is_byte_identical(runner):
 
 
 @pytest.mark.parametrize(("line", "needle"), [
-    ("G2 X1 Y1 I1 J0", "G02 circular interpolation is not supported"),
-    ("G5.2 X1", "G5.2 spline interpolation is not supported"),
+    ("G2 X1 Y1 I1 J0", "radius to end of arc differs from radius to start"),
+    ("G5.2 X1", "G05.2 NURBS is not supported"),
     ("G82 X1 Y1 Z-1 R1 P1", "G82 canned cycle is not supported"),
     ("O200 call", "O-word subroutines are not supported"),
     ("#5=1.0", "'#' parameters are not supported"),

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from cnc_ilc.errors import GcodeError, OutputError
-from cnc_ilc.gcode import ContourText, parse_text, read_program, render_program, write_atomic
+from cnc_ilc.gcode import ContourText, parse_text, read_program, render_program
+from cnc_ilc.io import write_atomic
 
 from .conftest import wild
 
@@ -70,10 +71,22 @@ def test_contours_split_at_rapids():
 
 
 @pytest.mark.parametrize(("line", "needle"), [
-    ("G2 X1 Y1 I1 J0", "G02 circular interpolation is not supported"),
-    ("G03 X1 Y1 R1", "G03 circular interpolation is not supported"),
-    ("G5.1 X1 Y1 I0 J1", "G5.1 spline interpolation is not supported"),
-    ("G05 P10000", "G05 spline/high-speed mode is not supported"),
+    ("G2 X1 Y1 I2 J0 F100", "radius to end of arc differs from radius to start: start radius 2.0000 mm, "
+                            "end radius 1.4142 mm"),
+    ("G03 X1 Y1 R0.5 F100", "arc radius R0.5 mm is less than half the chord (0.7071 mm)"),
+    ("G3 X0 Y0 R1 F100", "an R-format arc cannot be a full circle"),
+    ("G18 G2 X1 Z1 I1 J0 F100", "word J is not an arc centre offset in G18 (use K and I)"),
+    ("G2 X1 Y1 R1 I1 F100", "an arc takes R or centre offsets, not both"),
+    ("G2 X1 Y1 F100", "arc with neither R nor I J"),
+    ("G2 X2 Y0 I1 P0 F100", "arc turns P0 must be a whole number >= 1"),
+    ("G5.1 X1 Y1 I0 J1", "G05.1 quadratic spline is not supported"),
+    ("G5.2 X1 Y1 P1 L3", "G05.2 NURBS is not supported"),
+    ("G18 G5 X1 I0 J1 P0 Q1 F100", "G05 is only defined in the G17 plane"),
+    ("G05 P10000", "word P is not used by any code on this line"),
+    ("G4", "G04 dwell needs P"),
+    ("G1 X1 R2 F100", "word R is not used by any code on this line"),
+    ("G92 X0", "G92 coordinate offset is not supported"),
+    ("G10 L2 P1 X0", "G10 offset setting is not supported"),
     ("G81 X1 Y1 Z-1 R1", "G81 canned cycle is not supported"),
     ("G83 X1 Y1 Z-1 R1 Q1", "G83 canned cycle is not supported"),
     ("O100 sub", "O-word subroutines are not supported"),

@@ -364,9 +364,11 @@ def test_text_spool_gives_back_the_arrays_bit_for_bit():
     spool = TextSpool()
     for k, t in texts.items():
         spool.add(k, t)
-    assert sorted(spool) == [0, 3, 7] and len(spool) == 3
+    assert sorted(spool) == [0, 3, 7]
+    assert len(spool) == 3
     for k in (7, 0, 3, 7):                        # in any order, and more than once
         got = spool[k]
-        assert np.array_equal(got.q, texts[k].q) and np.array_equal(got.feed, texts[k].feed)
+        assert np.array_equal(got.q, texts[k].q)
+        assert np.array_equal(got.feed, texts[k].feed)
         assert got.inverse_time == texts[k].inverse_time
     spool.close()

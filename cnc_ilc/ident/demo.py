@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import apply_overrides, load_config, parse_config
-from ..gcode import write_atomic
+from ..io import write_atomic
 from . import REGISTRY, excite, identify
 from .configout import identified_config_text
 

@@ -1,0 +1,128 @@
+"""The curves of G02/G03 arcs and G05 cubic splines, sampled finely enough that cncilc's quintic
+reference spline through the samples is the curve itself (to about a nanometre).
+
+Arcs follow LinuxCNC's rules (``interp_arc.cc``): the centre by I J K offsets (incremental from the
+start under G91.1, absolute under G90.1) or by R (positive: the arc of at most 180°, negative: the
+longer one); start = end is a full circle; P turns adds P − 1 full turns; the axis normal to the
+plane and every other axis move linearly with the angle (a helix). An end radius that differs
+from the start radius by more than LinuxCNC's tolerance (0.005 mm; 0.0005 in under G20) is an
+error; a smaller difference becomes a spiral, the radius moving linearly with the angle, as there.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: sagitta of the chords between arc samples, mm: the quintic spline through samples this close
+#: follows the arc to well under a nanometre
+ARC_SAGITTA_MM = 5e-4
+#: fewest samples per arc, and per full turn at most this angle between samples
+ARC_MIN_SPANS = 4
+ARC_MAX_STEP_RAD = math.radians(5.0)
+#: most samples per arc (a 10 m radius would otherwise ask for millions)
+ARC_MAX_SPANS = 20_000
+#: LinuxCNC's TOLERANCE_MM / TOLERANCE_INCH: start and end radii may differ by this, mm
+RADIUS_TOL_MM = 0.005
+RADIUS_TOL_INCH_MM = 0.0005 * 25.4
+
+#: plane -> (first axis, second axis, normal axis); (first, second, normal) is right-handed, so
+#: that G03 turns counter-clockwise seen from the normal's positive side
+PLANES = {"G17": ("X", "Y", "Z"), "G18": ("Z", "X", "Y"), "G19": ("Y", "Z", "X")}
+#: the centre-offset word of each axis
+OFFSET_WORD = {"X": "I", "Y": "J", "Z": "K"}
+
+
+class ArcError(ValueError):
+    """An arc that cannot be drawn (the reader adds the file and line)."""
+
+
+@dataclass(frozen=True)
+class ArcSpec:
+    """One G02/G03 block, in mm inside the plane.
+
+    ``start``, ``end`` : (2,) in-plane coordinates (first, second axis), mm.
+    ``center`` : (2,) or None; ``radius`` : R word (mm, signed) or None.
+    ``cw`` : G02; ``turns`` : P (≥ 1).
+    """
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    center: tuple[float, float] | None
+    radius: float | None
+    cw: bool
+    turns: int = 1
+    tol_mm: float = RADIUS_TOL_MM
+
+
+def _center_from_radius(a: ArcSpec) -> np.ndarray:
+    s, e = np.array(a.start), np.array(a.end)
+    d = e - s
+    chord = float(np.hypot(*d))
+    r = abs(a.radius)
+    if chord < 1e-12:
+        raise ArcError("an R-format arc cannot be a full circle (start = end); give I J K")
+    half = chord / 2.0
+    if r < half - a.tol_mm:
+        raise ArcError(f"arc radius R{a.radius:g} mm is less than half the chord ({half:.4f} mm)")
+    h = math.sqrt(max(r * r - half * half, 0.0))
+    left = np.array([-d[1], d[0]]) / chord           # left of the chord direction
+    # the short arc (R > 0) turns about a centre on its inside: left for G03, right for G02
+    side = 1.0 if (a.radius > 0) != a.cw else -1.0
+    return (s + e) / 2.0 + side * h * left
+
+
+def arc_angles(a: ArcSpec) -> tuple[np.ndarray, float, float, float, float]:
+    """Centre (2,), start angle, signed sweep (rad; negative for G02), start and end radius (mm)."""
+    c = np.array(a.center, float) if a.center is not None else _center_from_radius(a)
+    s, e = np.array(a.start) - c, np.array(a.end) - c
+    r0, r1 = float(np.hypot(*s)), float(np.hypot(*e))
+    if r0 < 1e-9 or r1 < 1e-9:
+        raise ArcError("arc of zero radius (the centre is at its start or end)")
+    if abs(r1 - r0) > a.tol_mm:
+        raise ArcError(f"radius to end of arc differs from radius to start: start radius {r0:.4f} mm, "
+                       f"end radius {r1:.4f} mm (tolerance {a.tol_mm:g} mm)")
+    t0 = math.atan2(s[1], s[0])
+    t1 = math.atan2(e[1], e[0])
+    if a.cw:
+        sweep = -((t0 - t1) % (2 * math.pi))
+        if sweep == 0.0:
+            sweep = -2 * math.pi
+        sweep -= 2 * math.pi * (a.turns - 1)
+    else:
+        sweep = (t1 - t0) % (2 * math.pi)
+        if sweep == 0.0:
+            sweep = 2 * math.pi
+        sweep += 2 * math.pi * (a.turns - 1)
+    return c, t0, sweep, r0, r1
+
+
+def arc_points(a: ArcSpec) -> tuple[np.ndarray, np.ndarray]:
+    """In-plane samples (N, 2) of the arc after its start (the last is the end, exactly) and the
+    fraction (N,) of the sweep at each, for the axes that move linearly along it."""
+    c, t0, sweep, r0, r1 = arc_angles(a)
+    r = max(r0, r1)
+    step = 2.0 * math.acos(max(1.0 - ARC_SAGITTA_MM / r, -1.0)) if r > ARC_SAGITTA_MM else math.pi / 2
+    step = min(step, ARC_MAX_STEP_RAD)
+    n = int(min(max(math.ceil(abs(sweep) / step), ARC_MIN_SPANS), ARC_MAX_SPANS))
+    f = np.arange(1, n + 1) / n
+    th = t0 + sweep * f
+    rr = r0 + (r1 - r0) * f
+    pts = c + rr[:, None] * np.column_stack([np.cos(th), np.sin(th)])
+    pts[-1] = a.end
+    return pts, f
+
+
+def cubic_points(p0, p1, p2, p3, n: int) -> np.ndarray:
+    """Samples (n, 2) of the cubic Bézier p0..p3 (in-plane, mm) at u = 1/n .. 1 (G05)."""
+    u = (np.arange(1, n + 1) / n)[:, None]
+    p0, p1, p2, p3 = (np.asarray(p, float) for p in (p0, p1, p2, p3))
+    return ((1 - u) ** 3 * p0 + 3 * (1 - u) ** 2 * u * p1 + 3 * (1 - u) * u**2 * p2 + u**3 * p3)
+
+
+def cubic_spans(p0, p1, p2, p3) -> int:
+    """Samples for a G05 cubic: its control polygon's length at ``ARC_SAGITTA_MM``-level steps."""
+    poly = sum(math.dist(a, b) for a, b in ((p0, p1), (p1, p2), (p2, p3)))
+    return int(min(max(math.ceil(poly / 0.25), 8), ARC_MAX_SPANS))

@@ -1,0 +1,232 @@
+"""What a parsed program is: its blocks (one per source line), and its contours (runs of feed moves)."""
+
+from __future__ import annotations
+
+from array import array
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: motion kinds of a block, in the order CompactBlocks stores them
+MOTIONS = (None, "rapid", "feed")
+
+
+@dataclass(frozen=True, slots=True)
+class Block:
+    """One source line of a program, after parsing.
+
+    Attributes
+    ----------
+    line_no : int
+        1-based line number in the file.
+    source : str
+        The line as read (no newline).
+    motion : str or None
+        ``"rapid"``, ``"feed"`` or ``None`` when the line does not move.
+    target : tuple of n float, mm and rad
+        Absolute position after the line, in the program's coordinates (joint
+        values in ``axis`` mode, tool tip in workpiece frame + angles in
+        ``tcp`` mode). Equal to the previous position for a non-motion line.
+    feed : float
+        Feed of a feed move: mm/s (G94) or inverse time in 1/s (G93).
+    inverse_time : bool
+        The feed of this line is G93 inverse time.
+    codes : tuple of str
+        The G and M codes on the line, as recorded state (``"G43"``, ``"M3"``).
+    via : tuple of tuples, mm and rad
+        Points the move passes through before ``target``, in order, program coordinates: the
+        sampled arc of a G02/G03, the curve of a G05, the intermediate point of a G28/G30.
+    dwell_s : float
+        A G04 dwell on this line, s (it ends the contour).
+    """
+
+    line_no: int
+    source: str
+    motion: str | None
+    target: tuple[float, ...]
+    feed: float = float("nan")
+    inverse_time: bool = False
+    codes: tuple[str, ...] = ()
+    via: tuple[tuple[float, ...], ...] = ()
+    dwell_s: float = 0.0
+
+
+class CompactBlocks(Sequence):
+    """A program's blocks kept as arrays — line numbers, motion, targets, feeds, G93 flags — without
+    their source text or codes: what simulating and learning need of a program that is never
+    rendered again (compensate's program K), at about 60 bytes a block instead of 450.
+
+    Indexing gives a :class:`Block` built on the fly (``source`` empty, ``codes`` empty).
+    """
+
+    def __init__(self, n_axes: int):
+        self._n = n_axes
+        self._line = array("q")
+        self._motion = array("b")
+        self._target = array("d")
+        self._feed = array("d")
+        self._inv = array("b")
+        self._via: dict[int, tuple] = {}
+        self._dwell: dict[int, float] = {}
+
+    def append(self, b: Block) -> None:
+        i = len(self._line)
+        self._line.append(b.line_no)
+        self._motion.append(MOTIONS.index(b.motion))
+        self._target.extend(b.target)
+        self._feed.append(b.feed)
+        self._inv.append(1 if b.inverse_time else 0)
+        if b.via:
+            self._via[i] = b.via
+        if b.dwell_s:
+            self._dwell[i] = b.dwell_s
+
+    def __len__(self) -> int:
+        return len(self._line)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        if i < 0:
+            i += len(self)
+        n = self._n
+        return Block(self._line[i], "", MOTIONS[self._motion[i]], tuple(self._target[i * n:(i + 1) * n]),
+                     self._feed[i], bool(self._inv[i]), (), self._via.get(i, ()), self._dwell.get(i, 0.0))
+
+    def motion_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`Program.motion_arrays` straight from the arrays (no Block is built)."""
+        kind = np.frombuffer(self._motion, dtype=np.int8)
+        idx = np.flatnonzero(kind != 0)
+        targets = np.frombuffer(self._target, dtype=float).reshape(-1, self._n)
+        if not self._via:
+            return idx, kind[idx].copy(), targets[idx]
+        return _expand_via(idx, kind[idx], targets[idx], self._via, self._n)
+
+    def dwell_total(self) -> float:
+        return float(sum(self._dwell.values()))
+
+
+def _expand_via(idx, kind, targets, via: dict, n: int):
+    """Motion rows with each block's via points inserted before its target (same index and kind)."""
+    reps = np.array([len(via.get(int(i), ())) + 1 for i in idx], dtype=int)
+    rows = []
+    for i, t in zip(idx.tolist(), targets, strict=True):
+        rows.extend(via.get(i, ()))
+        rows.append(t)
+    return np.repeat(idx, reps), np.repeat(kind, reps), np.array(rows, float).reshape(-1, n)
+
+
+@dataclass(frozen=True)
+class Contour:
+    """A maximal run of feed moves.
+
+    ``start`` is the position before the first feed move (mm and rad, program
+    coordinates); ``blocks`` are indices into :attr:`Program.blocks` of the
+    feed moves, in order; ``span`` the first and last such index.
+    """
+
+    start: tuple[float, ...]
+    blocks: tuple[int, ...]
+
+    @property
+    def span(self) -> tuple[int, int]:
+        return self.blocks[0], self.blocks[-1]
+
+
+@dataclass(frozen=True)
+class Program:
+    """A parsed G-code program: every line kept, motion made absolute, contours split.
+
+    Attributes
+    ----------
+    path : str
+    axes : tuple of str
+    coords : {"axis", "tcp"}
+    blocks : tuple of Block, or CompactBlocks
+    contours : tuple of Contour
+    state : dict
+        Recorded non-geometric state (work offset, tool, length offset, spindle, path control).
+    """
+
+    path: str
+    axes: tuple[str, ...]
+    coords: str
+    blocks: tuple[Block, ...]
+    contours: tuple[Contour, ...]
+    state: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def motion_blocks(self) -> int:
+        idx, kind, _ = self.motion_arrays()
+        return int(np.unique(idx[kind == MOTIONS.index("feed")]).size)
+
+    @property
+    def rapid_blocks(self) -> int:
+        idx, kind, _ = self.motion_arrays()
+        return int(np.unique(idx[kind == MOTIONS.index("rapid")]).size)
+
+    @property
+    def dwell_s(self) -> float:
+        """Total G04 dwell time, s."""
+        if isinstance(self.blocks, CompactBlocks):
+            return self.blocks.dwell_total()
+        return float(sum(b.dwell_s for b in self.blocks))
+
+    def motion_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every point the motion blocks pass, as arrays: the block index (P,) into :attr:`blocks`
+        of each, its kind (P,) (1 rapid, 2 feed) and the point (P, n), mm and rad, program
+        coordinates. A block with ``via`` points gives a row for each, then one for its target."""
+        if isinstance(self.blocks, CompactBlocks):
+            return self.blocks.motion_arrays()
+        idx, kind, rows = [], [], []
+        for i, b in enumerate(self.blocks):
+            if b.motion is None:
+                continue
+            k = MOTIONS.index(b.motion)
+            for p in (*b.via, b.target):
+                idx.append(i)
+                kind.append(k)
+                rows.append(p)
+        return (np.array(idx, dtype=int), np.array(kind, dtype=np.int8),
+                np.array(rows, float).reshape(len(rows), len(self.axes)))
+
+    def contour_knots(self, k: int):
+        """Knots of contour k: ndarray (M+1, n) mm and rad, and per span the feed (M,) and G93 flag (M,).
+
+        A block with ``via`` points gives one span per point: in G94 each has the block's feed;
+        in G93 each the inverse time that makes the spans add up to the block's time (shared in
+        proportion to their chord lengths)."""
+        c = self.contours[k]
+        q, f, inv = [c.start], [], []
+        for i in c.blocks:
+            b = self.blocks[i]
+            pts = [*b.via, b.target]
+            if b.inverse_time and len(pts) > 1:
+                chord = np.linalg.norm(np.diff(np.array([q[-1], *pts], float), axis=0), axis=1)
+                frac = chord / chord.sum() if chord.sum() > 0 else np.full(len(pts), 1.0 / len(pts))
+                f.extend((b.feed / np.maximum(frac, 1e-300)).tolist())
+            else:
+                f.extend([b.feed] * len(pts))
+            inv.extend([b.inverse_time] * len(pts))
+            q.extend(pts)
+        return np.array(q, float), np.array(f, float), np.array(inv, bool)
+
+    def contour_knot_blocks(self, k: int) -> np.ndarray:
+        """Block index (M+1,) of each knot of :meth:`contour_knots` (-1 for the start)."""
+        out = [-1]
+        for i in self.contours[k].blocks:
+            out.extend([i] * (len(self.blocks[i].via) + 1))
+        return np.array(out, dtype=int)
+
+    def with_feed_scale(self, factor: float) -> Program:
+        """The same program with every feed scaled (a feed override; G93 blocks get shorter)."""
+        from dataclasses import replace
+
+        blocks = tuple(replace(b, feed=b.feed * factor) if b.motion == "feed" else b
+                       for b in self.blocks)
+        return replace(self, blocks=blocks)
+
+    def __repr__(self) -> str:
+        return (f"Program(path={self.path!r}, coords={self.coords!r}, lines={len(self.blocks)}, "
+                f"feed_blocks={self.motion_blocks}, contours={len(self.contours)})")

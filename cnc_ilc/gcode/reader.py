@@ -1,0 +1,588 @@
+"""The reader: each line is lexed into words, the words are checked against the modal groups, and
+the line's codes are executed in LinuxCNC's order of execution by one handler per code family
+against a :class:`ModalState`. New codes are a row of ``CODES``, not a branch of a long function.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GcodeError
+from . import curves
+from .model import Block, CompactBlocks, Contour, Program
+
+INCH = 25.4
+DEG = math.pi / 180.0
+
+_WORD = re.compile(r"([A-Z])([-+]?(?:\d+\.?\d*|\.\d+))")
+_AXIS_LETTERS = "XYZABCUVW"
+#: words other than G, M and axes, and the codes that use each (a word nothing on its line uses
+#: is an error, as in LinuxCNC)
+_PARAM_WORDS = "FNSTHDPQRIJKL"
+
+
+# --------------------------------------------------------------------------- lexing
+def strip_comments(line: str, path: str, no: int) -> str:
+    """The line without its ``( )`` and ``;`` comments."""
+    if "(" not in line and ";" not in line:
+        if ")" in line:
+            raise GcodeError(path, no, "')' without '('")
+        return line
+    out = []
+    depth = 0
+    for ch in line:
+        if depth:
+            if ch == ")":
+                depth = 0
+            elif ch == "(":
+                raise GcodeError(path, no, "nested comment '(' is not supported")
+            continue
+        if ch == "(":
+            depth = 1
+        elif ch == ";":
+            break
+        else:
+            out.append(ch)
+    if depth:
+        raise GcodeError(path, no, "unclosed comment '('")
+    return "".join(out)
+
+
+@dataclass
+class Words:
+    """The words of one line: G and M codes (canonical names ``G1``, ``G90.1``, ``M3``), axis words
+    (raw numbers, program units) and the other words by letter."""
+
+    g: list[str] = field(default_factory=list)
+    m: list[str] = field(default_factory=list)
+    axes: dict[str, float] = field(default_factory=dict)
+    params: dict[str, float] = field(default_factory=dict)
+    used: set[str] = field(default_factory=set)
+    raw: dict[str, str] = field(default_factory=dict)      # parameter words as written
+
+    def take(self, letter: str) -> float | None:
+        """The value of a parameter word, marking it used."""
+        if letter in self.params:
+            self.used.add(letter)
+            return self.params[letter]
+        return None
+
+
+def _code_name(letter: str, value: str) -> str:
+    v = float(value)
+    return f"{letter}{v:g}" if abs(v - round(v)) > 1e-9 else f"{letter}{round(v)}"
+
+
+def lex(compact: str, axes: tuple[str, ...], path: str, no: int) -> Words:
+    """Split a comment-free, space-free, upper-case line into :class:`Words`."""
+    w = Words()
+    end = 0
+    for mt in _WORD.finditer(compact):
+        if mt.start() != end:
+            break
+        letter, val = mt.group(1), mt.group(2)
+        end = mt.end()
+        if letter == "G":
+            w.g.append(_code_name("G", val))
+        elif letter == "M":
+            w.m.append(_code_name("M", val))
+        elif letter in _AXIS_LETTERS:
+            if letter not in axes:
+                raise GcodeError(path, no, f"axis word {letter} is not supported: the machine "
+                                           f"has axes {''.join(axes)}")
+            if letter in w.axes:
+                raise GcodeError(path, no, f"axis word {letter} given twice")
+            w.axes[letter] = float(val)
+        elif letter in _PARAM_WORDS:
+            if letter in w.params:
+                raise GcodeError(path, no, f"word {letter} given twice")
+            w.params[letter] = float(val)
+            w.raw[letter] = val
+        else:
+            raise GcodeError(path, no, f"word {letter} is not supported")
+    if end != len(compact):
+        raise GcodeError(path, no, f"malformed word at {compact[end:end + 12]!r}")
+    return w
+
+
+# --------------------------------------------------------------------------- modal state
+@dataclass
+class ModalState:
+    """The interpreter's state between lines (LinuxCNC's modal groups and current position).
+
+    ``pos`` is in program coordinates, mm and rad; ``feed`` in mm/s (G94) or 1/s (G93).
+    """
+
+    pos: list[float]
+    motion: str | None = None          # G0 G1 G2 G3 G5
+    plane: str = "G17"
+    units_mm: bool = True
+    absolute: bool = True
+    arc_absolute: bool = False         # G90.1 (else G91.1, the default)
+    inverse_time: bool = False
+    feed: float = float("nan")
+    path_control: str = "G64"          # LinuxCNC's start-up mode
+    work_offset: str = "G54"
+    tool: int | None = None
+    length_offset: float | None = None
+    spindle: str | None = None
+    ended: bool = False
+    g5_last: tuple[float, float] | None = None   # the previous G05's end control offset (P, Q)
+    f_word: str | None = None          # the last F word as written (the writer restores it)
+
+    def scale(self, letter: str) -> float:
+        """Factor from a word's program unit to mm or rad."""
+        return DEG if letter in "ABC" else (1.0 if self.units_mm else INCH)
+
+    def record(self) -> dict:
+        return {"work_offset": self.work_offset, "tool": self.tool, "length_offset": self.length_offset,
+                "spindle": self.spindle, "path_control": self.path_control}
+
+
+@dataclass
+class Line:
+    """One line being executed: its words and what its handlers produce."""
+
+    no: int
+    raw: str
+    words: Words
+    codes: list[str] = field(default_factory=list)
+    motion: str | None = None          # "rapid" / "feed" / None
+    target: tuple[float, ...] | None = None
+    via: list[tuple[float, ...]] = field(default_factory=list)
+    dwell_s: float = 0.0
+    machine_coords: bool = False       # G53 on this line
+
+
+@dataclass(frozen=True)
+class Ctx:
+    """What handlers need beyond the state: the file, the machine's axes and its home position."""
+
+    path: str
+    axes: tuple[str, ...]
+    home: tuple[float, ...]
+
+    def err(self, line: Line, msg: str) -> GcodeError:
+        return GcodeError(self.path, line.no, msg)
+
+
+Handler = Callable[[ModalState, Line, Ctx, str], None]
+
+
+# --------------------------------------------------------------------------- handlers
+def _set_feed_mode(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    st.inverse_time = code == "G93"
+    st.feed = float("nan")
+
+
+def _set_units(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    st.units_mm = code == "G21"
+
+
+def _set_plane(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    st.plane = code
+
+
+def _set_distance(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    st.absolute = code == "G90"
+
+
+def _set_arc_distance(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    st.arc_absolute = code == "G90.1"
+
+
+def _set_work_offset(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    st.work_offset = code
+
+
+def _set_length_offset(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    h = ln.words.take("H") if code == "G43" else None
+    st.length_offset = h if code == "G43" else None
+
+
+def _set_path_control(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    if code == "G64":
+        p, q = ln.words.take("P"), ln.words.take("Q")
+        st.path_control = "G64" + (f" P{p:g}" if p is not None else "") + (f" Q{q:g}" if q is not None else "")
+    else:
+        st.path_control = code
+
+
+def _record(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    """Codes that only need recording (G40 cutter compensation off, G80 canned cycle off)."""
+
+
+def _dwell(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    p = ln.words.take("P")
+    if p is None or p < 0:
+        raise ctx.err(ln, "G04 dwell needs P, the time in seconds (P >= 0)")
+    ln.dwell_s = p
+
+
+def _set_motion(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    st.motion = code
+
+
+def _machine_coords(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    ln.machine_coords = True
+
+
+def _home(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    """G28/G30: a rapid to the intermediate point the axis words give (in the distance mode in
+    effect), then a rapid to ``home`` of the named axes (of every axis with no axis words)."""
+    mid = _axis_target(st, ln, ctx)
+    named = set(ln.words.axes) or set(ctx.axes)
+    end = tuple(ctx.home[i] if a in named else mid[i] for i, a in enumerate(ctx.axes))
+    ln.motion, ln.target = "rapid", end
+    ln.via = [mid] if mid != end and ln.words.axes else []
+    ln.words.axes = {}                  # consumed: no motion mode move on this line
+
+
+@dataclass(frozen=True)
+class Code:
+    """A G code cncilc reads: its modal group (None for non-modal), execution order, handler."""
+
+    group: str | None
+    order: int
+    handler: Handler
+
+
+#: every accepted G code; the order is LinuxCNC's order of execution within a line
+CODES: dict[str, Code] = {
+    "G93": Code("feed rate mode", 1, _set_feed_mode), "G94": Code("feed rate mode", 1, _set_feed_mode),
+    "G4": Code(None, 10, _dwell),
+    "G17": Code("plane", 11, _set_plane), "G18": Code("plane", 11, _set_plane),
+    "G19": Code("plane", 11, _set_plane),
+    "G20": Code("units", 12, _set_units), "G21": Code("units", 12, _set_units),
+    "G40": Code("cutter compensation", 13, _record),
+    "G43": Code("tool length offset", 14, _set_length_offset),
+    "G49": Code("tool length offset", 14, _set_length_offset),
+    **{f"G{n}": Code("coordinate system", 15, _set_work_offset) for n in range(54, 60)},
+    "G61": Code("path control", 16, _set_path_control), "G61.1": Code("path control", 16, _set_path_control),
+    "G64": Code("path control", 16, _set_path_control),
+    "G90": Code("distance mode", 17, _set_distance), "G91": Code("distance mode", 17, _set_distance),
+    "G90.1": Code("arc distance mode", 17, _set_arc_distance),
+    "G91.1": Code("arc distance mode", 17, _set_arc_distance),
+    "G28": Code("non-modal", 19, _home), "G30": Code("non-modal", 19, _home),
+    "G53": Code("non-modal", 19, _machine_coords),
+    "G80": Code("motion", 20, _record),
+    **{g: Code("motion", 20, _set_motion) for g in ("G0", "G1", "G2", "G3", "G5")},
+}
+
+#: codes refused with a reason
+REFUSED = {
+    "G5.1": "G05.1 quadratic spline", "G5.2": "G05.2 NURBS", "G5.3": "G05.3 NURBS end",
+    "G7": "G07 lathe diameter mode", "G8": "G08 lathe radius mode",
+    "G10": "G10 offset setting", "G33": "G33 spindle-synchronised motion",
+    "G38.2": "G38 probing", "G38.3": "G38 probing", "G38.4": "G38 probing", "G38.5": "G38 probing",
+    "G41": "G41 cutter compensation", "G42": "G42 cutter compensation",
+    "G41.1": "G41.1 cutter compensation", "G42.1": "G42.1 cutter compensation",
+    "G92": "G92 coordinate offset", "G92.1": "G92.1 coordinate offset", "G92.2": "G92.2 coordinate offset",
+    "G92.3": "G92.3 coordinate offset",
+}
+_CANNED = {f"G{n}" for n in (73, 74, 76, 81, 82, 83, 84, 85, 86, 87, 88, 89)}
+#: M codes' modal groups (LinuxCNC): two of one group on a line are an error
+M_GROUP = {"M0": "stopping", "M1": "stopping", "M2": "stopping", "M30": "stopping", "M60": "stopping",
+           "M3": "spindle", "M4": "spindle", "M5": "spindle", "M7": "coolant", "M8": "coolant",
+           "M9": "coolant", "M6": "tool change"}
+
+
+def _check_codes(ln: Line, ctx: Ctx) -> list[str]:
+    """The line's G codes in execution order, after refusing unknown codes and modal conflicts."""
+    seen: dict[str, str] = {}
+    for g in ln.words.g:
+        if g in REFUSED:
+            raise ctx.err(ln, f"{REFUSED[g]} is not supported")
+        if g in _CANNED:
+            raise ctx.err(ln, f"{g} canned cycle is not supported")
+        if g not in CODES:
+            raise ctx.err(ln, f"{g} is not supported")
+        grp = CODES[g].group
+        if grp is not None and grp in seen and seen[grp] != g:
+            raise ctx.err(ln, f"{seen[grp]} and {g} are both in the {grp} modal group; a line may "
+                              f"hold one of them")
+        if grp is not None:
+            seen[grp] = g
+    for m in ln.words.m:
+        grp = M_GROUP.get(m)
+        if grp is not None and grp in seen and seen[grp] != m:
+            raise ctx.err(ln, f"{seen[grp]} and {m} are both in the {grp} modal group; a line may "
+                              f"hold one of them")
+        if grp is not None:
+            seen[grp] = m
+    return sorted(ln.words.g, key=lambda g: CODES[g].order)
+
+
+# --------------------------------------------------------------------------- motion
+def _axis_target(st: ModalState, ln: Line, ctx: Ctx) -> tuple[float, ...]:
+    """The position the line's axis words name (absolute, incremental or G53), mm and rad."""
+    new = list(st.pos)
+    for letter, v in ln.words.axes.items():
+        i = ctx.axes.index(letter)
+        val = v * st.scale(letter)
+        new[i] = val if (st.absolute or ln.machine_coords) else st.pos[i] + val
+    return tuple(new)
+
+
+def _need_feed(st: ModalState, ln: Line, ctx: Ctx) -> None:
+    if math.isnan(st.feed):
+        raise ctx.err(ln, "G93 feed move without F" if st.inverse_time else "feed move with no F in effect")
+
+
+def _move_linear(st: ModalState, ln: Line, ctx: Ctx) -> None:
+    ln.motion = "rapid" if st.motion == "G0" else "feed"
+    if ln.motion == "feed":
+        _need_feed(st, ln, ctx)
+    ln.target = _axis_target(st, ln, ctx)
+
+
+def _plane_axes(st: ModalState, ln: Line, ctx: Ctx) -> tuple[int, int, str, str]:
+    a0, a1, _normal = curves.PLANES[st.plane]
+    if a0 not in ctx.axes or a1 not in ctx.axes:
+        raise ctx.err(ln, f"an arc in {st.plane} needs axes {a0} and {a1}")
+    return ctx.axes.index(a0), ctx.axes.index(a1), a0, a1
+
+
+def _move_arc(st: ModalState, ln: Line, ctx: Ctx) -> None:
+    """G02/G03: the sampled arc as ``via`` points, every other axis linear in the angle."""
+    _need_feed(st, ln, ctx)
+    i0, i1, a0, a1 = _plane_axes(st, ln, ctx)
+    w = ln.words
+    off_words = (curves.OFFSET_WORD[a0], curves.OFFSET_WORD[a1])
+    for letter in "IJK":
+        if letter in w.params and letter not in off_words:
+            raise ctx.err(ln, f"word {letter} is not an arc centre offset in {st.plane} (use "
+                              f"{' and '.join(off_words)})")
+    start = tuple(st.pos)
+    end = _axis_target(st, ln, ctx)
+    r = w.take("R")
+    offs = [w.take(off_words[0]), w.take(off_words[1])]
+    lin = 1.0 if st.units_mm else INCH
+    if r is not None and any(o is not None for o in offs):
+        raise ctx.err(ln, "an arc takes R or centre offsets, not both")
+    if r is None and all(o is None for o in offs):
+        raise ctx.err(ln, f"arc with neither R nor {' '.join(off_words)}")
+    if r is not None:
+        center = None
+    elif st.arc_absolute:
+        center = tuple(((offs[k] if offs[k] is not None else 0.0) * lin) for k in range(2))
+    else:
+        center = tuple(start[(i0, i1)[k]] + (offs[k] or 0.0) * lin for k in range(2))
+    p = w.take("P")
+    if p is not None and (p < 1 or abs(p - round(p)) > 1e-9):
+        raise ctx.err(ln, f"arc turns P{p:g} must be a whole number >= 1")
+    spec = curves.ArcSpec((start[i0], start[i1]), (end[i0], end[i1]), center,
+                          None if r is None else r * lin, st.motion == "G2", round(p or 1),
+                          curves.RADIUS_TOL_MM if st.units_mm else curves.RADIUS_TOL_INCH_MM)
+    try:
+        pts, frac = curves.arc_points(spec)
+    except curves.ArcError as exc:
+        raise ctx.err(ln, str(exc)) from None
+    s, e = np.array(start), np.array(end)
+    rows = s + frac[:, None] * (e - s)                 # the other axes: linear in the angle
+    rows[:, i0], rows[:, i1] = pts[:, 0], pts[:, 1]
+    rows[-1] = e
+    ln.motion, ln.target = "feed", end
+    ln.via = [tuple(r_) for r_ in rows[:-1].tolist()]
+
+
+def _move_cubic(st: ModalState, ln: Line, ctx: Ctx) -> None:
+    """G05 (LinuxCNC): a cubic Bézier in XY from the position to X Y, its control points at
+    start + (I, J) and end + (P, Q); I J may be left out after a G05 (they mirror its P Q)."""
+    _need_feed(st, ln, ctx)
+    if st.plane != "G17":
+        raise ctx.err(ln, f"G05 is only defined in the G17 plane (the plane is {st.plane})")
+    extra = [a for a in ln.words.axes if a not in "XY"]
+    if extra:
+        raise ctx.err(ln, f"G05 moves X and Y only (axis word {extra[0]})")
+    w = ln.words
+    i, j, p, q = (w.take(k) for k in "IJPQ")
+    if p is None or q is None:
+        raise ctx.err(ln, "G05 needs both P and Q")
+    if (i is None) != (j is None):
+        raise ctx.err(ln, "G05 needs both I and J, or neither")
+    lin = 1.0 if st.units_mm else INCH
+    if i is None:
+        if st.g5_last is None:
+            raise ctx.err(ln, "G05 without I J must follow another G05")
+        i, j = -st.g5_last[0] / lin, -st.g5_last[1] / lin
+    ix, iy = ctx.axes.index("X"), ctx.axes.index("Y")
+    start = tuple(st.pos)
+    end = _axis_target(st, ln, ctx)
+    p0 = (start[ix], start[iy])
+    p3 = (end[ix], end[iy])
+    p1 = (p0[0] + i * lin, p0[1] + j * lin)
+    p2 = (p3[0] + p * lin, p3[1] + q * lin)
+    n = curves.cubic_spans(p0, p1, p2, p3)
+    pts = curves.cubic_points(p0, p1, p2, p3, n)
+    rows = np.tile(np.array(start, float), (n, 1))
+    rows[:, ix], rows[:, iy] = pts[:, 0], pts[:, 1]
+    rows[-1] = end
+    st.g5_last = (p * lin, q * lin)
+    ln.motion, ln.target = "feed", end
+    ln.via = [tuple(r_) for r_ in rows[:-1].tolist()]
+
+
+_MOVES = {"G0": _move_linear, "G1": _move_linear, "G2": _move_arc, "G3": _move_arc, "G5": _move_cubic}
+
+
+def _set_feed_word(st: ModalState, ln: Line, ctx: Ctx) -> None:
+    f = ln.words.take("F")
+    if f is None:
+        return
+    if f <= 0:
+        raise ctx.err(ln, f"feed F{f:g} must be positive")
+    st.feed = f / 60.0 if st.inverse_time else f * (1.0 if st.units_mm else INCH) / 60.0
+    st.f_word = "F" + ln.words.raw["F"]
+
+
+def _execute(st: ModalState, ln: Line, ctx: Ctx) -> None:
+    """Run a line's words against the state in LinuxCNC's order of execution."""
+    w = ln.words
+    gs = _check_codes(ln, ctx)
+    ln.codes = list(w.g)
+    ordered = [g for g in gs if CODES[g].order < 2]
+    for g in ordered:                                   # feed rate mode, then F
+        CODES[g].handler(st, ln, ctx, g)
+    _set_feed_word(st, ln, ctx)
+    for letter in "STN":
+        w.take(letter)
+    if w.params.get("T") is not None:
+        st.tool = int(w.params["T"])
+    for m in w.m:
+        ln.codes.append(m)
+        if m in ("M2", "M30"):
+            st.ended = True
+        elif m in ("M3", "M4", "M5"):
+            st.spindle = m
+    for g in gs:
+        if CODES[g].order >= 2:
+            CODES[g].handler(st, ln, ctx, g)
+    if ln.machine_coords and st.motion != "G0" and w.axes:
+        raise ctx.err(ln, "G53 is only supported on a rapid (G00)")
+    if w.axes:
+        if st.motion is None:
+            raise ctx.err(ln, "axis words with no motion mode (G00/G01) in effect")
+        _MOVES[st.motion](st, ln, ctx)
+    elif any(g in ("G2", "G3", "G5") for g in w.g) and ("I" in w.params or "J" in w.params
+                                                      or "K" in w.params):
+        raise ctx.err(ln, "an arc needs its end point's axis words (a full circle repeats the start)")
+    unused = sorted(set(w.params) - w.used - set("STN"))
+    if unused:
+        raise ctx.err(ln, f"word {unused[0]} is not used by any code on this line")
+    if ln.motion == "feed" and st.motion != "G5":
+        st.g5_last = None
+    if ln.target is not None:
+        st.pos = list(ln.target)
+
+
+# --------------------------------------------------------------------------- programs
+def parse_text(text, path: str, axes: tuple[str, ...], coords: str = "axis",
+               compact_blocks: bool = False, home: tuple[float, ...] | None = None) -> Program:
+    """Parse G-code text (or an iterable of lines) into a :class:`Program`.
+
+    Parameters
+    ----------
+    text : str or iterable of str
+    path : str
+        Name used in messages.
+    axes : tuple of str
+        The machine's axis letters.
+    coords : {"axis", "tcp"}
+        Reading of X Y Z.
+    compact_blocks : bool
+        Keep the blocks as :class:`CompactBlocks`, for a program that is simulated but never
+        rendered.
+    home : tuple of float, mm and rad, optional
+        Where G28/G30 go (the config's ``home``); zeros by default.
+
+    Raises
+    ------
+    GcodeError
+        With file, line number and construct, for malformed or unsupported input.
+    """
+    if coords not in ("axis", "tcp"):
+        raise ValueError(coords)
+    ctx = Ctx(path, tuple(axes), tuple(home) if home is not None else (0.0,) * len(axes))
+    st = ModalState([0.0] * len(axes))
+    blocks = CompactBlocks(len(axes)) if compact_blocks else []
+    lines = text.splitlines() if isinstance(text, str) else text
+    for no, raw in enumerate(lines, start=1):
+        blocks.append(read_line(st, no, raw, ctx))
+    contours = split_contours(blocks, len(axes), compact_blocks)
+    return Program(path, tuple(axes), coords, blocks if compact_blocks else tuple(blocks), contours,
+                   st.record())
+
+
+def read_line(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:
+    """Read one line into a :class:`Block` (the state moves on)."""
+    if st.ended:
+        return Block(no, raw, None, tuple(st.pos))
+    body = strip_comments(raw, ctx.path, no)
+    compact = "".join(body.split()).upper()
+    if compact in ("", "%"):
+        return Block(no, raw, None, tuple(st.pos))
+    if compact.startswith("/"):
+        raise GcodeError(ctx.path, no, "block delete '/' is not supported")
+    if "#" in compact:
+        raise GcodeError(ctx.path, no, "'#' parameters are not supported")
+    if compact.startswith("O"):
+        raise GcodeError(ctx.path, no, "O-word subroutines are not supported")
+    ln = Line(no, raw, lex(compact, ctx.axes, ctx.path, no))
+    _execute(st, ln, ctx)
+    feed = ln.motion == "feed"
+    b = Block(no, raw, ln.motion, tuple(st.pos), st.feed if feed else float("nan"),
+              st.inverse_time if feed else False, tuple(ln.codes), tuple(ln.via), ln.dwell_s)
+    if feed and st.inverse_time:
+        st.feed = float("nan")            # G93: F is required on every feed move
+    return b
+
+
+def split_contours(blocks, n_axes: int, compact: bool) -> tuple[Contour, ...]:
+    """Maximal runs of feed moves; a rapid, a dwell (G04) or a homing move ends one."""
+    contours = []
+    run: list[int] = []
+    start = None
+    prev_target = (0.0,) * n_axes
+    for i, b in enumerate(blocks):
+        if b.motion == "feed":
+            if not run:
+                start = prev_target
+            run.append(i)
+        elif (b.motion == "rapid" or b.dwell_s > 0) and run:
+            contours.append(Contour(start, _indices(run, compact)))
+            run = []
+        prev_target = b.target
+    if run:
+        contours.append(Contour(start, _indices(run, compact)))
+    return tuple(contours)
+
+
+def _indices(run: list[int], compact: bool):
+    """A contour's block indices: a tuple, or a compact int array for a compact program."""
+    return np.array(run, dtype=np.int64) if compact else tuple(run)
+
+
+def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis", compact: bool = False,
+                 home: tuple[float, ...] | None = None) -> Program:
+    """Read and parse a G-code file; see :func:`parse_text` (``compact`` reads it line by line)."""
+    p = Path(path)
+    try:
+        if compact:
+            with open(p, encoding="utf-8", errors="strict", newline=None) as fh:
+                first = fh.readline()
+                lines = (ln.rstrip("\r\n") for ln in itertools.chain([first.lstrip("\ufeff")], fh))
+                return parse_text(lines, str(p), axes, coords, compact_blocks=True, home=home)
+        text = p.read_text(encoding="utf-8", errors="strict")
+    except UnicodeDecodeError:
+        raise GcodeError(str(p), 0, "file is not UTF-8/ASCII text") from None
+    except OSError as exc:
+        raise GcodeError(str(p), 0, f"cannot read ({exc.strerror})") from None
+    return parse_text(text.lstrip("\ufeff"), str(p), axes, coords, home=home)   # a BOM is not G-code

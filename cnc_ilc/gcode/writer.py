@@ -1,0 +1,152 @@
+"""Writing programs: a compensated program is the original with the feed moves of its contours
+replaced by G01 knots, every other line kept verbatim, and the original's modal state restored
+after each replaced contour. The writer follows the original line by line with the reader's own
+:class:`~cnc_ilc.gcode.reader.ModalState`.
+
+Arcs (G02/G03) and G05 curves of a replaced contour are written as G01 knots: the learned path is
+no longer an arc.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import Block, Program
+from .reader import DEG, INCH, Ctx, ModalState, read_line
+
+
+def _follow(st: ModalState, b: Block, ctx: Ctx) -> None:
+    """Step the writer's copy of the original's modal state over one of its lines."""
+    read_line(st, b.line_no, b.source, ctx)     # read once already: it cannot fail here
+    st.pos = list(b.target)
+
+
+# --------------------------------------------------------------------------- writing
+def _fmt(v: float, decimals: int) -> str:
+    s = f"{v:.{decimals}f}"
+    if "." in s:
+        s = s.rstrip("0").rstrip(".")
+        if "." not in s:
+            s += "."
+    if s in ("-0.", "-0"):
+        s = "0."
+    return s
+
+
+def format_move(axes, q, decimals, metric, feed_word=None, prefix="G1") -> str:
+    """One G01 line for joint/program values q (5,) in mm and rad."""
+    parts = [prefix] if prefix else []
+    for a, v in zip(axes, q, strict=False):
+        val = v / DEG if a in "ABC" else (v if metric else v / INCH)
+        parts.append(f"{a}{_fmt(val, decimals)}")
+    if feed_word is not None:
+        parts.append(feed_word)
+    return " ".join(parts)
+
+
+@dataclass(frozen=True)
+class ContourText:
+    """Replacement motion for one contour of a program.
+
+    q : ndarray (M, 5), mm and rad — knots after the contour's start, program coordinates.
+    feed : ndarray (M,) — mm/s (G94) or 1/s (G93) per block.
+    inverse_time : bool — write G93 blocks.
+    """
+
+    q: object
+    feed: object
+    inverse_time: bool
+
+
+def render_program(program: Program, replacements: dict[int, ContourText], header: list[str],
+                   decimals: int) -> str:
+    """Text of ``program`` with the feed moves of some contours replaced; see :func:`render_lines`."""
+    return "\n".join(render_lines(program, replacements, header, decimals)) + "\n"
+
+
+def render_lines(program: Program, replacements: dict[int, ContourText], header: list[str],
+                 decimals: int):
+    """The lines (without newlines) of ``program`` with the feed moves of some contours replaced.
+
+    Non-motion lines, rapids and untouched contours are kept verbatim, so the
+    preamble and postamble (units, offsets, spindle, M30) survive. New blocks
+    are absolute G01 moves in the program's units; the modal state the
+    original program had after a replaced contour (G90/G91, G93/G94, F) is
+    restored after it, and the first rapid after it is followed by a rapid to its
+    full original target (a retract such as ``G0 Z50`` would otherwise leave
+    the other axes at the compensated end point). ``header`` lines become
+    comments after a leading ``%``.
+    """
+    axes = program.axes
+    head = [f"( {h.replace('(', '[').replace(')', ']')} )" for h in header]
+    st = ModalState([0.0] * len(axes))          # the original's modal state, line by line
+    ctx = Ctx(program.path, tuple(axes), (0.0,) * len(axes))
+    first = 0
+    if len(program.blocks) and program.blocks[0].source.strip() == "%":
+        yield program.blocks[0].source
+        first = 1
+    yield from head
+    spans = {program.contours[k].span[0]: k for k in replacements}
+    skip_until = -1
+    fix_rapid = False
+    for i in range(first, len(program.blocks)):
+        b = program.blocks[i]
+        text = b.source
+        if i in spans:
+            k = spans[i]
+            rep = replacements[k]
+            c = program.contours[k]
+            last = c.span[1]
+            inner = [program.blocks[j] for j in range(i, last + 1)
+                     if program.blocks[j].motion is None]
+            for blk in inner:   # keep non-motion lines of the contour (e.g. M codes)
+                if any(code.startswith("M") for code in blk.codes):
+                    yield (blk.source)
+            if not st.absolute:
+                yield ("G90")
+            yield ("G93" if rep.inverse_time else "G94")
+            qs = np.asarray(rep.q)
+            fs = np.asarray(rep.feed)
+            prev_f = None
+            for j in range(qs.shape[0]):
+                if rep.inverse_time:
+                    fw = f"F{_fmt(fs[j] * 60.0, decimals)}"
+                else:
+                    fv = fs[j] * 60.0 / (1.0 if st.units_mm else INCH)
+                    fw = f"F{_fmt(fv, decimals)}"
+                    fw = None if fw == prev_f else fw
+                    prev_f = fw if fw is not None else prev_f
+                yield (format_move(axes, qs[j], decimals, st.units_mm, fw, "G1" if j == 0 else ""))
+            # state of the original at the end of the contour
+            for j in range(i, last + 1):
+                _follow(st, program.blocks[j], ctx)
+            restore = []
+            if not st.absolute:
+                restore.append("G91")
+            if st.inverse_time != rep.inverse_time:
+                restore.append("G93" if st.inverse_time else "G94")
+            if not st.inverse_time and st.f_word is not None:
+                restore.append(st.f_word)
+            if restore:
+                yield (" ".join(restore))
+            skip_until = last
+            fix_rapid = True
+            continue
+        if i <= skip_until:
+            continue
+        _follow(st, b, ctx)
+        yield (text)
+        if fix_rapid and b.motion is not None:
+            fix_rapid = False
+            if b.motion == "rapid" and "G53" not in b.codes:
+                # axes this rapid leaves out would inherit the compensated end point:
+                # after it, bring every axis to the original target
+                move = format_move(axes, b.target, decimals, st.units_mm, prefix="G0")
+                yield (("G90 " if not st.absolute else "") + move
+                       + f" (cncilc: full target of line {b.line_no})")
+                if not st.absolute:
+                    yield ("G91")
+
+
