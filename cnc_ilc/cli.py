@@ -86,7 +86,7 @@ def _load(config, program_path, coords, sets=(), controller=None):
     from .gcode import read_program
 
     cfg = _config(config, sets, controller)
-    prog = read_program(program_path, cfg.kinematics.axes, coords or cfg.coords)
+    prog = read_program(program_path, cfg.kinematics.axes, coords or cfg.coords, home=cfg.home)
     return cfg, prog
 
 

@@ -249,7 +249,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     out_dir = Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc")
     t0 = time.perf_counter()
     machine = Machine(cfg.kinematics)
-    original = read_program(src, cfg.kinematics.axes, coords or cfg.coords)
+    original = read_program(src, cfg.kinematics.axes, coords or cfg.coords, home=cfg.home)
     res = CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256)
     current = original
     best_rms = math.inf
@@ -280,7 +280,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             # go on from the best program so far
             best = res.best_program
             current = original if res.best_iter == 0 else read_program(
-                best, cfg.kinematics.axes, original.coords, compact=True)
+                best, cfg.kinematics.axes, original.coords, compact=True, home=cfg.home)
             ps.texts.close()
             ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
             m = ps.run.metrics
@@ -306,7 +306,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         if k >= iters:
             res.stop = "iterations done"
             break
-        current = read_program(out, cfg.kinematics.axes, original.coords, compact=True)
+        current = read_program(out, cfg.kinematics.axes, original.coords, compact=True, home=cfg.home)
         k += 1
         t0 = time.perf_counter()
     if halvings:
@@ -360,8 +360,8 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
     alpha = cfg.ilc.alpha if alpha is None else alpha
     machine = Machine(cfg.kinematics)
     co = coords or cfg.coords
-    original = read_program(original_path, cfg.kinematics.axes, co)
-    current = read_program(current_path, cfg.kinematics.axes, co)
+    original = read_program(original_path, cfg.kinematics.axes, co, home=cfg.home)
+    current = read_program(current_path, cfg.kinematics.axes, co, home=cfg.home)
     orig_ref = build_reference(original, cfg, machine)
     cur_ref = build_reference(current, cfg, machine)
     if len(cur_ref.contours) != len(orig_ref.contours):

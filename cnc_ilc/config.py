@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import re
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -25,6 +26,27 @@ from .errors import ConfigError
 DEG = math.pi / 180.0
 LINEAR_AXES = ("X", "Y", "Z")
 ROTARY_AXES = ("A", "B", "C")
+
+
+# --------------------------------------------------------------------------- YAML
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader with YAML 1.2's floats: ``1e5`` and ``2E-3`` are numbers (YAML 1.1,
+    which PyYAML follows, wants ``1.0e+5`` and reads ``1e5`` as a string)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                   |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                   |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                   |[-+]?\.(?:inf|Inf|INF)
+                   |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def yaml_load(text: str):
+    """``yaml.safe_load`` with YAML 1.2 floats (see :class:`_Loader`)."""
+    return yaml.load(text, Loader=_Loader)
 
 
 # --------------------------------------------------------------------------- schema helpers
@@ -381,6 +403,7 @@ class Config:
     controller: ControllerCfg = ControllerCfg("cascade")
     identify: IdentCfg = IdentCfg()
     overrides: tuple[str, ...] = ()   # the KEY.PATH=VALUE overrides applied to the file
+    home: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)   # G28/G30 position, program coords, mm and rad
 
     def axis(self, name: str) -> Axis:
         for a in self.axes:
@@ -474,7 +497,7 @@ def parse_config(text: str, source: str) -> Config:
         Naming the key path, the value and what is allowed.
     """
     try:
-        data = yaml.safe_load(text)
+        data = yaml_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
@@ -493,6 +516,7 @@ def parse_config(text: str, source: str) -> Config:
     for ax in kin.axes:
         axes.append(_axis(ax, axs.sub(ax)))
     axs.done()
+    home = _home(root.sub("home"), axes)
     coords = root.choice("coords", ("axis", "tcp"), "axis")
     decimals = root.num("decimals", 4, lo=1, hi=8, integer=True)
     fd = root.sub("feed")
@@ -562,10 +586,22 @@ def parse_config(text: str, source: str) -> Config:
     root.done()
     cfg = Config(
         name=name, kinematics=kin, axes=tuple(axes), coords=coords, decimals=decimals, feed=feed,
-        sim=sim, ilc=ilc, trace=trace, source=source, identify=ident,
+        sim=sim, ilc=ilc, trace=trace, source=source, identify=ident, home=home,
         sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
     )
     return dataclasses.replace(cfg, controller=_controller(controller_sec, cfg))
+
+
+def _home(sec: _Section, axes: list[Axis]) -> tuple[float, ...]:
+    """``home``: where G28/G30 go, per axis (``X_mm`` … ``C_deg``), in the program's coordinates with
+    zero work offsets; all zeros by default, and inside each axis's travel."""
+    out = []
+    for ax in axes:
+        u, sc = ("deg", DEG) if ax.rotary else ("mm", 1.0)
+        lo, hi = ax.travel[0] / sc, ax.travel[1] / sc
+        out.append(sec.num(f"{ax.name}_{u}", 0.0 if lo <= 0.0 <= hi else lo, lo=lo, hi=hi) * sc)
+    sec.done()
+    return tuple(out)
 
 
 def _identify(sec: _Section) -> IdentCfg:
@@ -657,7 +693,7 @@ def apply_overrides(text: str, overrides: tuple[str, ...] | list[str], source: s
     as the YAML would (unknown key, allowed range).
     """
     try:
-        data = yaml.safe_load(text)
+        data = yaml_load(text)
     except yaml.YAMLError:
         return text                # parse_config reports it
     if data is None:
@@ -684,7 +720,7 @@ def apply_overrides(text: str, overrides: tuple[str, ...] | list[str], source: s
 def _yaml_value(value: str):
     """A --set value as YAML reads it, with numbers such as ``1e5`` read as numbers."""
     try:
-        v = yaml.safe_load(value)
+        v = yaml_load(value)
     except yaml.YAMLError:
         return value
     if isinstance(v, str):

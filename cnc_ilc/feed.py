@@ -444,12 +444,13 @@ def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool
 
 
 def rapid_time(program, cfg: Config) -> float:
-    """Time of a program's rapids, s: each a per-axis move at the rapid feed, limited by each
-    axis's velocity (rapids are timed, not simulated)."""
+    """Time of a program's rapids and dwells, s: each rapid a per-axis move at the rapid feed,
+    limited by each axis's velocity (rapids are timed, not simulated; a G28/G30 is timed through its
+    intermediate point), each G04 its P seconds."""
     _idx, kind, tgt = program.motion_arrays()
     if len(kind) == 0:
-        return 0.0
+        return program.dwell_s
     vmax = np.array([a.vmax for a in cfg.axes])
     d = np.abs(np.diff(np.vstack([np.zeros(len(cfg.axes)), tgt]), axis=0))[kind == 1]
     t = np.maximum(np.max(d / vmax, axis=1), row_norm(d[:, :3]) / cfg.feed.rapid_feed)
-    return float(sum(t.tolist()))            # summed in block order, as a running total
+    return float(sum(t.tolist())) + program.dwell_s      # summed in block order, as a running total

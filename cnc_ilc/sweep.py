@@ -30,6 +30,7 @@ from pathlib import Path
 
 import yaml
 
+from .config import yaml_load
 from .errors import CncIlcError, ConfigError
 
 COMMANDS = ("run", "compensate")
@@ -98,7 +99,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     """
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        data = yaml_load(p.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read sweep spec ({exc.strerror})") from None
     except yaml.YAMLError as exc:
@@ -170,7 +171,7 @@ def run_cell(cell: Cell) -> dict:
             from .gcode import read_program
             from .run import run_program
 
-            prog = read_program(cell.program, cfg.kinematics.axes, cfg.coords)
+            prog = read_program(cell.program, cfg.kinematics.axes, cfg.coords, home=cfg.home)
             m = run_program(prog, cfg).metrics
             row["iterations"] = 0
         else:

@@ -24,6 +24,9 @@ ARC_MIN_SPANS = 4
 ARC_MAX_STEP_RAD = math.radians(5.0)
 #: most samples per arc (a 10 m radius would otherwise ask for millions)
 ARC_MAX_SPANS = 20_000
+#: G05 samples per mm of control polygon: the quintic through them is within ~10 nm of the cubic,
+#: and within 0.05 µm at a join of two G05s (where the cubic's curvature jumps and the C2 spline cannot)
+G5_STEP_MM = 0.1
 #: LinuxCNC's TOLERANCE_MM / TOLERANCE_INCH: start and end radii may differ by this, mm
 RADIUS_TOL_MM = 0.005
 RADIUS_TOL_INCH_MM = 0.0005 * 25.4
@@ -107,7 +110,10 @@ def arc_points(a: ArcSpec) -> tuple[np.ndarray, np.ndarray]:
     step = 2.0 * math.acos(max(1.0 - ARC_SAGITTA_MM / r, -1.0)) if r > ARC_SAGITTA_MM else math.pi / 2
     step = min(step, ARC_MAX_STEP_RAD)
     n = int(min(max(math.ceil(abs(sweep) / step), ARC_MIN_SPANS), ARC_MAX_SPANS))
-    f = np.arange(1, n + 1) / n
+    # graded at both ends (1/8, 1/4, 1/2 of a step): where the arc meets a line its curvature jumps,
+    # which the C2 reference spline can only smooth over about a knot spacing
+    grade = np.array([0.125, 0.25, 0.5]) / n
+    f = np.unique(np.concatenate([grade, np.arange(1, n + 1) / n, 1.0 - grade]))
     th = t0 + sweep * f
     rr = r0 + (r1 - r0) * f
     pts = c + rr[:, None] * np.column_stack([np.cos(th), np.sin(th)])
@@ -123,6 +129,6 @@ def cubic_points(p0, p1, p2, p3, n: int) -> np.ndarray:
 
 
 def cubic_spans(p0, p1, p2, p3) -> int:
-    """Samples for a G05 cubic: its control polygon's length at ``ARC_SAGITTA_MM``-level steps."""
+    """Samples for a G05 cubic: one per ``G5_STEP_MM`` of its control polygon (at least 8)."""
     poly = sum(math.dist(a, b) for a, b in ((p0, p1), (p1, p2), (p2, p3)))
-    return int(min(max(math.ceil(poly / 0.25), 8), ARC_MAX_SPANS))
+    return int(min(max(math.ceil(poly / G5_STEP_MM), 8), ARC_MAX_SPANS))

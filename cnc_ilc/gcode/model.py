@@ -117,6 +117,35 @@ def _expand_via(idx, kind, targets, via: dict, n: int):
     return np.repeat(idx, reps), np.repeat(kind, reps), np.array(rows, float).reshape(-1, n)
 
 
+def _end_step(b: Block, at: np.ndarray, last: bool) -> float | None:
+    """The sample spacing (mm, tool-tip axes) of curve block ``b`` at its end next to point ``at``
+    (its last span if ``last``, else its first); None for a straight block."""
+    if not b.via:
+        return None
+    if last:
+        a, z = np.asarray(b.via[-1], float), np.asarray(b.target, float)
+    else:
+        a, z = at, np.asarray(b.via[0], float)
+    return float(np.linalg.norm(z[:3] - a[:3])) or None
+
+
+def _graded(length: float, h0: float | None, h1: float | None) -> list[float]:
+    """Interior fractions (sorted) of a segment of ``length`` mm: pieces of h0, 2 h0, 4 h0 … from
+    its start and of h1, 2 h1 … from its end, doubling until they meet."""
+    if length <= 0:
+        return []
+    cuts = set()
+    for h, from_end in ((h0, False), (h1, True)):
+        if not h:
+            continue
+        d, step = h, h
+        while d < length / 2:
+            cuts.add(round((length - d if from_end else d) / length, 15))
+            step *= 2
+            d += step
+    return sorted(c for c in cuts if 0 < c < 1)
+
+
 @dataclass(frozen=True)
 class Contour:
     """A maximal run of feed moves.
@@ -191,17 +220,40 @@ class Program:
         return (np.array(idx, dtype=int), np.array(kind, dtype=np.int8),
                 np.array(rows, float).reshape(len(rows), len(self.axes)))
 
+    def _contour_points(self, k: int) -> list[tuple[int, list]]:
+        """(block index, the points it passes) for each block of contour k, with a straight block
+        next to a curve (a block with ``via`` points) split into collinear pieces graded from the
+        curve's sample spacing: the reference spline's four-knot stencil then never mixes the
+        curve's dense samples with a long chord (which would bow the line and the curve's end)."""
+        c = self.contours[k]
+        blocks = [self.blocks[i] for i in c.blocks]
+        out = []
+        prev = np.asarray(c.start, float)
+        for j, (i, b) in enumerate(zip(c.blocks, blocks, strict=True)):
+            pts = [*b.via, b.target]
+            if not b.via and len(blocks) > 1:
+                h0 = _end_step(blocks[j - 1], prev, last=True) if j > 0 else None
+                h1 = _end_step(blocks[j + 1], np.asarray(b.target, float), last=False) \
+                    if j + 1 < len(blocks) else None
+                if h0 or h1:
+                    t = np.asarray(b.target, float)
+                    pts = [tuple(prev + f * (t - prev)) for f in _graded(float(np.linalg.norm(t[:3] - prev[:3])),
+                                                                        h0, h1)] + [b.target]
+            out.append((int(i), pts))
+            prev = np.asarray(b.target, float)
+        return out
+
     def contour_knots(self, k: int):
         """Knots of contour k: ndarray (M+1, n) mm and rad, and per span the feed (M,) and G93 flag (M,).
 
-        A block with ``via`` points gives one span per point: in G94 each has the block's feed;
-        in G93 each the inverse time that makes the spans add up to the block's time (shared in
-        proportion to their chord lengths)."""
+        A block with ``via`` points gives one span per point (and a straight block next to it is
+        split, see :meth:`_contour_points`): in G94 each span has the block's feed; in G93 each the
+        inverse time that makes the spans add up to the block's time (shared in proportion to
+        their chord lengths)."""
         c = self.contours[k]
         q, f, inv = [c.start], [], []
-        for i in c.blocks:
+        for i, pts in self._contour_points(k):
             b = self.blocks[i]
-            pts = [*b.via, b.target]
             if b.inverse_time and len(pts) > 1:
                 chord = np.linalg.norm(np.diff(np.array([q[-1], *pts], float), axis=0), axis=1)
                 frac = chord / chord.sum() if chord.sum() > 0 else np.full(len(pts), 1.0 / len(pts))
@@ -215,8 +267,8 @@ class Program:
     def contour_knot_blocks(self, k: int) -> np.ndarray:
         """Block index (M+1,) of each knot of :meth:`contour_knots` (-1 for the start)."""
         out = [-1]
-        for i in self.contours[k].blocks:
-            out.extend([i] * (len(self.blocks[i].via) + 1))
+        for i, pts in self._contour_points(k):
+            out.extend([i] * len(pts))
         return np.array(out, dtype=int)
 
     def with_feed_scale(self, factor: float) -> Program:

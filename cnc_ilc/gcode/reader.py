@@ -241,7 +241,7 @@ def _home(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
     named = set(ln.words.axes) or set(ctx.axes)
     end = tuple(ctx.home[i] if a in named else mid[i] for i, a in enumerate(ctx.axes))
     ln.motion, ln.target = "rapid", end
-    ln.via = [mid] if mid != end and ln.words.axes else []
+    ln.via = [mid] if mid not in (tuple(st.pos), end) else []
     ln.words.axes = {}                  # consumed: no motion mode move on this line
 
 
