@@ -199,9 +199,13 @@ class _Progress:
               help="Write a PNG of the contour errors against arc length.")
 @click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), default=None,
               help="Measure a real machine's log of this program instead of simulating.")
+@click.option("--original", "original", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="The part program to measure against (default: a compensated program's source, "
+                   "named in its header; a plain program: itself).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @_jobs_opt
-def run(program, config, sets, controller, coords, feed_override, as_json, trace, plot, log, quiet, jobs):
+def run(program, config, sets, controller, coords, feed_override, as_json, trace, plot, log, original, quiet,
+        jobs):
     """Simulate the servo loops on a program and report its contour errors ([L] §II).
 
     With --log, the axes' positions come from a controller log of a real run
@@ -212,22 +216,16 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
       cncilc run gcode_samples/saddle.nc --trace saddle.csv --plot saddle.png
       cncilc run saddle.nc --log machine-run.csv --json
     """
+    from .compensate import original_of
+    from .gcode import read_program
+
     cfg, prog = _load(config, program, coords, sets, controller)
+    src = original_of(program, original)
+    orig = None if src is None else read_program(src, cfg.kinematics.axes, prog.coords, home=cfg.home)
     if feed_override != 100.0:
         prog = prog.with_feed_scale(feed_override / 100.0)
     if log:
-        from .feed import build_reference
-        from .logs import measure_log
-        from .machine import Machine
-
-        machine = Machine(cfg.kinematics)
-        ref = build_reference(prog, cfg, machine)
-        if not ref.contours:
-            from .errors import GcodeError
-
-            raise GcodeError(program, 0, "no feed move (G01) moves the tool tip: nothing to measure")
-        res = measure_log(prog, ref, ref, log, cfg, machine)
-        _report_run(res, program, trace, plot, as_json)
+        _run_log(prog, orig, log, cfg, program, trace, plot, as_json)
         return
     from .stream import stream_program
 
@@ -241,10 +239,30 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
             total = sum(programmed_time(prog, k, machine) for k in range(len(prog.contours)))
             bar.close()
             bar = _Progress(total / cfg.feed.servo_period, "simulating", quiet)
-        res = stream_program(prog, cfg, progress=bar, jobs=jobs, trace=trace)
+        res = stream_program(prog, cfg, progress=bar, jobs=jobs, trace=trace, original=orig)
     finally:
         bar.close()
     _report_run(res, program, None, plot, as_json)
+
+
+def _run_log(prog, orig, log, cfg, program, trace, plot, as_json) -> None:
+    """``run --log``: measure a real machine's log of ``prog`` against ``orig`` (or itself)."""
+    from .errors import CncIlcError, GcodeError
+    from .feed import build_reference
+    from .logs import measure_log
+    from .machine import Machine
+
+    machine = Machine(cfg.kinematics)
+    ref = build_reference(prog, cfg, machine)
+    if not ref.contours:
+        raise GcodeError(program, 0, "no feed move (G01) moves the tool tip: nothing to measure")
+    desired = ref if orig is None else build_reference(orig, cfg, machine)
+    if len(desired.contours) != len(ref.contours):
+        raise CncIlcError(f"{program}: has {len(ref.contours)} contour(s), its original {orig.path} "
+                          f"{len(desired.contours)}")
+    res = measure_log(prog, ref, desired, log, cfg, machine)
+    res.measured_against = orig.path if orig is not None else None
+    _report_run(res, program, trace, plot, as_json)
 
 
 def _report_run(res, program, trace, plot, as_json) -> None:
@@ -283,9 +301,10 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
                as_json, plot, quiet, jobs):
     """Learn a compensated program by sILC and write one G-code program per iteration.
 
-    Iteration K simulates the program of iteration K-1 (iteration 0: the
-    original), measures it against the original path and writes
-    DIR/<stem>.iter<K>.nc. The input file is never touched.
+    Iteration K simulates DIR/<stem>.iter<K>.nc, the program with K learning
+    updates (iteration 0: the original), measures it against the original path
+    and writes DIR/<stem>.iter<K+1>.nc; the last program written has not been
+    run. The input file is never touched.
 
     \b
     Example:
@@ -315,8 +334,10 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
 @click.argument("original", type=click.Path(exists=True, dir_okay=False))
 @click.option("--current", "current", type=click.Path(exists=True, dir_okay=False), required=True,
               help="The program that was run on the machine (iteration K).")
-@click.option("--trace", "trace", type=click.Path(exists=True, dir_okay=False), required=True,
-              help="The controller's log of that run (CSV or halsampler text).")
+@click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="The controller's log of that run (CSV or halsampler text), as for run --log.")
+@click.option("--trace", "old_trace", type=click.Path(), default=None, hidden=True,
+              help="Former name of --log.")
 @_config_opt
 @_set_opt
 @_coords_opt
@@ -325,7 +346,7 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
               help="The next program (iteration K+1).")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's metrics as JSON.")
-def learn(original, current, trace, config, sets, coords, method, alpha, output, as_json):
+def learn(original, current, log, old_trace, config, sets, coords, method, alpha, output, as_json):
     """One learning iteration from a real machine's log: measure it, write the next program.
 
     The log's columns are named in the config (trace.columns, trace.time);
@@ -333,12 +354,17 @@ def learn(original, current, trace, config, sets, coords, method, alpha, output,
 
     \b
     Example:
-      cncilc learn saddle.nc --current saddle.iter2.nc --trace run3.csv -o saddle.iter3.nc
+      cncilc learn saddle.nc --current saddle.iter2.nc --log run2.csv -o saddle.iter3.nc
     """
     from .compensate import learn as run_learn
 
+    if old_trace is not None:
+        raise CncIlcError("learn reads the measured log with --log (as run --log does); "
+                          "--trace is the CSV that run writes")
+    if log is None:
+        raise CncIlcError("learn needs --log MEASURED.csv, the controller's log of the run of --current")
     cfg = _config(config, sets)
-    _, run = run_learn(original, current, trace, cfg, output, method=method, alpha=alpha,
+    _, run = run_learn(original, current, log, cfg, output, method=method, alpha=alpha,
                        coords=coords)
     if as_json:
         _echo_json({**run.to_dict(), "output": output})

@@ -129,20 +129,97 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
         raise
 
 
+def file_sha256(path: str | Path) -> str:
+    """sha256 (hex) of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
-                 metrics: dict) -> list[str]:
+                 metrics: dict, source_sha256: str = "") -> list[str]:
+    """The header of the program learned from the run of iteration ``k``: the program of
+    iteration k+1 (k+1 learning updates), named ``<stem>.iter<k+1>.nc``."""
     return [
-        f"cncilc {__version__}: compensated program, iteration {k}, method {method}, alpha {alpha:g}",
+        f"cncilc {__version__}: compensated program, iteration {k + 1} after {k + 1} learning "
+        f"update{'s' if k else ''}, method {method}, alpha {alpha:g}",
         f"source: {source}",
+        *([f"source sha256: {source_sha256}"] if source_sha256 else []),
         f"config: {cfg.source} sha256 {cfg.sha256}",
         *([f"config overrides: {' '.join(cfg.overrides)}"] if cfg.overrides else []),
         f"controller: {cfg.controller.type}",
-        f"learned from the run of iteration {k}: eps_p MAX {metrics['eps_p_max_um']:.4f} um, "
+        f"not run when written: its run is iteration {k + 1}; learned from the run of iteration {k}: "
+        f"eps_p MAX {metrics['eps_p_max_um']:.4f} um, "
         f"RMS {metrics['eps_p_rms_um']:.4f} um; eps_o MAX {metrics['eps_o_max_rad']:.4e} rad, "
         f"RMS {metrics['eps_o_rms_rad']:.4e} rad",
         f"knots: polyline within {cfg.ilc.reduce_tol_um:g} um and {cfg.ilc.reduce_tol_o_rad:g} rad "
         f"of the learned reference",
     ]
+
+
+#: how many leading lines of a program are searched for cncilc's header
+_HEADER_LINES = 12
+
+
+def compensated_source(path: str | Path) -> tuple[str, str] | None:
+    """The source path and its sha256 named in a compensated program's header (None if the
+    program is not one cncilc wrote, or predates the sha256 line)."""
+    import re
+
+    src = sha = None
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            head = [fh.readline() for _ in range(_HEADER_LINES)]
+    except OSError:
+        return None
+    if not any("cncilc" in ln and "compensated program" in ln for ln in head):
+        return None
+    for ln in head:
+        m = re.fullmatch(r"\(\s*source:\s*(.*?)\s*\)\s*", ln)
+        if m:
+            src = m.group(1)
+        m = re.fullmatch(r"\(\s*source sha256:\s*([0-9a-f]{64})\s*\)\s*", ln)
+        if m:
+            sha = m.group(1)
+    return (src, sha) if src and sha else None
+
+
+def original_of(program_path: str | Path, given: str | Path | None = None) -> Path | None:
+    """The original part program a run of ``program_path`` is measured against.
+
+    A compensated program (its header names its source and the source's sha256) is measured
+    against that source: found as written, or beside the compensated program. ``given``
+    (``--original``) names it explicitly. A plain program with no ``given`` is its own original
+    (None).
+
+    Raises
+    ------
+    CncIlcError
+        The source cannot be found, or its sha256 is not the one in the header.
+    """
+    prov = compensated_source(program_path)
+    if given is not None:
+        if prov is not None and file_sha256(given) != prov[1]:
+            raise CncIlcError(f"{given}: its sha256 is not that of {program_path}'s source ({prov[0]}, "
+                              f"sha256 {prov[1][:16]}…): not the original of this program")
+        return Path(given)
+    if prov is None:
+        return None
+    src, sha = prov
+    here = Path(program_path).parent
+    for cand in (Path(src), here / src, here / Path(src).name, here.parent / Path(src).name):
+        if cand.is_file():
+            if file_sha256(cand) != sha:
+                raise CncIlcError(f"{program_path}: its source {cand} has changed since it was compensated "
+                                  f"(sha256 {file_sha256(cand)[:16]}…, header {sha[:16]}…); give the "
+                                  f"original with --original FILE")
+            return cand
+    raise CncIlcError(f"{program_path}: was compensated from {src}, which cannot be found; give it with "
+                      f"--original FILE")
 
 
 def next_program(method: str, original: Program, original_ref: Reference, current_ref: Reference,
@@ -152,7 +229,7 @@ def next_program(method: str, original: Program, original_ref: Reference, curren
     states = update(method, states, run, cfg, alpha)
     what = f"iteration {k} ({method})"
     texts = contour_texts(method, original, original_ref, states, cfg, machine, what)
-    head = header_lines(original.path, cfg, method, alpha, k, run.metrics)
+    head = header_lines(original.path, cfg, method, alpha, k, run.metrics, file_sha256(original.path))
     return render_program(original, texts, head, cfg.decimals)
 
 
@@ -231,8 +308,9 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                coords: str | None = None, progress=None, jobs: int = 1) -> CompensateResult:
     """Learn a compensated program from repeated simulated runs.
 
-    Iteration K runs program K (K = 0: the original), measures it against
-    the original desired path, and writes ``<out_dir>/<stem>.iter<K>.nc``.
+    Iteration K runs program K (K = 0: the original; K > 0: ``<out_dir>/<stem>.iter<K>.nc``, K
+    learning updates), measures it against the original desired path, and writes the program of
+    iteration K+1, ``<stem>.iter<K+1>.nc`` (the last one written has not been run).
     Stops after ``iters`` (iterations 0 … iters), when ε_p MAX ≤ ``target_um``,
     or when ε_p RMS rises by more than 10 % (then per ``ilc.divergence``).
 
@@ -250,6 +328,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     t0 = time.perf_counter()
     machine = Machine(cfg.kinematics)
     original = read_program(src, cfg.kinematics.axes, coords or cfg.coords, home=cfg.home)
+    src_sha = file_sha256(src)
     res = CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256)
     current = original
     best_rms = math.inf
@@ -286,8 +365,8 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             m = ps.run.metrics
         prev_rms = m["eps_p_rms_um"]
         done_target = target_um is not None and m["eps_p_max_um"] <= target_um
-        head = header_lines(original.path, cfg, method, a, k, m)
-        out = out_dir / f"{src.stem}.iter{k}.nc"
+        head = header_lines(original.path, cfg, method, a, k, m, src_sha)
+        out = out_dir / f"{src.stem}.iter{k + 1}.nc"           # the program iteration k+1 runs
         # written line by line, and read back as arrays: a long program's text is never held whole
         try:
             write_lines_atomic(out, render_lines(original, ps.texts, head, cfg.decimals), protect=(src,))
@@ -326,14 +405,15 @@ def _trim_heap() -> None:
 
 
 def _remove_stale(out_dir: Path, stem: str, n: int) -> None:
-    """Delete cncilc's own ``<stem>.iter<K>.nc`` left by an earlier, longer run (K ≥ n)."""
+    """Delete cncilc's own ``<stem>.iter<K>.nc`` left by an earlier, longer run (K > n, the last
+    written now), and an ``iter0`` of the earlier naming (it held the program of iteration 1)."""
     import re
 
     if not out_dir.is_dir():
         return
     for p in out_dir.glob(f"{stem}.iter*.nc"):
         m = re.fullmatch(re.escape(stem) + r"\.iter(\d+)\.nc", p.name)
-        if m and int(m.group(1)) >= n:
+        if m and (int(m.group(1)) > n or int(m.group(1)) == 0):
             try:
                 head = p.read_text(encoding="utf-8", errors="replace")[:200]
             except OSError:
@@ -375,8 +455,8 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
 
 
 def _iteration_of(path: str) -> int:
-    """K from a name like ``saddle.iter3.nc`` (0 for the original)."""
+    """K from a name like ``saddle.iter3.nc``, the program of iteration K (0 for the original)."""
     import re
 
     m = re.search(r"\.iter(\d+)\.nc$", str(path))
-    return int(m.group(1)) + 1 if m else 0
+    return int(m.group(1)) if m else 0

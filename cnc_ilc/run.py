@@ -181,6 +181,7 @@ class RunResult:
     sim_steps: int = 0
     warnings: list[str] = field(default_factory=list)
     stats: list[ContourStats] | None = None
+    measured_against: str | None = None     # the program whose path ε is measured from (None: its own)
 
     # ---------------------------------------------------------------- metrics
     def contour_stats(self) -> list[ContourStats]:
@@ -211,7 +212,8 @@ class RunResult:
         return stats_metrics(self.contour_stats(), self.cfg, self.reference.cycle_time_s)
 
     def to_dict(self) -> dict:
-        d = {"program": self.program.path, **self.metrics,
+        d = {"program": self.program.path, "measured_against": self.measured_against or self.program.path,
+             **self.metrics,
              "tracking_units": {a.name: ("deg" if a.rotary else "mm") for a in self.cfg.axes},
              "config": self.cfg.source, "config_sha256": self.cfg.sha256,
              "warnings": self.warnings}
@@ -222,6 +224,8 @@ class RunResult:
         lines = [
             f"program    {self.program.path}  ({len(self.contour_stats())} contour(s), {m['samples']} samples)",
             f"config     {self.cfg.source}  sha256 {self.cfg.sha256}",
+            f"measured against {self.measured_against or self.program.path}"
+            + ("" if self.measured_against in (None, self.program.path) else " (the original part program)"),
             "",
             "               MAX          RMS",
             f"eps_p [um]  {m['eps_p_max_um']:9.3f}    {m['eps_p_rms_um']:9.3f}",

@@ -117,14 +117,18 @@ def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
     return run, steps, warn
 
 
-def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool):
-    """Build, simulate and measure one contour: (k, stats, trace rows or None, steps, warnings, duration)."""
+def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool, desired: ContourJob | None = None):
+    """Build, simulate and measure one contour: (k, stats, trace rows or None, steps, warnings, duration).
+
+    ``desired``: the same contour of the original part program, to measure against (a compensated
+    program's run is measured against the part, not against its own path)."""
     c = contour_reference(job, job.k, cfg, machine)
-    if c is None:
+    o = c if desired is None else contour_reference(desired, desired.k, cfg, machine)
+    if c is None or o is None:
         line = job.lines[job.block_idx[0]]
         return job.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
                                       f"skipped"], 0.0
-    run, steps, warn = _run_contour(job, c, c, cfg, machine)
+    run, steps, warn = _run_contour(job, c, o, cfg, machine)
     rows = _trace_rows(run, cfg) if trace else None
     return job.k, contour_stats(run, cfg), rows, steps, warn, float(c.t[-1])
 
@@ -132,8 +136,8 @@ def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool):
 def _worker(task):
     from .parallel import machine_for
 
-    job, cfg, trace = task
-    return run_job(job, cfg, machine_for(cfg.kinematics), trace)
+    job, cfg, trace, desired = task
+    return run_job(job, cfg, machine_for(cfg.kinematics), trace, desired)
 
 
 def _trace_rows(c, cfg: Config) -> np.ndarray:
@@ -216,7 +220,7 @@ class StreamedRun:
 
 
 def stream_program(program: Program, cfg: Config, machine: Machine | None = None, progress=None,
-                   jobs: int = 1, trace: str | Path | None = None) -> RunResult:
+                   jobs: int = 1, trace: str | Path | None = None, original: Program | None = None) -> RunResult:
     """Simulate and measure a program contour by contour, in memory bounded by one contour per job.
 
     Parameters
@@ -229,14 +233,23 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
     -------
     RunResult
         With ``stats`` and no contour arrays; the same metrics as :func:`~cnc_ilc.run.run_program`.
+
+    ``original``: the part program to measure against (for a compensated program; its contours
+    pair with the program's one to one).
     """
+    from .errors import CncIlcError
     from .limits import check_travel
 
     machine = machine or Machine(cfg.kinematics)
     check_travel(program, cfg, machine)
+    if original is not None and len(original.contours) != len(program.contours):
+        raise CncIlcError(f"{program.path}: has {len(program.contours)} contour(s), its original "
+                          f"{original.path} {len(original.contours)}")
     acc = StreamedRun(program, cfg)
     result = acc.result
-    tasks = ((job_of(program, k), cfg, trace is not None) for k in range(len(program.contours)))
+    result.measured_against = original.path if original is not None else program.path
+    tasks = ((job_of(program, k), cfg, trace is not None, job_of(original, k) if original is not None else None)
+             for k in range(len(program.contours)))
     Ts = cfg.feed.servo_period
     with contextlib.ExitStack() as stack:
         fh = None

@@ -44,13 +44,14 @@ def test_both_laws_contract_on_a_linear_plant(cfg, tmp_path, method):
 def test_outputs_read_back_and_keep_pre_and_postamble(cfg, tmp_path):
     res = compensate(SADDLE, cfg, iters=2, out_dir=tmp_path)
     assert [p.rsplit("/", 1)[1] for p in res.outputs] == [
-        "saddle.iter0.nc", "saddle.iter1.nc", "saddle.iter2.nc"]
+        "saddle.iter1.nc", "saddle.iter2.nc", "saddle.iter3.nc"]
     orig = read_program(SADDLE, cfg.kinematics.axes)
     for k, p in enumerate(res.outputs):
         prog = read_program(p, cfg.kinematics.axes)
         assert len(prog.contours) == 1
         text = Path(p).read_text()
-        assert f"iteration {k}, method silc, alpha 0.5" in text
+        assert f"iteration {k + 1} after {k + 1} learning update{'s' if k else ''}, method silc, alpha 0.5" in text
+        assert f"learned from the run of iteration {k}:" in text
         assert cfg.sha256 in text
         assert "eps_p MAX" in text
         for line in ("G21 G90 G94 G17 G40 G54", "M3 S8000", "M5", "M30"):
@@ -76,14 +77,14 @@ def test_learn_matches_compensate(cfg, tmp_path, method):
     assert res.exit_code == 0, res.stderr
     d = json.loads(res.stdout)
     assert [it["iter"] for it in d["iterations"]] == [0, 1, 2]
-    cur = out / "saddle.iter0.nc"                 # run by compensate's iteration 1
+    cur = out / "saddle.iter1.nc"                 # run by compensate's iteration 1
     trace = tmp_path / "iter1.csv"
     assert runner.invoke(main, ["run", str(cur), "--trace", str(trace), "--quiet"]).exit_code == 0
-    nxt = tmp_path / "saddle.iter1.nc"
-    res = runner.invoke(main, ["learn", SADDLE, "--current", str(cur), "--trace", str(trace),
+    nxt = tmp_path / "saddle.iter2.nc"
+    res = runner.invoke(main, ["learn", SADDLE, "--current", str(cur), "--log", str(trace),
                                "--method", method, "-o", str(nxt)])
     assert res.exit_code == 0, res.stderr
-    assert nxt.read_text() == (out / "saddle.iter1.nc").read_text()
+    assert nxt.read_text() == (out / "saddle.iter2.nc").read_text()
 
 
 def test_learn_accepts_other_rates_offsets_and_halsampler(cfg, tmp_path):
@@ -107,7 +108,7 @@ def test_learn_accepts_other_rates_offsets_and_halsampler(cfg, tmp_path):
         for ti, row in zip(tt, np.vstack([pre, q1]), strict=False):
             fh.write(f"{ti:.6f} " + " ".join(f"{v:.7f}" for v in row) + "\n")
     nxt = tmp_path / "next.nc"
-    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--trace", str(hal),
+    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--log", str(hal),
                                "-o", str(nxt), "--json"])
     assert res.exit_code == 0, res.stderr
     got = json.loads(res.stdout)
@@ -115,7 +116,7 @@ def test_learn_accepts_other_rates_offsets_and_halsampler(cfg, tmp_path):
     assert got["eps_p_rms_um"] == pytest.approx(ref["eps_p_rms_um"], rel=0.05)
     assert got["eps_o_rms_rad"] == pytest.approx(ref["eps_o_rms_rad"], rel=0.05)
     a = read_program(nxt, cfg.kinematics.axes).contour_knots(0)[0]
-    b = read_program(out / "saddle.iter0.nc", cfg.kinematics.axes).contour_knots(0)[0]
+    b = read_program(out / "saddle.iter1.nc", cfg.kinematics.axes).contour_knots(0)[0]
     assert abs(len(a) - len(b)) < 0.2 * len(b)
 
 
@@ -140,7 +141,7 @@ def test_bad_logs_are_refused(tmp_path, mutate, needle):
     bad = tmp_path / "bad.csv"
     bad.write_text("\n".join(mutate(lines)) + "\n")
     out = tmp_path / "next.nc"
-    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--trace", str(bad),
+    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--log", str(bad),
                                "-o", str(out)])
     assert res.exit_code == 2
     assert needle in res.stderr
@@ -308,15 +309,15 @@ def test_learn_matches_compensate_on_an_ac_machine(tmp_path):
     res = runner.invoke(main, ["compensate", str(prog), "-c", str(cfgp), "--iters", "1",
                                "--out-dir", str(out), "--quiet"])
     assert res.exit_code == 0, res.stderr
-    cur = out / "saddle_ac.iter0.nc"
+    cur = out / "saddle_ac.iter1.nc"
     trace = tmp_path / "t.csv"
     assert runner.invoke(main, ["run", str(cur), "-c", str(cfgp), "--trace", str(trace),
                                 "--quiet"]).exit_code == 0
     nxt = tmp_path / "next.nc"
     res = runner.invoke(main, ["learn", str(prog), "-c", str(cfgp), "--current", str(cur),
-                               "--trace", str(trace), "-o", str(nxt)])
+                               "--log", str(trace), "-o", str(nxt)])
     assert res.exit_code == 0, res.stderr
-    assert nxt.read_text() == (out / "saddle_ac.iter1.nc").read_text()
+    assert nxt.read_text() == (out / "saddle_ac.iter2.nc").read_text()
 
 
 def test_compensate_jobs_give_byte_identical_programs(tmp_path):
@@ -334,7 +335,7 @@ def test_compensate_jobs_give_byte_identical_programs(tmp_path):
 
 def test_streamed_learning_pass_writes_the_in_memory_program():
     """The contour-by-contour pass learns the same next program as the whole-program path."""
-    from cnc_ilc.compensate import header_lines, learning_pass, next_program
+    from cnc_ilc.compensate import file_sha256, header_lines, learning_pass, next_program
     from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode import read_program, render_program
     from cnc_ilc.machine import Machine
@@ -348,7 +349,8 @@ def test_streamed_learning_pass_writes_the_in_memory_program():
         run = run_program(prog, cfg, machine, original=ref, ref=ref)
         whole = next_program(method, prog, ref, ref, run, cfg, machine, 0.5, 0)
         ps = learning_pass(method, prog, prog, cfg, machine, 0.5, 0)
-        streamed = render_program(prog, ps.texts, header_lines(prog.path, cfg, method, 0.5, 0, ps.run.metrics),
+        streamed = render_program(prog, ps.texts, header_lines(prog.path, cfg, method, 0.5, 0, ps.run.metrics,
+                                                                file_sha256(prog.path)),
                                   cfg.decimals)
         assert streamed == whole
 
@@ -372,3 +374,59 @@ def test_text_spool_gives_back_the_arrays_bit_for_bit():
         assert np.array_equal(got.feed, texts[k].feed)
         assert got.inverse_time == texts[k].inverse_time
     spool.close()
+
+
+def test_run_of_a_compensated_program_is_measured_against_the_part(tmp_path):
+    """run saddle.iterK.nc reports what compensate measured for iteration K: against the original
+    named (with its sha256) in the header, not against the compensated program's own path."""
+    import shutil
+
+    runner = CliRunner()
+    src = tmp_path / "saddle.nc"
+    shutil.copy(SADDLE, src)
+    out = tmp_path / "c"
+    d = json.loads(runner.invoke(main, ["compensate", str(src), "--iters", "1", "--out-dir", str(out),
+                                        "--quiet", "--json"]).stdout)
+    assert [Path(p).name for p in d["outputs"]] == ["saddle.iter1.nc", "saddle.iter2.nc"]
+    assert d["best_iter"] == 1
+    assert d["best_program"].endswith("saddle.iter1.nc")
+    it1 = out / "saddle.iter1.nc"
+    head = it1.read_text()[:2000]
+    assert "iteration 1 after 1 learning update, method silc" in head
+    assert "source sha256: " in head
+    assert "not run when written: its run is iteration 1" in head
+    res = runner.invoke(main, ["run", str(it1), "--json", "--quiet"])
+    assert res.exit_code == 0, res.stderr
+    got = json.loads(res.stdout)
+    assert got["measured_against"] == str(src)
+    for key in ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad"):
+        assert got[key] == d["iterations"][1][key]
+    # the same with the original given explicitly
+    given = json.loads(runner.invoke(main, ["run", str(it1), "--original", str(src), "--json", "--quiet"]).stdout)
+    assert given["eps_p_rms_um"] == got["eps_p_rms_um"]
+    # a logged run of the compensated program is measured against the part too
+    trace = tmp_path / "t.csv"
+    assert runner.invoke(main, ["run", str(it1), "--trace", str(trace), "--quiet"]).exit_code == 0
+    logged = json.loads(runner.invoke(main, ["run", str(it1), "--log", str(trace), "--json"]).stdout)
+    assert logged["eps_p_rms_um"] == pytest.approx(got["eps_p_rms_um"], rel=1e-9)
+    assert logged["measured_against"] == str(src)
+    # the source moved away, or changed: an error naming --original, exit 2, one line
+    moved = tmp_path / "elsewhere.nc"
+    shutil.move(src, moved)
+    res = runner.invoke(main, ["run", str(it1), "--quiet"])
+    assert res.exit_code == 2
+    assert "cannot be found; give it with --original FILE" in res.stderr
+    assert res.stderr.count("\n") == 1
+    assert runner.invoke(main, ["run", str(it1), "--original", str(moved), "--quiet"]).exit_code == 0
+    moved.write_text(moved.read_text().replace("F1000", "F999"))
+    res = runner.invoke(main, ["run", str(it1), "--original", str(moved), "--quiet"])
+    assert res.exit_code == 2
+    assert "not the original of this program" in res.stderr
+
+
+def test_learn_reads_the_log_with_log_not_trace(tmp_path):
+    res = CliRunner().invoke(main, ["learn", SADDLE, "--current", SADDLE, "--trace", SADDLE,
+                                    "-o", str(tmp_path / "n.nc")])
+    assert res.exit_code == 2
+    assert "learn reads the measured log with --log" in res.stderr
+    assert not (tmp_path / "n.nc").exists()
