@@ -127,6 +127,8 @@ def read_log(path: str | Path, cfg: Config) -> Log:
     ang = math.pi / 180.0 if tc.angle_unit == "deg" else 1.0
     q = np.column_stack([col[c] * (ang if a in "ABC" else 1.0) for a, c in tc.columns])
     t = col[tc.time] * tc.time_scale
+    if tab.names is None and tc.time_scale == 1.0 and is_sample_number(col[tc.time]):
+        t = col[tc.time] * cfg.feed.servo_period        # halsampler's sample number: one per servo period
     check_samples(p, t, q)
     ref_names = [f"{a}_ref_{'deg' if a in 'ABC' else 'mm'}" for a in axes]
     q_ref = None
@@ -135,6 +137,25 @@ def read_log(path: str | Path, cfg: Config) -> Log:
                                  for n, a in zip(ref_names, axes, strict=True)])
     contour = col["contour"].astype(int) if "contour" in col else None
     return Log(t, q, q_ref, contour)
+
+
+def is_sample_number(x: np.ndarray) -> bool:
+    """A column of whole numbers counting up by one (halsampler's first column)."""
+    return len(x) > 1 and bool(np.all(x == np.round(x))) and bool(np.all(np.diff(x) == 1.0))
+
+
+#: a log's time span may differ from the program's cycle time by at most this factor
+SPAN_FACTOR = 2.0
+
+
+def check_span(path, log: Log, cycle_time_s: float, time_scale: float) -> None:
+    """Refuse a log whose time span disagrees with the program's cycle time by more than a factor
+    of two: its time column is then in other units than seconds (before anything is resampled)."""
+    span = float(log.t[-1] - log.t[0])
+    if cycle_time_s > 0 and not (cycle_time_s / SPAN_FACTOR <= span <= SPAN_FACTOR * cycle_time_s):
+        raise TraceError(f"{path}: the log spans {span:.4g} s but the program's cycle time is {cycle_time_s:.4g} s: "
+                         f"it does not cover the program, or its time column is not in seconds (set "
+                         f"trace.time_scale, now {time_scale:g})")
 
 
 def align_log(log_t, log_q, log_ref, ref_q: np.ndarray, Ts: float, path: str, k: int):
@@ -190,6 +211,7 @@ def measure_log(program: Program, ref: Reference, desired: Reference, path: str,
         program whose log has no ``contour`` column.
     """
     log = read_log(path, cfg)
+    check_span(path, log, ref.cycle_time_s, cfg.trace.time_scale)
     n = len(ref.contours)
     if n > 1 and log.contour is None:
         raise TraceError(f"{path}: the program has {n} contours; the log needs a 'contour' "

@@ -430,3 +430,28 @@ def test_learn_reads_the_log_with_log_not_trace(tmp_path):
     assert res.exit_code == 2
     assert "learn reads the measured log with --log" in res.stderr
     assert not (tmp_path / "n.nc").exists()
+
+
+def test_a_headerless_log_with_sample_numbers_runs_at_the_servo_period(tmp_path):
+    # halsampler's first column is the sample number: read as one servo period per sample, and a
+    # log whose span cannot be the program's is refused in one line naming trace.time_scale
+    runner = CliRunner()
+    trace = tmp_path / "t.csv"
+    sim = json.loads(runner.invoke(main, ["run", SADDLE, "--trace", str(trace), "--quiet", "--json"]).stdout)
+    data = np.genfromtxt(trace, delimiter=",", names=True)
+    axes = ["X_act_mm", "Y_act_mm", "Z_act_mm", "B_act_deg", "C_act_deg"]
+    hal = tmp_path / "hal.txt"
+    with hal.open("w") as fh:
+        for n, row in enumerate(np.column_stack([data[a] for a in axes])):
+            fh.write(f"{n + 100} " + " ".join(f"{v:.9f}" for v in row) + "\n")
+    got = json.loads(runner.invoke(main, ["run", SADDLE, "--log", str(hal), "--json"]).stdout)
+    assert got["eps_p_rms_um"] == pytest.approx(sim["eps_p_rms_um"], rel=1e-3)
+    res = runner.invoke(main, ["run", SADDLE, "--log", str(hal), "--set", "trace.time_scale=0.5"])
+    assert res.exit_code == 2
+    assert "set trace.time_scale, now 0.5" in res.stderr
+    assert res.stderr.count("\n") == 1
+    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--log", str(hal), "--set",
+                               "trace.time_scale=3", "-o", str(tmp_path / "n.nc")])
+    assert res.exit_code == 2
+    assert "trace.time_scale" in res.stderr
+    assert not (tmp_path / "n.nc").exists()
