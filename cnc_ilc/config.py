@@ -230,6 +230,7 @@ class Kinematics:
     type: str
     pivot: tuple[float, float, float]
     c_offset: tuple[float, float, float]
+    conventional: bool = False      # LinuxCNC conventional_directions 1: rotary senses reversed
 
     @property
     def five_axis(self) -> bool:
@@ -505,12 +506,7 @@ def parse_config(text: str, source: str) -> Config:
     root = _Section(data, "")
     name = root.text("name", "machine")
     km = root.sub("kinematics")
-    kin = Kinematics(
-        type=km.choice("type", ("bc_trt", "ac_trt", "xyz")),
-        pivot=km.vec("pivot_mm", 3, (0.0, 0.0, 0.0)),
-        c_offset=km.vec("c_offset_mm", 3, (0.0, 0.0, 0.0)),
-    )
-    km.done()
+    kin = _kinematics(km)
     axs = root.sub("axes")
     axes = []
     for ax in kin.axes:
@@ -590,6 +586,43 @@ def parse_config(text: str, source: str) -> Config:
         sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
     )
     return dataclasses.replace(cfg, controller=_controller(controller_sec, cfg))
+
+
+#: LinuxCNC's trt kinematics parameters (xyzbc-trt / xyzac-trt), mm
+_LCNC_KEYS = ("x_rot_point", "y_rot_point", "z_rot_point", "x_offset", "y_offset", "z_offset")
+
+
+def _kinematics(km: _Section) -> Kinematics:
+    """``kinematics``: cncilc's ``pivot_mm`` and ``c_offset_mm``, or LinuxCNC's trt parameters.
+
+    LinuxCNC's xyzbc-trt / xyzac-trt (``trtfuncs``) take the tilt axis's rotation point and the
+    offset from the C axis to it: cncilc's chain is the same with pivot = rot_point + offset and
+    c_offset = −offset (a test pins the two forward kinematics together). The offset is
+    ``x_offset`` for BC and ``y_offset`` for AC; ``conventional_directions`` is LinuxCNC's.
+    """
+    typ = km.choice("type", ("bc_trt", "ac_trt", "xyz"))
+    given = [k for k in _LCNC_KEYS if k in km.data]
+    conventional = bool(km.num("conventional_directions", 0, lo=0, hi=1, integer=True))
+    if given and ("pivot_mm" in km.data or "c_offset_mm" in km.data):
+        raise ConfigError(f"{km.path}.{given[0]}: LinuxCNC parameters and pivot_mm/c_offset_mm are two "
+                          f"descriptions of one chain; give one of them")
+    if not given:
+        kin = Kinematics(typ, km.vec("pivot_mm", 3, (0.0, 0.0, 0.0)), km.vec("c_offset_mm", 3, (0.0, 0.0, 0.0)),
+                         conventional)
+        km.done()
+        return kin
+    wrong = "y_offset" if typ == "bc_trt" else "x_offset"
+    if wrong in km.data:
+        raise ConfigError(f"{km.path}.{wrong}: not a parameter of {typ} (LinuxCNC's "
+                          f"{'xyzbc' if typ == 'bc_trt' else 'xyzac'}-trt takes "
+                          f"{'x_offset' if typ == 'bc_trt' else 'y_offset'} and z_offset)")
+    r = [km.num(k, 0.0, lo=-1e5, hi=1e5) for k in ("x_rot_point", "y_rot_point", "z_rot_point")]
+    off = [km.num("x_offset", 0.0, lo=-1e5, hi=1e5) if typ == "bc_trt" else 0.0,
+           km.num("y_offset", 0.0, lo=-1e5, hi=1e5) if typ == "ac_trt" else 0.0,
+           km.num("z_offset", 0.0, lo=-1e5, hi=1e5)]
+    km.done()
+    return Kinematics(typ, tuple(float(a + b) for a, b in zip(r, off, strict=True)),
+                      tuple(float(-b) + 0.0 for b in off), conventional)
 
 
 def _home(sec: _Section, axes: list[Axis]) -> tuple[float, ...]:

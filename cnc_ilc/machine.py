@@ -24,7 +24,7 @@ import numba
 import numpy as np
 import pinocchio as pin
 
-from .config import Config, Kinematics
+from .config import Kinematics
 from .errors import KinematicsError
 from .rows import row_norm
 
@@ -207,7 +207,7 @@ class Machine:
     def __repr__(self) -> str:
         k = self.kin
         return (f"Machine(Kinematics(type={k.type!r}, pivot={k.pivot!r}, "
-                f"c_offset={k.c_offset!r}))")
+                f"c_offset={k.c_offset!r}, conventional={k.conventional!r}))")
 
     # ------------------------------------------------------------------ FK
     def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -226,6 +226,8 @@ class Machine:
             Unit tool axis, in workpiece frame.
         """
         q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, float)))
+        if self.kin.conventional:
+            q = self._internal(q)
         P = np.empty((q.shape[0], 3))
         O = np.empty((q.shape[0], 3))
         _fk_chain(q, self._chain_kind, self._chain_axis, self._chain_R, self._chain_p, self._chain_q,
@@ -234,7 +236,7 @@ class Machine:
 
     def fk_pin(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics of one pose by Pinocchio, q : ndarray (5,), mm and rad."""
-        qp = np.asarray(q, float)[self._perm]
+        qp = self._internal(np.atleast_2d(np.asarray(q, float)))[0][self._perm]
         pin.framesForwardKinematics(self.model, self._data, qp)
         M = self._data.oMf[self._tool]
         return M.translation.copy(), M.rotation[:, 2].copy()
@@ -252,7 +254,7 @@ class Machine:
             Rows dP (mm per joint unit) then dO (per joint unit), columns in
             (X, Y, Z, tilt, C) order, in workpiece frame.
         """
-        qp = np.asarray(q, float)[self._perm]
+        qp = self._internal(np.atleast_2d(np.asarray(q, float)))[0][self._perm]
         J6 = pin.computeFrameJacobian(self.model, self._data, qp, self._tool,
                                       pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         O = self._data.oMf[self._tool].rotation[:, 2]
@@ -261,7 +263,18 @@ class Machine:
         J = np.vstack([Jp, Jo])
         out = np.empty_like(J)
         out[:, self._perm] = J
+        if self.kin.conventional:
+            out[:, 3:] *= -1.0
         return out
+
+    def _internal(self, q: np.ndarray) -> np.ndarray:
+        """Joint values (N, n) in the chain's own sense: the rotary ones negated under LinuxCNC's
+        ``conventional_directions 1`` (the chain is modelled with its default, 0)."""
+        if not (self.kin.conventional and self.kin.five_axis):
+            return q
+        q = np.array(q, float)
+        q[:, 3:] *= -1.0
+        return q
 
     # ------------------------------------------------------------------ IK
     def ik(self, P: np.ndarray, O: np.ndarray, q_prev: np.ndarray | None = None) -> np.ndarray:
@@ -294,13 +307,14 @@ class Machine:
             if np.any(O[:, 2] < 1.0 - 1e-9):
                 raise KinematicsError("a three-axis machine cannot tilt the tool away from +Z")
             return P.copy()
-        t0 = 0.0 if q_prev is None else float(q_prev[3])
-        c0 = 0.0 if q_prev is None else float(q_prev[4])
+        sg = -1.0 if self.kin.conventional else 1.0
+        t0 = 0.0 if q_prev is None else sg * float(q_prev[3])
+        c0 = 0.0 if q_prev is None else sg * float(q_prev[4])
         bc = self.kin.type == "bc_trt"
         tc = _ik_angles(O, t0, c0, bc)
         q = np.empty((P.shape[0], 5))
-        q[:, 3:] = tc
-        q[:, :3] = self.tip_to_joints(P, tc[:, 0], tc[:, 1])
+        q[:, 3:] = tc * sg if sg < 0 else tc
+        q[:, :3] = self.tip_to_joints(P, q[:, 3], q[:, 4])
         return q
 
     def tip_to_joints(self, P: np.ndarray, t: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -312,6 +326,8 @@ class Machine:
             return np.array(P, float)
         P = np.ascontiguousarray(P, float)
         out = np.empty((len(P), 3))
+        if self.kin.conventional:
+            t, c = -np.asarray(t, float), -np.asarray(c, float)
         _tip_chain(P, np.ascontiguousarray(t, float), np.ascontiguousarray(c, float), self._Kz, self._KKz,
                    self._Kt, self._KKt, np.asarray(self._pC, float), np.asarray(self._off, float),
                    np.asarray(self._pB, float), out)
@@ -363,7 +379,3 @@ def _ik_angles(O, t_prev, c_prev, bc):  # pragma: no cover - compiled
     return out
 
 
-
-def machine_for(cfg: Config) -> Machine:
-    """The :class:`Machine` of a config."""
-    return Machine(cfg.kinematics)

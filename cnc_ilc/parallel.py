@@ -50,7 +50,7 @@ def machine_for(kin):
     """One Machine per kinematics per worker (Pinocchio models are built once)."""
     from .machine import Machine
 
-    key = (kin.type, kin.pivot, kin.c_offset)
+    key = (kin.type, kin.pivot, kin.c_offset, kin.conventional)
     if key not in _MACHINES:
         _MACHINES[key] = Machine(kin)
     return _MACHINES[key]

@@ -2,12 +2,21 @@
 # "table-rotary-tilting" simulation (configs/sim/axis/vismach/5axis/), for
 # programs such as boat-xyzbc.ngc written in TCP coordinates (M428).
 # Servo values are those of bc5.yaml; kinematics and travel follow the demo.
+# configs/xyzac-trt.yaml is its AC twin.
 name: xyzbc-trt (LinuxCNC demo table-tilting BC)
 
 kinematics:
+  # LinuxCNC's xyzbc-trt parameters, with the values of its simulation
+  # (configs/sim/axis/vismach/5axis/table-rotary-tilting: xyzbc-trt.ini):
+  # the B rotation point, and the offset from the C axis to it. cncilc's
+  # chain is the same with pivot = rot_point + offset, c_offset = -offset.
   type: bc_trt
-  pivot_mm: [0.0, 0.0, -20.0]   # B axis 20 mm below the table top
-  c_offset_mm: [0.0, 0.0, 0.0]
+  x_rot_point: 0
+  y_rot_point: 0
+  z_rot_point: 0
+  x_offset: -20
+  z_offset: -15
+  conventional_directions: 0   # LinuxCNC's default (the demo's)
 
 coords: tcp
 decimals: 4

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -123,3 +125,78 @@ def test_jacobian_matches_finite_differences(kin):
             (pb,), (ob,) = m.fk(q - d)
             Jn[:, j] = np.concatenate([pa - pb, oa - ob]) / (2 * h)
         np.testing.assert_allclose(J, Jn, atol=1e-6)
+
+
+def _lcnc_forward(typ, p, j, conventional):
+    """LinuxCNC's published trt forward kinematics (src/emc/kinematics/trtfuncs_math.h,
+    xyzbc_forward_math / xyzac_forward_math), transcribed; joints (N, 5) in mm and degrees,
+    tool offset 0. Returns the tool tip in the table frame."""
+    con = 1.0 if conventional else -1.0
+    xr, yr, zr = p["x_rot_point"], p["y_rot_point"], p["z_rot_point"]
+    dz = p["z_offset"]
+    x, y, z = j[:, 0], j[:, 1], j[:, 2]
+    t, c = np.radians(j[:, 3]), np.radians(j[:, 4])
+    if typ == "bc_trt":
+        dx = p["x_offset"]
+        X = (np.cos(c) * np.cos(t) * (x - dx - xr) - con * np.sin(c) * (y - yr)
+             + con * np.cos(c) * np.sin(t) * (z - dz - zr) + np.cos(c) * dx + xr)
+        Y = (con * np.sin(c) * np.cos(t) * (x - dx - xr) + np.cos(c) * (y - yr)
+             + np.sin(c) * np.sin(t) * (z - dz - zr) + con * np.sin(c) * dx + yr)
+        Z = -con * np.sin(t) * (x - dx - xr) + np.cos(t) * (z - dz - zr) + dz + zr
+    else:
+        dy = p["y_offset"]
+        X = (np.cos(c) * (x - xr) - con * np.sin(c) * np.cos(t) * (y - dy - yr)
+             + np.sin(c) * np.sin(t) * (z - dz - zr) - con * np.sin(c) * dy + xr)
+        Y = (con * np.sin(c) * (x - xr) + np.cos(c) * np.cos(t) * (y - dy - yr)
+             - con * np.cos(c) * np.sin(t) * (z - dz - zr) + np.cos(c) * dy + yr)
+        Z = con * np.sin(t) * (y - dy - yr) + np.cos(t) * (z - dz - zr) + dz + zr
+    return np.column_stack([X, Y, Z])
+
+
+@pytest.mark.parametrize("conventional", [0, 1])
+@pytest.mark.parametrize(("name", "typ", "params"), [
+    ("xyzbc-trt.yaml", "bc_trt", {"x_rot_point": 3.0, "y_rot_point": -2.0, "z_rot_point": 5.0, "x_offset": -20.0,
+                                  "z_offset": -15.0}),
+    ("xyzac-trt.yaml", "ac_trt", {"x_rot_point": 1.5, "y_rot_point": 4.0, "z_rot_point": -7.0, "y_offset": 20.0,
+                                  "z_offset": 10.0}),
+])
+def test_fk_is_linuxcncs_trt_kinematics(name, typ, params, conventional):
+    """LinuxCNC's parameters in the config give LinuxCNC's forward kinematics, for both direction
+    settings; IK inverts it."""
+    from cnc_ilc.config import load_config
+
+    sets = [f"kinematics.{k}={v}" for k, v in params.items()]
+    cfg = load_config(Path(__file__).parents[1] / "configs" / name,
+                      [*sets, f"kinematics.conventional_directions={conventional}"])
+    assert cfg.kinematics.type == typ
+    m = Machine(cfg.kinematics)
+    rng = np.random.default_rng(7)
+    j = rng.uniform(-1, 1, (200, 5)) * [200, 150, 100, 80, 400]
+    q = j.copy()
+    q[:, 3:] = np.radians(j[:, 3:])
+    P, _ = m.fk(q)
+    np.testing.assert_allclose(P, _lcnc_forward(typ, {"x_offset": 0.0, "y_offset": 0.0, **params}, j,
+                                                conventional), atol=1e-9)
+    np.testing.assert_allclose(m.fk_pin(q[0])[0], P[0], atol=1e-9)
+    back = m.ik(*m.fk(q[:50]), q_prev=q[0])
+    np.testing.assert_allclose(m.fk(back)[0], P[:50], atol=1e-9)
+    J = m.jacobian(q[3])
+    h = 1e-6
+    for col in range(5):
+        dq = np.zeros(5)
+        dq[col] = h
+        num = (m.fk(q[3] + dq)[0][0] - m.fk(q[3] - dq)[0][0]) / (2 * h)
+        np.testing.assert_allclose(J[:3, col], num, atol=1e-5)
+
+
+def test_linuxcnc_parameters_and_the_pivot_are_one_chain_or_the_other():
+    from cnc_ilc.config import load_config
+    from cnc_ilc.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"kinematics\.x_offset: LinuxCNC parameters and pivot_mm"):
+        load_config(None, ["kinematics.x_offset=5"])
+    with pytest.raises(ConfigError, match=r"kinematics\.y_offset: not a parameter of bc_trt"):
+        load_config(Path(__file__).parents[1] / "configs" / "xyzbc-trt.yaml", ["kinematics.y_offset=5"])
+    cfg = load_config(Path(__file__).parents[1] / "configs" / "xyzbc-trt.yaml")
+    assert cfg.kinematics.pivot == (-20.0, 0.0, -15.0)
+    assert cfg.kinematics.c_offset == (20.0, 0.0, 15.0)
