@@ -430,11 +430,13 @@ def sweep(spec, scheduler, workers, output, as_json, plot, quiet):
         click.echo("  ".join([Path(r["program"]).name, *vals, *nums, r.get("error", "")]).rstrip())
 
 
-from .cli_ident import excite as _excite  # noqa: E402  (the commands use the helpers above)
+from .cli_circle import circle_test as _circle_test  # noqa: E402  (the commands use the helpers above)
+from .cli_ident import excite as _excite  # noqa: E402
 from .cli_ident import identify as _identify  # noqa: E402
 
 main.add_command(_excite)
 main.add_command(_identify)
+main.add_command(_circle_test)
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

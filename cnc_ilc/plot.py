@@ -122,3 +122,33 @@ def plot_sweep(spec, rows, path, metrics=("eps_p_max_um", "eps_p_rms_um"), prote
     fig.tight_layout()
     _save(fig, path, protect)
     plt.close(fig)
+
+
+def plot_circle(res, path, protect=()):
+    """The polar plot of a circular test (ISO 230-4): the radial deviation of both directions from
+    the nominal radius about the LSC centre, magnified (µm on a ring), as a ballbar program draws it."""
+    plt = _figure()
+    fig = plt.figure(figsize=(6.4, 6.8))
+    ax = fig.add_subplot(projection="polar")
+    devs = []
+    c = np.asarray(res.lsc_center, float)
+    for p in res.paths:
+        d = p.pts - c
+        th = np.arctan2(d[:, 1], d[:, 0])
+        dev = (np.hypot(d[:, 0], d[:, 1]) - res.radius_mm) * 1e3
+        o = np.argsort(th)
+        ax.plot(th[o], dev[o], lw=0.9, label="CW" if p.cw else "CCW")
+        devs.append(dev)
+    lo = float(min(d.min() for d in devs))
+    hi = float(max(d.max() for d in devs))
+    span = max(hi - lo, 1e-3)
+    ax.set_rlim(lo - 0.1 * span, hi + 0.1 * span)
+    ax.set_rorigin(lo - 1.5 * span)             # a ring: zero deviation is a circle, not the centre
+    ax.set_title(f"circular test, R {res.radius_mm:g} mm, F{res.feed_mm_min:g}, {res.plane}\n"
+                 f"G cw {res.G_cw_um:.2f}  ccw {res.G_ccw_um:.2f}  G(b) {res.G_b_um:.2f}  H {res.H_um:.2f}  "
+                 f"F {res.F_min_um:+.2f}…{res.F_max_um:+.2f} µm\n(radial scale: µm from the nominal radius)",
+                 fontsize=9)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    _save(fig, path, protect)
+    plt.close(fig)

@@ -1,0 +1,58 @@
+"""``cncilc circle-test``: the ISO 230-4 circular test (simulated, or from a real machine's logs)."""
+
+from __future__ import annotations
+
+import click
+
+from .cli import _config, _config_opt, _emit, _set_opt
+from .errors import CncIlcError
+
+
+def _center(_ctx, _param, value):
+    if value is None:
+        return (0.0, 0.0)
+    try:
+        a, b = (float(v) for v in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"{value!r}: expected two numbers, A,B (mm)") from None
+    return (a, b)
+
+
+@click.command("circle-test")
+@_config_opt
+@_set_opt
+@click.option("--radius", "radius", type=click.FloatRange(0, 1e4, min_open=True), default=40.0, show_default=True,
+              help="Circle radius, mm.")
+@click.option("--feed", "feed", type=click.FloatRange(0, 1e6, min_open=True), default=1000.0, show_default=True,
+              help="Feed, mm/min.")
+@click.option("--plane", type=click.Choice(["XY", "XZ", "YZ"]), default="XY", show_default=True)
+@click.option("--center", "center", default=None, callback=_center, metavar="A,B",
+              help="Centre in the plane's two axes, mm (default 0,0); other axes at 0.")
+@click.option("--log", "logs", multiple=True, type=click.Path(exists=True, dir_okay=False),
+              help="Twice: the logs of a real machine's CW and CCW runs of the written programs, in that order.")
+@click.option("--write-programs", "write_dir", type=click.Path(file_okay=False), default=None,
+              help="Write the two test programs (circle-cw.nc, circle-ccw.nc) to this directory.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+              help="Write the polar plot of both directions (deviation magnified) as PNG.")
+def circle_test(config, sets, radius, feed, plane, center, logs, write_dir, as_json, plot):
+    """Circular test of ISO 230-4: circular deviation G (CW, CCW, bidirectional), hysteresis H,
+    radial deviation F and the reversal spikes, on a CW and a CCW circle (G02/G03) with lead-in
+    and lead-out arcs.
+
+    \b
+    Example:
+      cncilc circle-test --radius 40 --feed 1000 --plot circle.png
+      cncilc circle-test -c machine.yaml --log cw.csv --log ccw.csv --json
+    """
+    from .circle import circle_test as run_test
+
+    if logs and len(logs) != 2:
+        raise CncIlcError(f"circle-test: --log is given twice (the CW log, then the CCW log), not {len(logs)} time(s)")
+    cfg = _config(config, sets)
+    res = run_test(cfg, radius, feed, plane, center, tuple(logs) if logs else None, write_dir)
+    if plot:
+        from .plot import plot_circle
+
+        plot_circle(res, plot, protect=tuple(logs))
+    _emit(res, as_json)
