@@ -33,6 +33,20 @@ def _contour(text, mill, k=0):
     return prog, build_reference(prog, cfg, machine).contours[k]
 
 
+def _to_polyline(P, dense):
+    """Distance (N,) of points P to the polyline ``dense`` (M, 2): over the segments at the nearest vertices."""
+    from scipy.spatial import cKDTree
+
+    _, nn = cKDTree(dense).query(P, k=4)              # several: a closed curve has two ends at one point
+    out = np.full(len(P), np.inf)
+    for j0 in (*(nn.T - 1), *nn.T):
+        j0 = np.clip(j0, 0, len(dense) - 2)
+        a, b = dense[j0], dense[j0 + 1]
+        t = np.clip(np.einsum("ij,ij->i", P - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+        out = np.minimum(out, np.linalg.norm(P - (a + t[:, None] * (b - a)), axis=1))
+    return out
+
+
 def test_a_helix_has_its_analytic_length(mill):
     # the saddle-length check's twin: 3 turns of radius 10 mm falling 3 mm, by G02 P3
     _, c = _contour("G21 G90 G17\nG0 X10 Y0 Z0\nG2 X10 Y0 Z-3 I-10 J0 P3 F600\nM30\n", mill)
@@ -89,11 +103,8 @@ def test_a_g05_cubic_follows_the_bezier_an_independent_evaluation_gives(mill):
     # first cubic: control points (0,0) (5,10) (15,10) (20,0); the second mirrors P Q: (25,-10) (35,-10)
     ctrl = [np.array([[0, 0], [5, 10], [15, 10], [20, 0]], float),
             np.array([[20, 0], [25, -10], [35, -10], [40, 0]], float)]
-    dense = np.vstack([BPoly(cp[:, None, :], [0.0, 1.0])(np.linspace(0, 1, 400001)) for cp in ctrl])
-    from scipy.spatial import cKDTree
-
-    d, _ = cKDTree(dense).query(c.P[:, :2])
-    assert d.max() < 1e-4             # 0.1 µm, at the join (the dense polyline's own spacing is 0.09 µm)
+    dense = np.vstack([BPoly(cp[:, None, :], [0.0, 1.0])(np.linspace(0, 1, 200001)) for cp in ctrl])
+    assert _to_polyline(c.P[:, :2], dense).max() < 2e-5        # 20 nm, at the join of the two cubics
     assert c.P[-1, 0] == pytest.approx(40.0, abs=1e-9)
     assert len(prog.contours) == 1
 
@@ -205,3 +216,42 @@ def test_mill3_inspects_runs_and_compensates(runner, tmp_path):
     assert not any(ln.startswith(("G2 ", "G3 ")) for ln in body)        # learned arcs are G01 knots
     assert "G4 P0.5" in body
     assert "G28 G91 Z0" in body
+
+
+@pytest.mark.parametrize("order", [3, 4])
+def test_a_g05_2_nurbs_follows_geomdls_evaluation(mill, order):
+    # LinuxCNC's example block: the current point is the first control point; weights P, order L
+    geomdl = pytest.importorskip("geomdl")
+    from geomdl import NURBS, utilities
+
+    ctrl = [[0, 0], [0, 10], [20, 20], [20, 0], [0, 0]]
+    w = [1, 1, 1, 1, 2]
+    text = (f"G21 G90 G17\nG0 X0 Y0 Z0\nF600\nG5.2 X0 Y10 P1 L{order}\nX20 Y20 P1\nX20 Y0 P1\nX0 Y0 P2\n"
+            "G5.3\nM30\n")
+    prog, c = _contour(text, mill)
+    curve = NURBS.Curve()
+    curve.degree = order - 1
+    curve.ctrlpts = ctrl
+    curve.weights = w
+    curve.knotvector = utilities.generate_knot_vector(order - 1, len(ctrl))
+    dense = np.array(curve.evaluate_list(list(np.linspace(0, 1, 200001))))
+    assert _to_polyline(c.P[:, :2], dense).max() < 2e-5        # 20 nm
+    assert geomdl is not None
+    assert len(prog.contours) == 1
+    assert [b.motion for b in prog.blocks[3:8]] == [None, None, None, None, "feed"]   # moves at G05.3
+
+
+@pytest.mark.parametrize(("text", "needle"), [
+    ("G18\nG5.2 X1 Z1 L3\n", "G05.2 NURBS is only defined in the G17 plane"),
+    ("G5.2 X1 Y1 L3\nG1 X2\n", "a motion code inside a G05.2 NURBS block"),
+    ("G5.2 X1 Y1 L4\nG5.3\n", "needs at least 4 control points"),
+    ("G5.2 X1 Y1 Z1\n", "a G05.2 NURBS moves X and Y only"),
+    ("G5.3\n", "G05.3 without an open G05.2 block"),
+    ("G5.2 X1 Y1 P0\n", "NURBS weight P0 must be positive"),
+])
+def test_nurbs_refusals(mill, text, needle):
+    from cnc_ilc.errors import GcodeError
+
+    cfg, _ = mill
+    with pytest.raises(GcodeError, match=needle):
+        parse_text("G21 G90 G17\nG0 X0 Y0 Z0\nF600\n" + text + "M30\n", "t.nc", cfg.kinematics.axes)

@@ -62,7 +62,7 @@ def test_inspect_on_workers_is_byte_identical(runner):
 
 @pytest.mark.parametrize(("line", "needle"), [
     ("G2 X1 Y1 I1 J0", "radius to end of arc differs from radius to start"),
-    ("G5.2 X1", "G05.2 NURBS is not supported"),
+    ("G19 G5.2 X1", "G05.2 NURBS is only defined in the G17 plane"),
     ("G82 X1 Y1 Z-1 R1 P1", "G82 canned cycle is not supported"),
     ("O200 call", "O-word subroutines are not supported"),
     ("#5=1.0", "'#' parameters are not supported"),

@@ -80,7 +80,7 @@ def test_contours_split_at_rapids():
     ("G2 X1 Y1 F100", "arc with neither R nor I J"),
     ("G2 X2 Y0 I1 P0 F100", "arc turns P0 must be a whole number >= 1"),
     ("G5.1 X1 Y1 I0 J1", "G05.1 quadratic spline is not supported"),
-    ("G5.2 X1 Y1 P1 L3", "G05.2 NURBS is not supported"),
+    ("G18 G5.2 X1 Z1 P1 L3", "G05.2 NURBS is only defined in the G17 plane"),
     ("G18 G5 X1 I0 J1 P0 Q1 F100", "G05 is only defined in the G17 plane"),
     ("G05 P10000", "word P is not used by any code on this line"),
     ("G4", "G04 dwell needs P"),

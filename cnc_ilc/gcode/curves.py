@@ -121,9 +121,24 @@ def arc_points(a: ArcSpec) -> tuple[np.ndarray, np.ndarray]:
     return pts, f
 
 
+def _graded(u: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Parameters u (sorted, in (0, 1]) with samples added at 1/8, 1/4 and 1/2 of the local step on
+    both sides of each parameter in ``at``: where the curve's curvature may jump (a join of two
+    curves, a knot of a quadratic NURBS), which the C2 reference spline smooths over a knot spacing."""
+    full = np.concatenate([[0.0], u])
+    extra = []
+    for a in at:
+        i = int(np.clip(np.searchsorted(full, a), 1, len(full) - 1))
+        h = full[i] - full[i - 1]
+        extra.extend(a + f * h for f in (-0.5, -0.25, -0.125, 0.125, 0.25, 0.5))
+    extra = [e for e in extra if 0.0 < e < 1.0]
+    return np.unique(np.concatenate([u, extra]))
+
+
 def cubic_points(p0, p1, p2, p3, n: int) -> np.ndarray:
-    """Samples (n, 2) of the cubic Bézier p0..p3 (in-plane, mm) at u = 1/n .. 1 (G05)."""
-    u = (np.arange(1, n + 1) / n)[:, None]
+    """Samples of the cubic Bézier p0..p3 (in-plane, mm), about n of them after u = 0, graded at
+    both ends (G05: where one G05 meets the next, the curvature jumps)."""
+    u = _graded(np.arange(1, n + 1) / n, (0.0, 1.0))[:, None]
     p0, p1, p2, p3 = (np.asarray(p, float) for p in (p0, p1, p2, p3))
     return ((1 - u) ** 3 * p0 + 3 * (1 - u) ** 2 * u * p1 + 3 * (1 - u) * u**2 * p2 + u**3 * p3)
 
@@ -132,3 +147,32 @@ def cubic_spans(p0, p1, p2, p3) -> int:
     """Samples for a G05 cubic: one per ``G5_STEP_MM`` of its control polygon (at least 8)."""
     poly = sum(math.dist(a, b) for a, b in ((p0, p1), (p1, p2), (p2, p3)))
     return int(min(max(math.ceil(poly / G5_STEP_MM), 8), ARC_MAX_SPANS))
+
+
+def nurbs_points(ctrl: np.ndarray, weights: np.ndarray, order: int) -> np.ndarray:
+    """Samples (N, 2) after the start of LinuxCNC's G05.2 NURBS (clamped uniform knots, the given
+    order = degree + 1), spaced about ``G5_STEP_MM`` along the curve; the last is the last control
+    point."""
+    from scipy.interpolate import BSpline
+
+    ctrl = np.asarray(ctrl, float)
+    w = np.asarray(weights, float)
+    n, k = len(ctrl), order - 1
+    inner = np.arange(1, n - k) / (n - k)
+    t = np.concatenate([np.zeros(k + 1), inner, np.ones(k + 1)])
+    curve = BSpline(t, np.column_stack([ctrl * w[:, None], w]), k)
+
+    def at(u):
+        h = curve(u)
+        return h[:, :2] / h[:, 2:]
+
+    poly = float(np.sum(np.linalg.norm(np.diff(ctrl, axis=0), axis=1)))
+    m = int(min(max(math.ceil(poly / G5_STEP_MM), 8), ARC_MAX_SPANS))
+    u = np.linspace(0.0, 1.0, 8 * m + 1)
+    p = at(u)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    us = np.interp(np.linspace(0.0, s[-1], m + 1)[1:], s, u)       # about even steps along the curve
+    us = _graded(us, np.concatenate([[0.0, 1.0], inner if k < 3 else []]))   # C1 knots of a quadratic
+    out = at(us)
+    out[-1] = ctrl[-1]
+    return out

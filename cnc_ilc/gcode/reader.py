@@ -135,6 +135,8 @@ class ModalState:
     spindle: str | None = None
     ended: bool = False
     g5_last: tuple[float, float] | None = None   # the previous G05's end control offset (P, Q)
+    nurbs: list | None = None          # an open G05.2 block: control points (x, y, weight), mm
+    nurbs_order: int = 3
     f_word: str | None = None          # the last F word as written (the writer restores it)
 
     def scale(self, letter: str) -> float:
@@ -230,6 +232,63 @@ def _set_motion(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
     st.motion = code
 
 
+def _nurbs_open(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    """G05.2 (LinuxCNC): open a NURBS block; the current point is its first control point (weight
+    P of a G05.2 line without X Y, else 1), L its order (default 3)."""
+    if st.plane != "G17":
+        raise ctx.err(ln, f"G05.2 NURBS is only defined in the G17 plane (the plane is {st.plane})")
+    order = ln.words.take("L")
+    if st.nurbs is None:
+        ix, iy = ctx.axes.index("X"), ctx.axes.index("Y")
+        st.nurbs = [(st.pos[ix], st.pos[iy], 1.0)]
+        st.nurbs_order = 3
+    if order is not None:
+        if order < 2 or abs(order - round(order)) > 1e-9:
+            raise ctx.err(ln, f"G05.2 order L{order:g} must be a whole number >= 2")
+        st.nurbs_order = round(order)
+    if not ln.words.axes:
+        p = ln.words.take("P")
+        if p is not None:
+            st.nurbs[0] = (*st.nurbs[0][:2], _weight(p, ln, ctx))
+    st.motion = "G5.2"
+
+
+def _weight(p: float, ln: Line, ctx: Ctx) -> float:
+    if p <= 0:
+        raise ctx.err(ln, f"NURBS weight P{p:g} must be positive")
+    return p
+
+
+def _nurbs_close(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    """G05.3: close the NURBS block; the curve is this line's feed move."""
+    if st.nurbs is None:
+        raise ctx.err(ln, "G05.3 without an open G05.2 block")
+    pts, order = st.nurbs, st.nurbs_order
+    st.nurbs, st.motion = None, None
+    if len(pts) < order:
+        raise ctx.err(ln, f"a G05.2 NURBS of order {order} needs at least {order} control points "
+                          f"(it has {len(pts)}, the start included)")
+    _need_feed(st, ln, ctx)
+    ctrl = np.array(pts, float)
+    samples = curves.nurbs_points(ctrl[:, :2], ctrl[:, 2], order)
+    ix, iy = ctx.axes.index("X"), ctx.axes.index("Y")
+    rows = np.tile(np.array(st.pos, float), (len(samples), 1))
+    rows[:, ix], rows[:, iy] = samples[:, 0], samples[:, 1]
+    ln.motion, ln.target = "feed", tuple(rows[-1].tolist())
+    ln.via = [tuple(r_) for r_ in rows[:-1].tolist()]
+
+
+def _nurbs_point(st: ModalState, ln: Line, ctx: Ctx) -> None:
+    """A control point of an open G05.2 block (X Y, weight P): no motion until G05.3."""
+    extra = [a for a in ln.words.axes if a not in "XY"]
+    if extra:
+        raise ctx.err(ln, f"a G05.2 NURBS moves X and Y only (axis word {extra[0]})")
+    x, y = _axis_target(st, ln, ctx)[ctx.axes.index("X")], _axis_target(st, ln, ctx)[ctx.axes.index("Y")]
+    p = ln.words.take("P")
+    st.nurbs.append((x, y, 1.0 if p is None else _weight(p, ln, ctx)))
+    ln.words.axes = {}
+
+
 def _machine_coords(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
     ln.machine_coords = True
 
@@ -274,11 +333,12 @@ CODES: dict[str, Code] = {
     "G53": Code("non-modal", 19, _machine_coords),
     "G80": Code("motion", 20, _record),
     **{g: Code("motion", 20, _set_motion) for g in ("G0", "G1", "G2", "G3", "G5")},
+    "G5.2": Code("motion", 20, _nurbs_open), "G5.3": Code("motion", 20, _nurbs_close),
 }
 
 #: codes refused with a reason
 REFUSED = {
-    "G5.1": "G05.1 quadratic spline", "G5.2": "G05.2 NURBS", "G5.3": "G05.3 NURBS end",
+    "G5.1": "G05.1 quadratic spline",
     "G7": "G07 lathe diameter mode", "G8": "G08 lathe radius mode",
     "G10": "G10 offset setting", "G33": "G33 spindle-synchronised motion",
     "G38.2": "G38 probing", "G38.3": "G38 probing", "G38.4": "G38 probing", "G38.5": "G38 probing",
@@ -420,9 +480,8 @@ def _move_cubic(st: ModalState, ln: Line, ctx: Ctx) -> None:
     p3 = (end[ix], end[iy])
     p1 = (p0[0] + i * lin, p0[1] + j * lin)
     p2 = (p3[0] + p * lin, p3[1] + q * lin)
-    n = curves.cubic_spans(p0, p1, p2, p3)
-    pts = curves.cubic_points(p0, p1, p2, p3, n)
-    rows = np.tile(np.array(start, float), (n, 1))
+    pts = curves.cubic_points(p0, p1, p2, p3, curves.cubic_spans(p0, p1, p2, p3))
+    rows = np.tile(np.array(start, float), (len(pts), 1))
     rows[:, ix], rows[:, iy] = pts[:, 0], pts[:, 1]
     rows[-1] = end
     st.g5_last = (p * lin, q * lin)
@@ -430,7 +489,8 @@ def _move_cubic(st: ModalState, ln: Line, ctx: Ctx) -> None:
     ln.via = [tuple(r_) for r_ in rows[:-1].tolist()]
 
 
-_MOVES = {"G0": _move_linear, "G1": _move_linear, "G2": _move_arc, "G3": _move_arc, "G5": _move_cubic}
+_MOVES = {"G0": _move_linear, "G1": _move_linear, "G2": _move_arc, "G3": _move_arc, "G5": _move_cubic,
+          "G5.2": _nurbs_point}
 
 
 def _set_feed_word(st: ModalState, ln: Line, ctx: Ctx) -> None:
@@ -462,6 +522,8 @@ def _execute(st: ModalState, ln: Line, ctx: Ctx) -> None:
             st.ended = True
         elif m in ("M3", "M4", "M5"):
             st.spindle = m
+    if st.nurbs is not None and any(CODES[g].group == "motion" and g not in ("G5.2", "G5.3") for g in gs):
+        raise ctx.err(ln, "a motion code inside a G05.2 NURBS block (close it with G05.3)")
     for g in gs:
         if CODES[g].order >= 2:
             CODES[g].handler(st, ln, ctx, g)
@@ -470,7 +532,7 @@ def _execute(st: ModalState, ln: Line, ctx: Ctx) -> None:
     if w.axes:
         if st.motion is None:
             raise ctx.err(ln, "axis words with no motion mode (G00/G01) in effect")
-        _MOVES[st.motion](st, ln, ctx)
+        _MOVES[st.motion](st, ln, ctx)           # (in a G05.2 block: a control point, no motion)
     elif any(g in ("G2", "G3", "G5") for g in w.g) and ("I" in w.params or "J" in w.params
                                                       or "K" in w.params):
         raise ctx.err(ln, "an arc needs its end point's axis words (a full circle repeats the start)")
