@@ -33,6 +33,7 @@ import numpy as np
 
 from .config import Config
 from .errors import CncIlcError
+from .units import display_unit
 
 PLANES = {"XY": ("X", "Y", "G17"), "XZ": ("Z", "X", "G18"), "YZ": ("Y", "Z", "G19")}
 #: the spike window and its baseline, degrees either side of a quadrant angle
@@ -67,7 +68,7 @@ def circle_program(cfg: Config, radius_mm: float, feed_mm_min: float, plane: str
     R = radius_mm
     gm = "G2" if cw else "G3"
     # the circle's parameters in the plane's own (first, second) order for I J K
-    pos = {a: ca, b: cb, **{n: v * (180 / math.pi if n in "ABC" else 1.0) for n, v in rest.items()}}
+    pos = {a: ca, b: cb, **{n: v * display_unit(n)[1] for n, v in rest.items()}}
     words = " ".join(f"{n}{pos[n]:.6f}" for n in axes)
 
     def at(x, y):

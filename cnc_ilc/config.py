@@ -1,8 +1,10 @@
 """Machine and run configuration: YAML in, frozen dataclasses out, validated once.
 
-Units inside the dataclasses are always mm, s and rad. The YAML names its
-units in the key (``travel_mm``, ``vmax_deg_s``); rotary quantities are given
-in degrees in the YAML and converted here.
+Units inside the dataclasses are mm, s and rad (feeds mm/s), except where a
+field's name says otherwise: the ``ilc`` clamps and tolerances keep the µm of
+their keys (``step_clamp_um``, ``reduce_tol_um``). The YAML names its units in
+the key (``travel_mm``, ``vmax_deg_s``); rotary quantities are given in degrees
+in the YAML and converted here.
 
 The default configuration ``bc5.yaml`` (the machine of [L] §IV.A) is embedded
 in the package, so that ``load_config(None)`` works without any file.
@@ -22,10 +24,9 @@ from typing import Any
 import yaml
 
 from .errors import ConfigError
+from .units import DEG, ROTARY_AXES
 
-DEG = math.pi / 180.0
 LINEAR_AXES = ("X", "Y", "Z")
-ROTARY_AXES = ("A", "B", "C")
 
 
 # --------------------------------------------------------------------------- YAML
@@ -249,7 +250,6 @@ class Kinematics:
 class FeedCfg:
     """Feed planning. Feeds in mm/s inside."""
 
-    default_feed: float       # mm/s, used when a feed move has no F yet
     servo_period: float       # s
     rapid_feed: float         # mm/s for G00 (positioning; not simulated as contour)
 
@@ -516,8 +516,10 @@ def parse_config(text: str, source: str) -> Config:
     coords = root.choice("coords", ("axis", "tcp"), "axis")
     decimals = root.num("decimals", 4, lo=1, hi=8, integer=True)
     fd = root.sub("feed")
+    if "default_feed_mm_min" in fd.data:
+        raise ConfigError("feed.default_feed_mm_min: no longer read (a feed move with no F in effect is an "
+                          "error, as on a controller); remove the key")
     feed = FeedCfg(
-        default_feed=fd.num("default_feed_mm_min", 1000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
         servo_period=fd.num("servo_period_s", 0.002, lo=1e-5, hi=0.1),
         rapid_feed=fd.num("rapid_feed_mm_min", 10000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
     )

@@ -41,6 +41,7 @@ from .feed import ContourRef, Reference, pose_to_program
 from .gcode import ContourText, Program
 from .machine import Machine
 from .run import RunResult
+from .units import display_unit
 
 #: tracking-ILC programs: one G93 block per this many servo periods
 TRACKING_KNOT_STEP = 4
@@ -75,11 +76,6 @@ class ContourState:
     P: np.ndarray
     O: np.ndarray
     q: np.ndarray
-
-
-def initial_state(ref: Reference) -> list[ContourState]:
-    """The uncompensated reference: the original desired samples."""
-    return [ContourState(c.P.copy(), c.O.copy(), c.q.copy()) for c in ref.contours]
 
 
 def _lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float) -> np.ndarray:
@@ -229,7 +225,7 @@ def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: C
         bad = np.nonzero((q[:, j] < lo - 1e-12) | (q[:, j] > hi + 1e-12))[0]
         if len(bad):
             k = int(bad[0])
-            sc, u = (180 / np.pi, "deg") if ax.rotary else (1.0, "mm")
+            u, sc = display_unit(ax.name)
             raise LimitError(
                 f"{program.path}:{_block_line(program, ref, s[k])}: {what} would move axis "
                 f"{ax.name} to {q[k, j] * sc:.4f} {u}, beyond its travel [{lo * sc:g}, {hi * sc:g}] "

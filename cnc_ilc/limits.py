@@ -17,6 +17,7 @@ import numpy as np
 from .config import Config
 from .errors import LimitError
 from .machine import Machine
+from .units import is_rotary
 
 #: slack on a travel limit, mm or rad (rounding of the program's words)
 TRAVEL_EPS = 1e-9
@@ -36,7 +37,7 @@ class TravelViolation:
     travel: tuple[float, float]
 
     def message(self, path: str) -> str:
-        deg = self.axis in "ABC"
+        deg = is_rotary(self.axis)
         sc, u = (180.0 / math.pi, "deg") if deg else (1.0, "mm")
         return (f"{path}:{self.line_no}: axis {self.axis} to {self.value * sc:.4f} {u}, beyond its travel "
                 f"[{self.travel[0] * sc:g}, {self.travel[1] * sc:g}] {u}")

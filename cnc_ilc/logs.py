@@ -19,6 +19,7 @@ from .feed import Reference
 from .gcode import Program
 from .machine import Machine
 from .run import RunResult, measure_contour
+from .units import DEG, display_unit, is_rotary
 
 
 @dataclass
@@ -125,15 +126,15 @@ def read_log(path: str | Path, cfg: Config) -> Log:
         raise TraceError(f"{p}: missing column(s) {', '.join(missing)} "
                          f"(set trace.columns / trace.time in the config)")
     ang = math.pi / 180.0 if tc.angle_unit == "deg" else 1.0
-    q = np.column_stack([col[c] * (ang if a in "ABC" else 1.0) for a, c in tc.columns])
+    q = np.column_stack([col[c] * (ang if is_rotary(a) else 1.0) for a, c in tc.columns])
     t = col[tc.time] * tc.time_scale
     if tab.names is None and tc.time_scale == 1.0 and is_sample_number(col[tc.time]):
         t = col[tc.time] * cfg.feed.servo_period        # halsampler's sample number: one per servo period
     check_samples(p, t, q)
-    ref_names = [f"{a}_ref_{'deg' if a in 'ABC' else 'mm'}" for a in axes]
+    ref_names = [f"{a}_ref_{display_unit(a)[0]}" for a in axes]
     q_ref = None
     if all(n in col for n in ref_names):
-        q_ref = np.column_stack([col[n] * (math.pi / 180 if a in "ABC" else 1.0)
+        q_ref = np.column_stack([col[n] * (DEG if is_rotary(a) else 1.0)
                                  for n, a in zip(ref_names, axes, strict=True)])
     contour = col["contour"].astype(int) if "contour" in col else None
     return Log(t, q, q_ref, contour)

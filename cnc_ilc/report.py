@@ -10,14 +10,14 @@ import numpy as np
 
 from .config import Config
 from .gcode import Program
+from .units import display_unit
 
 #: a contour whose tilt comes closer than this to 0 (rad) is reported as
 #: crossing the tilt = 0 singularity, where C is free and may swing fast
 SINGULAR_WARN_RAD = 0.5 * math.pi / 180.0
 
 
-def _unit(axis: str) -> tuple[str, float]:
-    return ("deg", 180.0 / math.pi) if axis in "ABC" else ("mm", 1.0)
+_unit = display_unit
 
 
 @dataclass

@@ -19,6 +19,7 @@ from .gcode import Program
 from .io import write_atomic
 from .machine import Machine
 from .servo import frenet_frames, simulate
+from .units import display_scale, display_unit
 
 
 @dataclass
@@ -130,7 +131,7 @@ def contour_stats(c: ContourRun, cfg: Config) -> ContourStats:
     K = c.n_des
     ep = c.err.eps_p[:K] * 1e3
     eo = c.err.eps_o[:K]
-    sc = np.array([180.0 / math.pi if a.rotary else 1.0 for a in cfg.axes])
+    sc = display_scale(cfg.axis_names)
     track = tuple(float(x) for x in np.abs(c.q_ref - c.q_act).max(axis=0) * sc)
     z = c.Pd[:K, 2]
     return ContourStats(
@@ -214,7 +215,7 @@ class RunResult:
     def to_dict(self) -> dict:
         d = {"program": self.program.path, "measured_against": self.measured_against or self.program.path,
              **self.metrics,
-             "tracking_units": {a.name: ("deg" if a.rotary else "mm") for a in self.cfg.axes},
+             "tracking_units": {a: display_unit(a)[0] for a in self.cfg.axis_names},
              "config": self.cfg.source, "config_sha256": self.cfg.sha256,
              "warnings": self.warnings}
         return d
@@ -255,7 +256,7 @@ class RunResult:
         rows = []
         t0 = 0.0
         for i, c in enumerate(self.contours):
-            sc = np.array([180.0 / math.pi if a.rotary else 1.0 for a in self.cfg.axes])
+            sc = display_scale(self.cfg.axis_names)
             rows.append(np.column_stack([
                 np.full(len(c.t), i), c.t + t0, c.s, c.Pd, c.Od, c.Pa, c.Oa,
                 c.q_ref * sc, c.q_act * sc, c.err.eps_p * 1e3, c.err.eps_o]))

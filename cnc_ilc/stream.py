@@ -12,7 +12,6 @@ travel between processes.
 from __future__ import annotations
 
 import contextlib
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from .gcode import Program
 from .io import atomic_output
 from .machine import Machine
 from .run import RunResult, contour_stats, simulate_contour
+from .units import display_scale
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,7 @@ def _worker(task):
 
 
 def _trace_rows(c, cfg: Config) -> np.ndarray:
-    sc = np.array([180.0 / math.pi if a.rotary else 1.0 for a in cfg.axes])
+    sc = display_scale(cfg.axis_names)
     return np.column_stack([c.t, c.s, c.Pd, c.Od, c.Pa, c.Oa, c.q_ref * sc, c.q_act * sc,
                             c.err.eps_p * 1e3, c.err.eps_o])
 

@@ -14,7 +14,6 @@ coords: axis
 decimals: 5                   # 10 nm: a sub-micrometre machine (0.02 um encoder)
 
 feed:
-  default_feed_mm_min: 1200
   # [Z] states no control rate. Table 2 implies 2 ms for the identification
   # (zhao-spec §1.2), but the DSMCC reaching law with q_n = 400 needs
   # Ts < 2.5 ms (0 < 1 - q Ts < 1) and reads Q = diag(0.8, 0.6) at 1 ms

@@ -22,7 +22,6 @@ coords: tcp
 decimals: 4
 
 feed:
-  default_feed_mm_min: 1000
   servo_period_s: 0.002
   rapid_feed_mm_min: 10000
 

@@ -73,3 +73,18 @@ def test_sha256_tracks_text(cfg):
     other = parse_config(default_config_text() + "\n# comment\n", "x")
     assert other.sha256 != cfg.sha256
     assert parse_config(default_config_text(), "y").sha256 == cfg.sha256
+
+
+def test_yaml_1_2_numbers_are_numbers():
+    # YAML 1.1 (PyYAML) reads 1e5 as a string; cncilc reads it as the number it is, in files and --set
+    from cnc_ilc.config import default_config_text, parse_config
+
+    text = default_config_text().replace("sigma0: 1.0e+5", "sigma0: 1e5")
+    assert "sigma0: 1e5" in text
+    assert parse_config(text, "t.yaml").axes[0].lugre.sigma0 == 100000.0
+    assert load_config(None, ["axes.X.lugre.sigma0=2E-3"]).axes[0].lugre.sigma0 == 0.002
+
+
+def test_a_key_nothing_reads_is_refused_by_name():
+    with pytest.raises(ConfigError, match=r"feed\.default_feed_mm_min: no longer read"):
+        load_config(None, ["feed.default_feed_mm_min=1000"])

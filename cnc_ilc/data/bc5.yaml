@@ -22,7 +22,6 @@ coords: axis          # X Y Z words are joint positions (no TCP function)
 decimals: 4           # digits after the point in written G-code
 
 feed:
-  default_feed_mm_min: 1000
   servo_period_s: 0.002     # 500 Hz position loop, [L] §IV.A
   rapid_feed_mm_min: 10000
 

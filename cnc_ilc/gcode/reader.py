@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import GcodeError
+from ..units import DEG, is_rotary
 from . import curves
 from .model import Block, CompactBlocks, Contour, Program
 
 INCH = 25.4
-DEG = math.pi / 180.0
 
 _WORD = re.compile(r"([A-Z])([-+]?(?:\d+\.?\d*|\.\d+))")
 _AXIS_LETTERS = "XYZABCUVW"
@@ -141,7 +141,7 @@ class ModalState:
 
     def scale(self, letter: str) -> float:
         """Factor from a word's program unit to mm or rad."""
-        return DEG if letter in "ABC" else (1.0 if self.units_mm else INCH)
+        return DEG if is_rotary(letter) else (1.0 if self.units_mm else INCH)
 
     def record(self) -> dict:
         return {"work_offset": self.work_offset, "tool": self.tool, "length_offset": self.length_offset,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..units import is_rotary
 from .model import Block, Program
 from .reader import DEG, INCH, Ctx, ModalState, read_line
 
@@ -39,7 +40,7 @@ def format_move(axes, q, decimals, metric, feed_word=None, prefix="G1") -> str:
     """One G01 line for joint/program values q (5,) in mm and rad."""
     parts = [prefix] if prefix else []
     for a, v in zip(axes, q, strict=False):
-        val = v / DEG if a in "ABC" else (v if metric else v / INCH)
+        val = v / DEG if is_rotary(a) else (v if metric else v / INCH)
         parts.append(f"{a}{_fmt(val, decimals)}")
     if feed_word is not None:
         parts.append(feed_word)

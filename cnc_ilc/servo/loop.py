@@ -184,8 +184,9 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
     -------
     ServoResult
         The run goes on after the last sample, reference held, until every
-        axis is within its settle tolerance and at rest (at most
-        ``sim.settle_max_s``).
+        axis is within its settle tolerance (:func:`~.plant.settle_tolerance`)
+        of the last reference sample and moves less than that tolerance per
+        servo period (at most ``sim.settle_max_s``).
     """
     ctl = REGISTRY[cfg.controller.type]
     settings = cfg.controller.settings
