@@ -21,6 +21,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from .errors import ConfigError
@@ -405,6 +406,31 @@ class Config:
     identify: IdentCfg = IdentCfg()
     overrides: tuple[str, ...] = ()   # the KEY.PATH=VALUE overrides applied to the file
     home: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)   # G28/G30 position, program coords, mm and rad
+    tools: tuple[tuple[int, float], ...] = ()    # (tool number, length mm) of the ``tools`` table
+
+    def tool_length(self, tool: int) -> float:
+        """Length (mm) of tool ``tool`` (0: no length offset). Without a ``tools`` table every
+        length is 0: the joints are then the tool tip's, as cncilc's chain models them.
+
+        Raises
+        ------
+        ConfigError
+            A tool the table does not list.
+        """
+        if tool == 0 or not self.tools:
+            return 0.0
+        for n, length in self.tools:
+            if n == tool:
+                return length
+        raise ConfigError(f"tools: the program applies the length of tool {tool} (G43 H{tool}), which the "
+                          f"config's tools table does not list (it lists {', '.join(str(n) for n, _ in self.tools)})")
+
+    def joint_offset(self, tool: int) -> np.ndarray:
+        """What the tool length adds to the joints (n,), mm: +length on Z, as LinuxCNC's joints are
+        the spindle's gauge point (its trt kinematics take the length as ``tool_offset``)."""
+        off = np.zeros(len(self.axes))
+        off[2] = self.tool_length(tool)
+        return off
 
     def axis(self, name: str) -> Axis:
         for a in self.axes:
@@ -513,6 +539,7 @@ def parse_config(text: str, source: str) -> Config:
         axes.append(_axis(ax, axs.sub(ax)))
     axs.done()
     home = _home(root.sub("home"), axes)
+    tools = _tools(root.raw("tools", {}))
     coords = root.choice("coords", ("axis", "tcp"), "axis")
     decimals = root.num("decimals", 4, lo=1, hi=8, integer=True)
     fd = root.sub("feed")
@@ -584,7 +611,7 @@ def parse_config(text: str, source: str) -> Config:
     root.done()
     cfg = Config(
         name=name, kinematics=kin, axes=tuple(axes), coords=coords, decimals=decimals, feed=feed,
-        sim=sim, ilc=ilc, trace=trace, source=source, identify=ident, home=home,
+        sim=sim, ilc=ilc, trace=trace, source=source, identify=ident, home=home, tools=tools,
         sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
     )
     return dataclasses.replace(cfg, controller=_controller(controller_sec, cfg))
@@ -625,6 +652,23 @@ def _kinematics(km: _Section) -> Kinematics:
     km.done()
     return Kinematics(typ, tuple(float(a + b) for a, b in zip(r, off, strict=True)),
                       tuple(float(-b) + 0.0 for b in off), conventional)
+
+
+def _tools(raw) -> tuple[tuple[int, float], ...]:
+    """``tools``: tool number -> ``{length_mm: L}`` (the lengths G43 H applies)."""
+    if raw is None:
+        return ()
+    if not isinstance(raw, dict):
+        raise ConfigError(f"tools: expected a mapping of tool number to {{length_mm: L}}, got {raw!r}")
+    out = []
+    for key, val in raw.items():
+        num = int(key) if isinstance(key, str) and key.isdigit() else key   # --set tools.1.length_mm=…
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise ConfigError(f"tools.{key}: a tool number is a whole number >= 1")
+        sec = _Section(val, f"tools.{key}")
+        out.append((num, sec.num("length_mm", lo=0, hi=2000)))
+        sec.done()
+    return tuple(sorted(out))
 
 
 def _home(sec: _Section, axes: list[Axis]) -> tuple[float, ...]:

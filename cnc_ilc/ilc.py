@@ -220,6 +220,7 @@ def _check_correction(program, ref: ContourRef, P, O, cfg: Config, what: str):
 
 
 def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: Config, what: str):
+    q = q + cfg.joint_offset(program.contour_tool(ref.index))       # the machine's joints
     for j, ax in enumerate(cfg.axes):
         lo, hi = ax.travel
         bad = np.nonzero((q[:, j] < lo - 1e-12) | (q[:, j] > hi + 1e-12))[0]

@@ -43,8 +43,10 @@ class TravelViolation:
                 f"[{self.travel[0] * sc:g}, {self.travel[1] * sc:g}] {u}")
 
 
-def block_joints(program, machine: Machine) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (B,) of the motion blocks and their joint targets (B, n), mm and rad."""
+def block_joints(program, machine: Machine, cfg: Config | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (B,) of the motion blocks and their joint targets (B, n), mm and rad: with ``cfg``,
+    the machine's own joints (the length of the tool in effect added to Z, see
+    :meth:`~cnc_ilc.config.Config.joint_offset`)."""
     from .feed import program_to_pose
 
     idx, _kind, targets = program.motion_arrays()
@@ -52,6 +54,9 @@ def block_joints(program, machine: Machine) -> tuple[np.ndarray, np.ndarray]:
         return idx, np.zeros((0, len(program.axes)))
     if program.coords == "tcp":
         targets = program_to_pose(program, machine, targets)[2]
+    if cfg is not None and cfg.tools:
+        tools = program.block_tools(idx)
+        targets = targets + np.array([cfg.joint_offset(int(t)) for t in tools])
     return idx, targets
 
 
@@ -59,7 +64,7 @@ def travel_violations(program, cfg: Config, machine: Machine, joints=None) -> li
     """Per axis, the first motion block whose target leaves that axis's travel (in block order).
 
     ``joints``: :func:`block_joints` of the program, if already computed."""
-    idx, q = joints if joints is not None else block_joints(program, machine)
+    idx, q = joints if joints is not None else block_joints(program, machine, cfg)
     out = []
     for j, ax in enumerate(cfg.axes):
         lo, hi = ax.travel
@@ -78,7 +83,7 @@ SAMPLE_OUT_OF_TRAVEL = 10.0
 def runaway_contours(program, cfg: Config, machine: Machine, joints=None) -> set[int]:
     """Contours that leave the travel *and* are longer than ``SAMPLE_OUT_OF_TRAVEL`` × the travel's
     diagonal (joint-space polyline of their knots): ``inspect`` does not sample them."""
-    idx, q = joints if joints is not None else block_joints(program, machine)
+    idx, q = joints if joints is not None else block_joints(program, machine, cfg)
     if len(q) == 0:
         return set()
     lo = np.array([a.travel[0] for a in cfg.axes]) - TRAVEL_EPS
@@ -117,9 +122,10 @@ def check_travel(program, cfg: Config, machine: Machine) -> None:
 def check_reference_travel(program, ref, cfg: Config) -> None:
     """Refuse a sampled contour reference that leaves an axis's travel by more than
     ``SPLINE_SLACK_MM`` between in-travel knots (the spline's overshoot), naming the block."""
+    off = cfg.joint_offset(program.contour_tool(ref.index))
     for j, ax in enumerate(cfg.axes):
         lo, hi = ax.travel
-        col = ref.q[:, j]
+        col = ref.q[:, j] + off[j]
         slack = SPLINE_SLACK_MM * (0.01 if ax.rotary else 1.0)
         if col.min() >= lo - slack and col.max() <= hi + slack:
             continue

@@ -223,7 +223,8 @@ def measure_log(program: Program, ref: Reference, desired: Reference, path: str,
         sel = np.ones(len(log.t), bool) if log.contour is None else (log.contour == k)
         if sel.sum() < 4:
             raise TraceError(f"{path}: no samples for contour {k}")
-        q_act = align_log(log.t[sel], log.q[sel], None if log.q_ref is None else log.q_ref[sel],
+        off = cfg.joint_offset(program.contour_tool(c.index))       # the machine's joints hold the tool length
+        q_act = align_log(log.t[sel], log.q[sel] - off, None if log.q_ref is None else log.q_ref[sel] - off,
                           c.q, Ts, path, k)
         runs.append(measure_contour(o, q_act, c.q, machine, WINDOW_MM, ran=c))
     return RunResult(program, cfg, desired, runs, 0, list(ref.warnings))

@@ -152,6 +152,8 @@ def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -
     out.sampled = True
     out.length_mm, out.duration_s = float(c.spline.length), c.duration
     out.qmin, out.qmax, d1, d2 = _q_stats(np.ascontiguousarray(c.q))
+    off = cfg.joint_offset(program.contour_tool(k))            # the machine's joints: + tool length
+    out.qmin, out.qmax = out.qmin + off, out.qmax + off
     out.vpk, out.apk = d1 / Ts, d2 / Ts**2
     if len(c.q) <= 2:           # too short to difference twice: no peaks
         out.vpk, out.apk = np.zeros_like(d1), np.zeros_like(d2)
@@ -164,13 +166,15 @@ def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> l
     """Travel, velocity and acceleration limits and singularity crossings of one sampled contour."""
     out = []
     n = len(c.q)
+    off = cfg.joint_offset(program.contour_tool(c.index))
     for j, ax in enumerate(cfg.axes):
         u, sc = _unit(ax.name)
         lo, hi = ax.travel
         if sm.qmin[j] < lo - 1e-9 or sm.qmax[j] > hi + 1e-9:
-            i = int(np.argmax((c.q[:, j] < lo) | (c.q[:, j] > hi)))
+            qj = c.q[:, j] + off[j]
+            i = int(np.argmax((qj < lo) | (qj > hi)))
             out.append(f"contour at line {line}: axis {ax.name} leaves its travel "
-                       f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {c.q[i, j] * sc:.4f} {u})")
+                       f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {qj[i] * sc:.4f} {u})")
         if n > 1 and sm.vpk[j] > ax.vmax * (1 + 1e-6):
             out.append(f"contour at line {line}: axis {ax.name} velocity "
                        f"{sm.vpk[j] * sc:.3f} {u}/s exceeds {ax.vmax * sc:g}")
@@ -207,7 +211,7 @@ def inspect_program(program: Program, cfg: Config, jobs: int = 1) -> InspectRepo
     from .stream import job_of, ordered_map
 
     machine = Machine(cfg.kinematics)
-    joints = block_joints(program, machine)          # one IK of the blocks for both checks
+    joints = block_joints(program, machine, cfg)     # one IK of the blocks for both checks
     pre = [v.message(program.path) for v in travel_violations(program, cfg, machine, joints)]
     skip = runaway_contours(program, cfg, machine, joints)
     ks = range(len(program.contours))
@@ -231,7 +235,7 @@ def inspect_report(program: Program, sums: list[ContourSummary], rapid_time_s: f
         from .limits import block_joints
         from .machine import Machine
 
-        joints = block_joints(program, Machine(cfg.kinematics))
+        joints = block_joints(program, Machine(cfg.kinematics), cfg)
     targets = joints[1] if len(joints[1]) else np.zeros((1, len(names)))
     done = [s for s in sums if s.sampled]
     qmin = np.min([targets.min(axis=0)] + [s.qmin for s in done], axis=0)

@@ -255,11 +255,12 @@ class RunResult:
     def trace_array(self) -> np.ndarray:
         rows = []
         t0 = 0.0
+        sc = display_scale(self.cfg.axis_names)
         for i, c in enumerate(self.contours):
-            sc = display_scale(self.cfg.axis_names)
+            off = self.cfg.joint_offset(self.program.contour_tool(c.ref.index))   # the machine's joints
             rows.append(np.column_stack([
                 np.full(len(c.t), i), c.t + t0, c.s, c.Pd, c.Od, c.Pa, c.Oa,
-                c.q_ref * sc, c.q_act * sc, c.err.eps_p * 1e3, c.err.eps_o]))
+                (c.q_ref + off) * sc, (c.q_act + off) * sc, c.err.eps_p * 1e3, c.err.eps_o]))
             t0 += c.t[-1] + self.cfg.feed.servo_period
         return np.vstack(rows)
 

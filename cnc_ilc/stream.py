@@ -31,6 +31,7 @@ class _Block:
     line_no: int
     feed: float = float("nan")
     inverse_time: bool = False
+    tool: int = 0
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,7 @@ class ContourJob:
     block_idx: tuple[int, ...]
     lines: dict = field(default_factory=dict)
     knot_blocks: np.ndarray | None = None
+    tool: int = 0                        # the length-offset tool of the contour (G43 H)
 
     # the parts of the Program interface contour_reference and the limit checks use
     def contour_knots(self, k: int):
@@ -59,12 +61,15 @@ class ContourJob:
     def contour_knot_blocks(self, k: int) -> np.ndarray:
         return self.knot_blocks
 
+    def contour_tool(self, k: int) -> int:
+        return self.tool
+
     def __post_init__(self):
         self.contours = {self.k: _Contour(self.block_idx)}
         first = {}                                   # the first span of each block
         for j, b in enumerate(self.knot_blocks[1:]):
             first.setdefault(int(b), j)
-        self.blocks = {i: _Block(n, float(self.feed[first[i]]), bool(self.inverse_time[first[i]]))
+        self.blocks = {i: _Block(n, float(self.feed[first[i]]), bool(self.inverse_time[first[i]]), self.tool)
                        for i, n in self.lines.items()}
 
 
@@ -72,7 +77,8 @@ def job_of(program: Program, k: int) -> ContourJob:
     q, f, inv = program.contour_knots(k)
     idx = tuple(int(i) for i in program.contours[k].blocks)
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
-                      {i: program.blocks[i].line_no for i in idx}, program.contour_knot_blocks(k))
+                      {i: program.blocks[i].line_no for i in idx}, program.contour_knot_blocks(k),
+                      program.contour_tool(k))
 
 
 def learn_job(task):
@@ -129,7 +135,7 @@ def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool, desired
         return job.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
                                       f"skipped"], 0.0
     run, steps, warn = _run_contour(job, c, o, cfg, machine)
-    rows = _trace_rows(run, cfg) if trace else None
+    rows = _trace_rows(run, cfg, cfg.joint_offset(job.tool)) if trace else None
     return job.k, contour_stats(run, cfg), rows, steps, warn, float(c.t[-1])
 
 
@@ -140,9 +146,10 @@ def _worker(task):
     return run_job(job, cfg, machine_for(cfg.kinematics), trace, desired)
 
 
-def _trace_rows(c, cfg: Config) -> np.ndarray:
+def _trace_rows(c, cfg: Config, off: np.ndarray) -> np.ndarray:
+    """One contour's trace rows; the joint columns are the machine's (+ the tool length ``off``)."""
     sc = display_scale(cfg.axis_names)
-    return np.column_stack([c.t, c.s, c.Pd, c.Od, c.Pa, c.Oa, c.q_ref * sc, c.q_act * sc,
+    return np.column_stack([c.t, c.s, c.Pd, c.Od, c.Pa, c.Oa, (c.q_ref + off) * sc, (c.q_act + off) * sc,
                             c.err.eps_p * 1e3, c.err.eps_o])
 
 

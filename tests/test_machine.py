@@ -200,3 +200,39 @@ def test_linuxcnc_parameters_and_the_pivot_are_one_chain_or_the_other():
     cfg = load_config(Path(__file__).parents[1] / "configs" / "xyzbc-trt.yaml")
     assert cfg.kinematics.pivot == (-20.0, 0.0, -15.0)
     assert cfg.kinematics.c_offset == (20.0, 0.0, 15.0)
+
+
+def _lcnc_forward_dt(p, j, dt):
+    """xyzbc_forward_math with tool_offset dt (LinuxCNC adds it to z_offset), conventional_directions 0."""
+    q = dict(p)
+    q["z_offset"] = p["z_offset"] + dt
+    return _lcnc_forward("bc_trt", {"x_offset": 0.0, "y_offset": 0.0, **q}, j, 0)
+
+
+def test_a_g43_program_maps_to_linuxcncs_joints_with_the_tools_table():
+    """boat-xyzbc.ngc (G43 H1, TCP) on the demo's geometry with tool 1 of 50 mm: the joints cncilc
+    checks, traces and reads logs in are LinuxCNC's, whose forward kinematics (tool_offset = 50)
+    puts them at the tool tip plus the tool offset."""
+    from cnc_ilc.config import load_config
+    from cnc_ilc.gcode import read_program
+    from cnc_ilc.limits import block_joints
+
+    from .conftest import wild
+
+    root = Path(__file__).parents[1]
+    cfg = load_config(root / "configs" / "xyzbc-trt.yaml", ["tools.1.length_mm=50"])
+    prog = read_program(wild("boat-xyzbc.ngc"), cfg.kinematics.axes, "tcp")
+    m = Machine(cfg.kinematics)
+    idx, q = block_joints(prog, m, cfg)
+    tools = prog.block_tools(idx)
+    assert (tools == 1).mean() > 0.9                 # everything after G43 H1
+    on = tools == 1
+    tip = np.array([prog.blocks[i].target[:3] for i in idx[on]])
+    j = q[on].copy()
+    j[:, 3:] = np.degrees(j[:, 3:])
+    p = {"x_rot_point": 0.0, "y_rot_point": 0.0, "z_rot_point": 0.0, "x_offset": -20.0, "z_offset": -15.0}
+    world = _lcnc_forward_dt(p, j, 50.0)
+    np.testing.assert_allclose(world, tip + np.array([0.0, 0.0, 50.0]), atol=1e-9)
+    # without the table, the joints are the tool tip's (LinuxCNC with tool_offset 0)
+    _, q0 = block_joints(prog, m, load_config(root / "configs" / "xyzbc-trt.yaml"))
+    np.testing.assert_allclose(q[on] - q0[on], np.tile([0, 0, 50.0, 0, 0], (on.sum(), 1)), atol=1e-12)

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from cnc_ilc.cli import main
 
-from .conftest import SAMPLES, saddle_contours
+from .conftest import CONFIGS, SAMPLES, saddle_contours
 
 
 @pytest.fixture(scope="module")
@@ -147,3 +147,28 @@ def test_streamed_run_equals_the_in_memory_run(tmp_path):
     assert a.metrics == b.metrics
     assert a.warnings == b.warnings
     assert a.to_csv() == (tmp_path / "b.csv").read_text()
+
+
+def test_traces_hold_the_machines_joints_with_the_tool_length(tmp_path):
+    """With a tools table, the trace's joint columns are the machine's (tool length added to Z), and a
+    log in those joints measures to the same errors."""
+    import numpy as np
+
+    runner = CliRunner()
+    p = tmp_path / "g43.nc"
+    p.write_text("G21 G90 G94\nT1 M6\nG43 H1\nG0 X0 Y0 Z0\nG1 X10 Y5 F600\nX20 Y0\nG0 Z5\nM30\n")
+    cfg = str(CONFIGS / "micromill.yaml")
+    out = {}
+    for name, sets in (("none", []), ("tool", ["--set", "tools.1.length_mm=10"])):
+        tr = tmp_path / f"{name}.csv"
+        res = runner.invoke(main, ["run", str(p), "-c", cfg, *sets, "--trace", str(tr), "--quiet", "--json"])
+        assert res.exit_code == 0, res.stderr
+        out[name] = (np.genfromtxt(tr, delimiter=",", names=True), json.loads(res.stdout))
+        logged = json.loads(runner.invoke(main, ["run", str(p), "-c", cfg, *sets, "--log", str(tr), "--json"]).stdout)
+        assert logged["eps_p_rms_um"] == pytest.approx(out[name][1]["eps_p_rms_um"], rel=1e-9)
+    a, b = out["none"][0], out["tool"][0]
+    np.testing.assert_allclose(b["Z_act_mm"] - a["Z_act_mm"], 10.0, atol=1e-9)
+    np.testing.assert_allclose(b["X_act_mm"], a["X_act_mm"], atol=0)
+    res = runner.invoke(main, ["run", str(p), "-c", cfg, "--set", "tools.2.length_mm=10", "--quiet"])
+    assert res.exit_code == 2
+    assert "tool 1 (G43 H1), which the config's tools table does not list" in res.stderr

@@ -39,6 +39,8 @@ class Block:
         sampled arc of a G02/G03, the curve of a G05, the intermediate point of a G28/G30.
     dwell_s : float
         A G04 dwell on this line, s (it ends the contour).
+    tool : int
+        The tool whose length offset is in effect (G43 Hn; 0: none, G49).
     """
 
     line_no: int
@@ -50,6 +52,7 @@ class Block:
     codes: tuple[str, ...] = ()
     via: tuple[tuple[float, ...], ...] = ()
     dwell_s: float = 0.0
+    tool: int = 0
 
 
 class CompactBlocks(Sequence):
@@ -69,6 +72,7 @@ class CompactBlocks(Sequence):
         self._inv = array("b")
         self._via: dict[int, tuple] = {}
         self._dwell: dict[int, float] = {}
+        self._tool: dict[int, int] = {}
 
     def append(self, b: Block) -> None:
         i = len(self._line)
@@ -81,6 +85,8 @@ class CompactBlocks(Sequence):
             self._via[i] = b.via
         if b.dwell_s:
             self._dwell[i] = b.dwell_s
+        if b.tool:
+            self._tool[i] = b.tool
 
     def __len__(self) -> int:
         return len(self._line)
@@ -92,7 +98,8 @@ class CompactBlocks(Sequence):
             i += len(self)
         n = self._n
         return Block(self._line[i], "", MOTIONS[self._motion[i]], tuple(self._target[i * n:(i + 1) * n]),
-                     self._feed[i], bool(self._inv[i]), (), self._via.get(i, ()), self._dwell.get(i, 0.0))
+                     self._feed[i], bool(self._inv[i]), (), self._via.get(i, ()), self._dwell.get(i, 0.0),
+                     self._tool.get(i, 0))
 
     def motion_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`Program.motion_arrays` straight from the arrays (no Block is built)."""
@@ -102,6 +109,9 @@ class CompactBlocks(Sequence):
         if not self._via:
             return idx, kind[idx].copy(), targets[idx]
         return _expand_via(idx, kind[idx], targets[idx], self._via, self._n)
+
+    def tools_of(self, idx) -> np.ndarray:
+        return np.array([self._tool.get(int(i), 0) for i in idx], dtype=int)
 
     def dwell_total(self) -> float:
         return float(sum(self._dwell.values()))
@@ -201,6 +211,16 @@ class Program:
         if isinstance(self.blocks, CompactBlocks):
             return self.blocks.dwell_total()
         return float(sum(b.dwell_s for b in self.blocks))
+
+    def block_tools(self, idx) -> np.ndarray:
+        """The length-offset tool (G43 H; 0: none) in effect at each block of ``idx``."""
+        if isinstance(self.blocks, CompactBlocks):
+            return self.blocks.tools_of(idx)
+        return np.array([self.blocks[int(i)].tool for i in idx], dtype=int)
+
+    def contour_tool(self, k: int) -> int:
+        """The length-offset tool in effect over contour k (that of its first feed move)."""
+        return int(self.blocks[self.contours[k].blocks[0]].tool)
 
     def motion_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every point the motion blocks pass, as arrays: the block index (P,) into :attr:`blocks`

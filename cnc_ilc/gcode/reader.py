@@ -205,8 +205,14 @@ def _set_work_offset(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
 
 
 def _set_length_offset(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
-    h = ln.words.take("H") if code == "G43" else None
-    st.length_offset = h if code == "G43" else None
+    """G43 Hn: the length of tool n applies (no H: the tool selected by T); G49: none."""
+    if code == "G49":
+        st.length_offset = None
+        return
+    h = ln.words.take("H")
+    if h is not None and (h < 0 or abs(h - round(h)) > 1e-9):
+        raise ctx.err(ln, f"G43 H{h:g}: H must be a tool number")
+    st.length_offset = float(round(h)) if h is not None else (float(st.tool) if st.tool is not None else None)
 
 
 def _set_path_control(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
@@ -601,7 +607,8 @@ def read_line(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:
     _execute(st, ln, ctx)
     feed = ln.motion == "feed"
     b = Block(no, raw, ln.motion, tuple(st.pos), st.feed if feed else float("nan"),
-              st.inverse_time if feed else False, tuple(ln.codes), tuple(ln.via), ln.dwell_s)
+              st.inverse_time if feed else False, tuple(ln.codes), tuple(ln.via), ln.dwell_s,
+              int(st.length_offset or 0))
     if feed and st.inverse_time:
         st.feed = float("nan")            # G93: F is required on every feed move
     return b
