@@ -122,3 +122,24 @@ def test_programs_without_motion(runner, tmp_path):
     d = json.loads(_ok(runner.invoke(main, ["run", str(mixed), "--json"])).stdout)
     assert any("line 3" in w and "skipped" in w for w in d["warnings"])
     assert d["samples"] > 0
+
+
+def test_outputs_follow_the_umask(runner, tmp_path):
+    # programs, traces and plots get 0666 less the umask (0644 under 022), as any program's output
+    import os
+
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "c"
+        assert runner.invoke(main, ["compensate", str(SAMPLES / "saddle.nc"), "--iters", "0", "--out-dir",
+                                    str(out), "--quiet", "--plot", str(tmp_path / "c.png")]).exit_code == 0
+        assert runner.invoke(main, ["run", str(SAMPLES / "saddle.nc"), "--quiet", "--trace",
+                                    str(tmp_path / "t.csv")]).exit_code == 0
+        for p in (out / "saddle.iter1.nc", tmp_path / "c.png", tmp_path / "t.csv"):
+            assert p.stat().st_mode & 0o777 == 0o644, p
+        os.umask(0o077)
+        assert runner.invoke(main, ["run", str(SAMPLES / "saddle.nc"), "--quiet", "--trace",
+                                    str(tmp_path / "u.csv")]).exit_code == 0
+        assert (tmp_path / "u.csv").stat().st_mode & 0o777 == 0o600
+    finally:
+        os.umask(old)

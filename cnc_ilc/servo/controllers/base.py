@@ -71,6 +71,8 @@ class ControllerType:
         Raises ConfigError when the controller does not fit the machine.
     params : callable(settings, cfg) -> ndarray (P,)
     initial_state : callable(settings, cfg, q0) -> ndarray (S,)
+        The controller's own state with the axes at rest at q0 (what the S values are is the
+        controller's; the plant's state is :func:`~cnc_ilc.servo.plant.initial_plant_state`).
     step : numba function of :data:`STEP_SIG`
     geometry : callable(settings, geo) -> (geo, frame_cost or None)
         Chooses the moving frame from the path's Frenet frame (K, 9).

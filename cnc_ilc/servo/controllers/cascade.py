@@ -39,6 +39,7 @@ def _params(settings, cfg):
 
 
 def _initial_state(settings, cfg, q0):
+    """The previous position reference per axis (n,), mm and rad: q0, at rest."""
     return np.array(q0, dtype=float).copy()
 
 

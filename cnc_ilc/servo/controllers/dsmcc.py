@@ -194,6 +194,8 @@ def _params(s: DsmccSettings, cfg):
 
 
 def _initial_state(s, cfg, q0):
+    """The controller's 8 states (integrals and previous values), zero but the previous X and Y
+    positions, which start at q0."""
     st = np.zeros(8)
     st[S_PX] = q0[0]
     st[S_PY] = q0[1]

@@ -83,6 +83,7 @@ def _params(settings, cfg):
 
 
 def _initial_state(settings, cfg, q0):
+    """Per axis, the error integral and the previous error (2n,), zero at rest."""
     return np.zeros(2 * len(cfg.axes))
 
 

@@ -248,6 +248,7 @@ def _params(s: TaskFrameSettings, cfg):
 
 
 def _initial_state(s, cfg, q0):
+    """The moving-frame controller's states, zero but the previous tool-tip position (q0's X Y Z)."""
     st = np.zeros(N_ST)
     st[S_PREV:S_PREV + 3] = q0[:3]
     return st
