@@ -194,10 +194,16 @@ def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> l
 
 
 def _summary_worker(task):
+    """Summaries of a chunk of contours (one round trip to a worker for several)."""
     from .parallel import machine_for
 
-    job, cfg, skip = task
-    return contour_summary(job, job.k, cfg, machine_for(cfg.kinematics), skip)
+    cfg, items = task
+    machine = machine_for(cfg.kinematics)
+    return [contour_summary(job, job.k, cfg, machine, skip) for job, skip in items]
+
+
+#: contours per worker task in ``inspect`` (fewer round trips; results stay in order)
+SUMMARY_CHUNK = 4
 
 
 def inspect_program(program: Program, cfg: Config, jobs: int = 1) -> InspectReport:
@@ -218,7 +224,9 @@ def inspect_program(program: Program, cfg: Config, jobs: int = 1) -> InspectRepo
     if jobs <= 1:
         sums = [contour_summary(program, k, cfg, machine, k in skip) for k in ks]
     else:
-        sums = list(ordered_map(_summary_worker, ((job_of(program, k), cfg, k in skip) for k in ks), jobs))
+        chunks = (ks[i:i + SUMMARY_CHUNK] for i in range(0, len(ks), SUMMARY_CHUNK))
+        tasks = ((cfg, [(job_of(program, k), k in skip) for k in c]) for c in chunks)
+        sums = [s for part in ordered_map(_summary_worker, tasks, jobs) for s in part]
     rep = inspect_report(program, sums, rapid_time(program, cfg), cfg, joints)
     rep.warnings = pre + rep.warnings
     return rep

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -225,7 +226,12 @@ class Program:
     def motion_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every point the motion blocks pass, as arrays: the block index (P,) into :attr:`blocks`
         of each, its kind (P,) (1 rapid, 2 feed) and the point (P, n), mm and rad, program
-        coordinates. A block with ``via`` points gives a row for each, then one for its target."""
+        coordinates. A block with ``via`` points gives a row for each, then one for its target.
+        (Computed once per program; the arrays are shared, do not write to them.)"""
+        return self._motion
+
+    @functools.cached_property
+    def _motion(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if isinstance(self.blocks, CompactBlocks):
             return self.blocks.motion_arrays()
         idx, kind, rows = [], [], []
@@ -247,6 +253,8 @@ class Program:
         curve's dense samples with a long chord (which would bow the line and the curve's end)."""
         c = self.contours[k]
         blocks = [self.blocks[i] for i in c.blocks]
+        if not any(b.via for b in blocks):                  # G01 only: one point per block
+            return [(int(i), [b.target]) for i, b in zip(c.blocks, blocks, strict=True)]
         out = []
         prev = np.asarray(c.start, float)
         for j, (i, b) in enumerate(zip(c.blocks, blocks, strict=True)):
