@@ -97,6 +97,7 @@ class Pass:
 
     run: RunResult
     texts: TextSpool
+    error: CncIlcError | None = None      # program K+1 would break a limit (the first contour's)
 
 
 def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
@@ -118,12 +119,16 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
              for i in range(len(original.contours)))
     acc = StreamedRun(current, cfg)
     texts = TextSpool()
+    error = None
     try:
         for i, st, text, steps, warn, dur in ordered_map(learn_job, tasks,
                                                          jobs if len(original.contours) > 1 else 1):
             if acc.add(st, steps, warn, dur):
-                texts.add(i, text)
-        return Pass(acc.finish(), texts)
+                if isinstance(text, CncIlcError):
+                    error = error or text
+                else:
+                    texts.add(i, text)
+        return Pass(acc.finish(), texts, error)
     except BaseException:
         texts.close()
         raise
@@ -364,6 +369,9 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
             m = ps.run.metrics
         prev_rms = m["eps_p_rms_um"]
+        if ps.error is not None:              # the next program would break a limit: nothing written
+            ps.texts.close()
+            raise ps.error
         done_target = target_um is not None and m["eps_p_max_um"] <= target_um
         head = header_lines(original.path, cfg, method, a, k, m, src_sha)
         out = out_dir / f"{src.stem}.iter{k + 1}.nc"           # the program iteration k+1 runs

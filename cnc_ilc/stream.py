@@ -94,7 +94,8 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     """Run program K's contour, measure it against the original's, learn program K+1's blocks.
 
     Returns (k, stats, ContourText, steps, warnings, duration); stats and text are None for a
-    contour whose feed moves do not move the tool tip.
+    contour whose feed moves do not move the tool tip; text is the LimitError when the learned
+    blocks would break a travel or clamp limit.
     """
     from .compensate import learned_state_contour
     from .ilc import contour_text, update_contour
@@ -106,8 +107,15 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
         return oj.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
                                      f"skipped"], 0.0
     run, steps, warn = _run_contour(cj, c, o, cfg, machine)
-    state = update_contour(method, learned_state_contour(method, o, c), run, cfg, alpha)
-    text = contour_text(method, oj, o, state, cfg, machine, what)
+    from .errors import LimitError
+
+    try:
+        state = update_contour(method, learned_state_contour(method, o, c), run, cfg, alpha)
+        text = contour_text(method, oj, o, state, cfg, machine, what)
+    except LimitError as exc:
+        # program K+1 would break a limit: reported after the pass, once the divergence guard has
+        # seen program K's run (a diverging run is stopped by the guard, not by the limit)
+        text = exc
     return oj.k, contour_stats(run, cfg), text, steps, warn, float(c.t[-1])
 
 

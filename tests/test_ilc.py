@@ -455,3 +455,14 @@ def test_a_headerless_log_with_sample_numbers_runs_at_the_servo_period(tmp_path)
     assert res.exit_code == 2
     assert "trace.time_scale" in res.stderr
     assert not (tmp_path / "n.nc").exists()
+
+
+def test_the_divergence_guard_stops_before_a_limit_of_the_next_program(cfg, tmp_path):
+    # butterfly, tracking ILC: iteration 6's run diverges (its G93 feeds are slowed) and the program it
+    # would learn needs a 70 mm correction; the guard stops on the run, the clamp is never reached
+    src = str(SAMPLES / "butterfly.nc")
+    res = compensate(src, cfg, method="tracking", iters=6, out_dir=tmp_path)
+    assert res.stop.startswith("divergence: eps_p RMS rose")
+    assert res.best_iter == 5
+    assert len(res.outputs) == 6                          # iter1 … iter6; nothing learned from run 6
+    assert not (tmp_path / "butterfly.iter7.nc").exists()
