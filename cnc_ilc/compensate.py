@@ -30,7 +30,7 @@ from .ilc import ContourState, contour_texts, update
 from .io import write_atomic, write_lines_atomic
 from .logs import measure_log
 from .machine import Machine
-from .run import RunResult, sync_index
+from .run import Metrics, RunResult, sync_index
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
 
@@ -146,7 +146,7 @@ def file_sha256(path: str | Path) -> str:
 
 
 def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
-                 metrics: dict, source_sha256: str = "") -> list[str]:
+                 metrics: Metrics, source_sha256: str = "") -> list[str]:
     """The header of the program learned from the run of iteration ``k``: the program of
     iteration k+1 (k+1 learning updates), named ``<stem>.iter<k+1>.nc``."""
     return [
@@ -158,9 +158,9 @@ def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
         *([f"config overrides: {' '.join(cfg.overrides)}"] if cfg.overrides else []),
         f"controller: {cfg.controller.type}",
         f"not run when written: its run is iteration {k + 1}; learned from the run of iteration {k}: "
-        f"eps_p MAX {metrics['eps_p_max_um']:.4f} um, "
-        f"RMS {metrics['eps_p_rms_um']:.4f} um; eps_o MAX {metrics['eps_o_max_rad']:.4e} rad, "
-        f"RMS {metrics['eps_o_rms_rad']:.4e} rad",
+        f"eps_p MAX {metrics.eps_p_max_um:.4f} um, "
+        f"RMS {metrics.eps_p_rms_um:.4f} um; eps_o MAX {metrics.eps_o_max_rad:.4e} rad, "
+        f"RMS {metrics.eps_o_rms_rad:.4e} rad",
         f"knots: polyline within {cfg.ilc.reduce_tol_um:g} um and {cfg.ilc.reduce_tol_o_rad:g} rad "
         f"of the learned reference",
     ]
@@ -244,7 +244,7 @@ class Iteration:
     learning rate of the update that followed it."""
 
     iter: int
-    metrics: dict
+    metrics: Metrics
     seconds: float
     alpha: float
     output: str | None = None
@@ -296,10 +296,10 @@ class CompensateResult:
             m = it.metrics
             r = self.reductions(it)
             lines.append(
-                f"{it.iter:4d}  {m['eps_p_max_um']:9.4f} ({r['eps_p_max_um']:5.1f})  "
-                f"{m['eps_p_rms_um']:9.4f} ({r['eps_p_rms_um']:5.1f})  "
-                f"{m['eps_o_max_rad']:10.4e} ({r['eps_o_max_rad']:5.1f})  "
-                f"{m['eps_o_rms_rad']:10.4e} ({r['eps_o_rms_rad']:5.1f})  {it.seconds:7.2f}")
+                f"{it.iter:4d}  {m.eps_p_max_um:9.4f} ({r['eps_p_max_um']:5.1f})  "
+                f"{m.eps_p_rms_um:9.4f} ({r['eps_p_rms_um']:5.1f})  "
+                f"{m.eps_o_max_rad:10.4e} ({r['eps_o_max_rad']:5.1f})  "
+                f"{m.eps_o_rms_rad:10.4e} ({r['eps_o_rms_rad']:5.1f})  {it.seconds:7.2f}")
         lines += ["", f"stopped: {self.stop}", f"best iteration: {self.best_iter} "
                   f"(program {self.best_program})"]
         lines += [f"wrote {o}" for o in self.outputs]
@@ -344,18 +344,18 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     while True:
         ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
         m = ps.run.metrics
-        res.warnings += [f"iteration {k}, {current.path}: {w}" for w in ps.run.warnings]
+        res.warnings += [w.prefixed(f"iteration {k}, {current.path}: ") for w in ps.run.warnings]
         res.curves.append((f"iter {k}", *_curve(ps.run)))
         rec = Iteration(k, m, 0.0, a)
         res.iterations.append(rec)
-        if m["eps_p_rms_um"] < best_rms:
-            best_rms = m["eps_p_rms_um"]
+        if m.eps_p_rms_um < best_rms:
+            best_rms = m.eps_p_rms_um
             res.best_iter = k
-        if k > 0 and m["eps_p_rms_um"] > 1.1 * prev_rms:
+        if k > 0 and m.eps_p_rms_um > 1.1 * prev_rms:
             if cfg.ilc.divergence == "stop":
                 ps.texts.close()
                 res.stop = (f"divergence: eps_p RMS rose from {prev_rms:.4f} to "
-                            f"{m['eps_p_rms_um']:.4f} um at iteration {k}")
+                            f"{m.eps_p_rms_um:.4f} um at iteration {k}")
                 rec.seconds = time.perf_counter() - t0
                 break
             a *= 0.5
@@ -368,11 +368,11 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             ps.texts.close()
             ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
             m = ps.run.metrics
-        prev_rms = m["eps_p_rms_um"]
+        prev_rms = m.eps_p_rms_um
         if ps.error is not None:              # the next program would break a limit: nothing written
             ps.texts.close()
             raise ps.error
-        done_target = target_um is not None and m["eps_p_max_um"] <= target_um
+        done_target = target_um is not None and m.eps_p_max_um <= target_um
         head = header_lines(original.path, cfg, method, a, k, m, src_sha)
         out = out_dir / f"{src.stem}.iter{k + 1}.nc"           # the program iteration k+1 runs
         # written line by line, and read back as arrays: a long program's text is never held whole
@@ -388,7 +388,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         if progress is not None:
             progress(1)
         if done_target:
-            res.stop = f"target met: eps_p MAX {m['eps_p_max_um']:.4f} <= {target_um:g} um"
+            res.stop = f"target met: eps_p MAX {m.eps_p_max_um:.4f} <= {target_um:g} um"
             break
         if k >= iters:
             res.stop = "iterations done"

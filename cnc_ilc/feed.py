@@ -40,6 +40,7 @@ from scipy.signal import savgol_coeffs
 
 from .config import Config
 from .machine import Machine
+from .notices import Notice
 from .rows import row_min, row_norm
 from .spline import PathSpline
 
@@ -67,7 +68,7 @@ class FeedPlan:
     J: float
     v_lim: np.ndarray | None = None
     s_grid: np.ndarray | None = None
-    warnings: list[str] = field(default_factory=list)
+    warnings: list[Notice] = field(default_factory=list)
 
 
 #: joint-space derivatives along s come from a local cubic least-squares fit
@@ -164,7 +165,7 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
         plan = _plan_inverse_time(spline, feed_block, Ts, machine, q0, vmax, amax)
         if plan is not None:
             return plan
-        warnings.append("inverse-time (G93) feeds slowed to honour the axis limits")
+        warnings.append(Notice("feed", "inverse-time (G93) feeds slowed to honour the axis limits"))
     ds = min(0.05, spline.length / 64.0)
     sg, _q, d1, d2, d3 = _joint_derivs(spline, machine, q0, ds)
     # mixed G93/G94 in one contour: a G93 block's mean speed is its limit
@@ -304,7 +305,7 @@ class Reference:
 
     contours: list[ContourRef]
     rapid_time_s: float
-    warnings: list[str]
+    warnings: list[Notice]
     estimated_time_s: float = 0.0      # of contours not sampled (``skip`` of build_reference)
 
     @property
@@ -369,7 +370,7 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
         dur = np.array([np.sum(1.0 / feed[a:b]) for a, b in itertools.pairwise(keep)])
         fb = np.where(ib, 1.0 / dur, fb)
     plan = plan_feed(spline, fb, ib, cfg, machine, qj[0])
-    plan.warnings = [f"contour at line {line0}: {w}" for w in plan.warnings]
+    plan.warnings = [w.prefixed(f"contour at line {line0}: ") for w in plan.warnings]
     Ps, Os = spline.at(plan.s)
     q = machine.ik(Ps, Os, q_prev=qj[0])
     fk, ik = feed[keep[1:] - 1], inv[keep[1:] - 1]
@@ -420,13 +421,13 @@ def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool
     if check:
         check_travel(program, cfg, machine)
     refs = []
-    warnings: list[str] = []
+    warnings: list[Notice] = []
     estimated = 0.0
     for k in range(len(program.contours)):
         if k in skip:
             line = program.blocks[program.contours[k].blocks[0]].line_no
-            warnings.append(f"contour at line {line}: runs away beyond the travel; not sampled (its time "
-                            f"is estimated at the programmed feeds)")
+            warnings.append(Notice("runaway", f"contour at line {line}: runs away beyond the travel; not "
+                                              f"sampled (its time is estimated at the programmed feeds)"))
             estimated += programmed_time(program, k, machine)
             continue
         r = contour_reference(program, k, cfg, machine)
@@ -434,8 +435,8 @@ def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool
             check_reference_travel(program, r, cfg)
         if r is None:
             line = program.blocks[program.contours[k].blocks[0]].line_no
-            warnings.append(f"contour at line {line}: its feed moves do not move the tool tip; "
-                            f"skipped")
+            warnings.append(Notice("skipped", f"contour at line {line}: its feed moves do not move the tool "
+                                              f"tip; skipped"))
         else:
             refs.append(r)
     for r in refs:

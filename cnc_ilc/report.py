@@ -10,6 +10,7 @@ import numpy as np
 
 from .config import Config
 from .gcode import Program
+from .notices import Notice
 from .units import display_unit
 
 #: a contour whose tilt comes closer than this to 0 (rad) is reported as
@@ -140,13 +141,14 @@ def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -
     line = program.blocks[program.contours[k].blocks[0]].line_no
     out = ContourSummary(k)
     if skip:
-        out.ref_warnings.append(f"contour at line {line}: runs away beyond the travel; not sampled (its "
-                                f"time is estimated at the programmed feeds)")
+        out.ref_warnings.append(Notice("runaway", f"contour at line {line}: runs away beyond the travel; not "
+                                              f"sampled (its time is estimated at the programmed feeds)"))
         out.duration_s = programmed_time(program, k, machine)
         return out
     c = contour_reference(program, k, cfg, machine)
     if c is None:
-        out.ref_warnings.append(f"contour at line {line}: its feed moves do not move the tool tip; skipped")
+        out.ref_warnings.append(Notice("skipped", f"contour at line {line}: its feed moves do not move the "
+                                              f"tool tip; skipped"))
         return out
     Ts = cfg.feed.servo_period
     out.sampled = True
@@ -162,7 +164,7 @@ def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -
     return out
 
 
-def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> list[str]:
+def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> list[Notice]:
     """Travel, velocity and acceleration limits and singularity crossings of one sampled contour."""
     out = []
     n = len(c.q)
@@ -173,14 +175,14 @@ def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> l
         if sm.qmin[j] < lo - 1e-9 or sm.qmax[j] > hi + 1e-9:
             qj = c.q[:, j] + off[j]
             i = int(np.argmax((qj < lo) | (qj > hi)))
-            out.append(f"contour at line {line}: axis {ax.name} leaves its travel "
-                       f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {qj[i] * sc:.4f} {u})")
+            out.append(Notice("travel", f"contour at line {line}: axis {ax.name} leaves its travel "
+                                        f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {qj[i] * sc:.4f} {u})"))
         if n > 1 and sm.vpk[j] > ax.vmax * (1 + 1e-6):
-            out.append(f"contour at line {line}: axis {ax.name} velocity "
-                       f"{sm.vpk[j] * sc:.3f} {u}/s exceeds {ax.vmax * sc:g}")
+            out.append(Notice("velocity", f"contour at line {line}: axis {ax.name} velocity "
+                                          f"{sm.vpk[j] * sc:.3f} {u}/s exceeds {ax.vmax * sc:g}"))
         if n > 2 and sm.apk[j] > ax.amax * (1 + 1e-6):
-            out.append(f"contour at line {line}: axis {ax.name} acceleration "
-                       f"{sm.apk[j] * sc:.2f} {u}/s² exceeds {ax.amax * sc:g}")
+            out.append(Notice("acceleration", f"contour at line {line}: axis {ax.name} acceleration "
+                       f"{sm.apk[j] * sc:.2f} {u}/s² exceeds {ax.amax * sc:g}"))
     if not cfg.kinematics.five_axis:
         return out
     tilt = np.abs(c.q[:, 3])
@@ -188,8 +190,8 @@ def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> l
         i = int(np.argmin(tilt))
         blk = c.spline.block_of(np.array([c.s[i]]))[0]
         bl = program.blocks[c.knot_block[min(blk + 1, len(c.knot_block) - 1)]].line_no
-        out.append(f"contour at line {line}: passes within {math.degrees(tilt[i]):.3f} deg "
-                   f"of the {cfg.kinematics.tilt_axis} = 0 singularity near line {bl}")
+        out.append(Notice("singularity", f"contour at line {line}: passes within {math.degrees(tilt[i]):.3f} "
+                                         f"deg of the {cfg.kinematics.tilt_axis} = 0 singularity near line {bl}"))
     return out
 
 
@@ -218,7 +220,7 @@ def inspect_program(program: Program, cfg: Config, jobs: int = 1) -> InspectRepo
 
     machine = Machine(cfg.kinematics)
     joints = block_joints(program, machine, cfg)     # one IK of the blocks for both checks
-    pre = [v.message(program.path) for v in travel_violations(program, cfg, machine, joints)]
+    pre = [Notice("travel", v.message(program.path)) for v in travel_violations(program, cfg, machine, joints)]
     skip = runaway_contours(program, cfg, machine, joints)
     ks = range(len(program.contours))
     if jobs <= 1:

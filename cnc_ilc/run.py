@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import io
 import math
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from .feed import ContourRef, Reference, build_reference
 from .gcode import Program
 from .io import write_atomic
 from .machine import Machine
+from .notices import Notice
 from .servo import frenet_frames, simulate
 from .units import display_scale, display_unit
 
@@ -143,28 +145,63 @@ def contour_stats(c: ContourRun, cfg: Config) -> ContourStats:
         curve=_decimate(c.s[:K], ep, eo))
 
 
-def stats_metrics(stats: list[ContourStats], cfg: Config, cycle_time_s: float) -> dict:
-    """Program-wide metrics from per-contour stats ([L] §IV.A: MAX and RMS over the whole path)."""
+@dataclass(frozen=True)
+class Metrics(Mapping):
+    """A run's program-wide figures ([L] §IV.A: MAX and RMS over the whole path).
+
+    A named type with typed fields (``m.eps_p_max_um``); it is also a read-only mapping from the
+    field names, which are the keys of ``--json`` (``m["eps_p_max_um"]``, ``{**m}``).
+    ``frame_cost_max`` is present only for a moving-frame controller.
+    """
+
+    eps_p_max_um: float
+    eps_p_rms_um: float
+    eps_o_max_rad: float
+    eps_o_rms_rad: float
+    eps_p_mean_um: float
+    eps_p_std_um: float
+    saturated_samples: int
+    tracking_max: dict           # per axis: mm, or deg on a rotary axis
+    cycle_time_s: float
+    samples: int
+    controller: str
+    frame_cost_max: float | None = None
+
+    def _keys(self) -> list[str]:
+        return [f.name for f in fields(self) if not (f.name == "frame_cost_max" and self.frame_cost_max is None)]
+
+    def __getitem__(self, key: str):
+        if key not in self._keys():
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self._keys())
+
+    def __len__(self) -> int:
+        return len(self._keys())
+
+
+def stats_metrics(stats: list[ContourStats], cfg: Config, cycle_time_s: float) -> Metrics:
+    """Program-wide :class:`Metrics` from per-contour stats."""
     n = sum(s.n for s in stats)
     planar = (max(s.z_max for s in stats) - min(s.z_min for s in stats)) < 1e-6
     _, mean, M2 = _combine([s.signed if planar else s.unsigned for s in stats])
-    out = {
-        "eps_p_max_um": max(s.ep_max_um for s in stats),
-        "eps_p_rms_um": math.sqrt(sum(s.ep_sq_um2 for s in stats) / n),
-        "eps_o_max_rad": max(s.eo_max_rad for s in stats),
-        "eps_o_rms_rad": math.sqrt(sum(s.eo_sq_rad2 for s in stats) / n),
-        "eps_p_mean_um": mean,
-        "eps_p_std_um": math.sqrt(M2 / n),
-        "saturated_samples": sum(s.saturated for s in stats),
-        "tracking_max": {a.name: max(s.track[j] for s in stats) for j, a in enumerate(cfg.axes)},
-        "cycle_time_s": cycle_time_s,
-        "samples": n,
-        "controller": cfg.controller.type,
-    }
     costs = [s.frame_cost_max for s in stats if s.frame_cost_max is not None]
-    if costs:
-        out["frame_cost_max"] = max(costs)
-    return out
+    return Metrics(
+        eps_p_max_um=max(s.ep_max_um for s in stats),
+        eps_p_rms_um=math.sqrt(sum(s.ep_sq_um2 for s in stats) / n),
+        eps_o_max_rad=max(s.eo_max_rad for s in stats),
+        eps_o_rms_rad=math.sqrt(sum(s.eo_sq_rad2 for s in stats) / n),
+        eps_p_mean_um=mean,
+        eps_p_std_um=math.sqrt(M2 / n),
+        saturated_samples=sum(s.saturated for s in stats),
+        tracking_max={a.name: max(s.track[j] for s in stats) for j, a in enumerate(cfg.axes)},
+        cycle_time_s=cycle_time_s,
+        samples=n,
+        controller=cfg.controller.type,
+        frame_cost_max=max(costs) if costs else None,
+    )
 
 
 @dataclass
@@ -180,7 +217,7 @@ class RunResult:
     reference: Reference
     contours: list[ContourRun]
     sim_steps: int = 0
-    warnings: list[str] = field(default_factory=list)
+    warnings: list[Notice] = field(default_factory=list)
     stats: list[ContourStats] | None = None
     measured_against: str | None = None     # the program whose path ε is measured from (None: its own)
 
@@ -208,7 +245,7 @@ class RunResult:
         return ep * np.concatenate([_left_sign(c) for c in self.contours])
 
     @property
-    def metrics(self) -> dict:
+    def metrics(self) -> Metrics:
         """The four metrics of [L] (ε_p in µm, ε_o in rad), axis tracking maxima, cycle time."""
         return stats_metrics(self.contour_stats(), self.cfg, self.reference.cycle_time_s)
 
@@ -379,7 +416,7 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
         run, n_steps, settled = simulate_contour(c, d, cfg, machine, c.index, progress)
         steps += n_steps
         if not settled:
-            warnings.append(f"contour {c.index}: axes did not settle within {cfg.sim.settle_max:g} s")
+            warnings.append(Notice("settle", f"contour {c.index}: axes did not settle within {cfg.sim.settle_max:g} s"))
         runs.append(run)
     return RunResult(program, cfg, desired, runs, steps, warnings)
 

@@ -22,6 +22,7 @@ from .feed import Reference, contour_reference
 from .gcode import Program
 from .io import atomic_output
 from .machine import Machine
+from .notices import Notice
 from .run import RunResult, contour_stats, simulate_contour
 from .units import display_scale
 
@@ -104,8 +105,7 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     c = contour_reference(cj, cj.k, cfg, machine)
     if o is None or c is None:
         line = oj.lines[oj.block_idx[0]]
-        return oj.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
-                                     f"skipped"], 0.0
+        return oj.k, None, None, 0, [_skipped(line)], 0.0
     run, steps, warn = _run_contour(cj, c, o, cfg, machine)
     from .errors import LimitError
 
@@ -119,6 +119,10 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     return oj.k, contour_stats(run, cfg), text, steps, warn, float(c.t[-1])
 
 
+def _skipped(line: int) -> Notice:
+    return Notice("skipped", f"contour at line {line}: its feed moves do not move the tool tip; skipped")
+
+
 def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
     """Check, simulate and measure one built contour: (ContourRun, sub-steps, warnings)."""
     from .limits import check_reference_travel
@@ -127,7 +131,7 @@ def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
     run, steps, settled = simulate_contour(c, desired, cfg, machine, job.k)
     warn = list(c.plan.warnings)
     if not settled:
-        warn.append(f"contour {job.k}: axes did not settle within {cfg.sim.settle_max:g} s")
+        warn.append(Notice("settle", f"contour {job.k}: axes did not settle within {cfg.sim.settle_max:g} s"))
     return run, steps, warn
 
 
@@ -140,8 +144,7 @@ def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool, desired
     o = c if desired is None else contour_reference(desired, desired.k, cfg, machine)
     if c is None or o is None:
         line = job.lines[job.block_idx[0]]
-        return job.k, None, None, 0, [f"contour at line {line}: its feed moves do not move the tool tip; "
-                                      f"skipped"], 0.0
+        return job.k, None, None, 0, [_skipped(line)], 0.0
     run, steps, warn = _run_contour(job, c, o, cfg, machine)
     rows = _trace_rows(run, cfg, cfg.joint_offset(job.tool)) if trace else None
     return job.k, contour_stats(run, cfg), rows, steps, warn, float(c.t[-1])

@@ -96,3 +96,29 @@ def test_codes_of_different_groups_on_one_line_are_fine(runner, tmp_path):
     p = tmp_path / "g.nc"
     p.write_text("G21 G90 G94 G17 G54 G1 X1 F100 M3 S1000\nM30\n")
     _ok(runner.invoke(main, ["inspect", str(p)]))
+
+
+def test_warnings_are_named_by_kind(tmp_path):
+    # a warning is its text (printed, and listed by --json) with a kind from one table
+    import pickle
+
+    from cnc_ilc.config import load_config
+    from cnc_ilc.gcode import read_program
+    from cnc_ilc.notices import KINDS, Notice
+    from cnc_ilc.report import inspect_program
+
+    from .conftest import SAMPLES
+
+    lines = (SAMPLES / "saddle.nc").read_text().splitlines()
+    k = [i for i, ln in enumerate(lines) if ln.startswith(("G1", "X"))][100]
+    p = tmp_path / "runaway.nc"
+    p.write_text("\n".join([*lines[:k + 1], "G91", *lines[k + 1:]]) + "\n")
+    cfg = load_config(None)
+    rep = inspect_program(read_program(p, cfg.kinematics.axes), cfg)
+    kinds = {w.kind for w in rep.warnings}
+    assert {"travel", "runaway"} <= kinds <= set(KINDS)
+    assert all(isinstance(w, Notice) and isinstance(w, str) for w in rep.warnings)
+    w = rep.warnings[0]
+    assert pickle.loads(pickle.dumps(w)).kind == w.kind          # crosses to workers and back
+    with pytest.raises(ValueError, match="unknown warning kind"):
+        Notice("oops", "text")

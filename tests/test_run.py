@@ -172,3 +172,20 @@ def test_traces_hold_the_machines_joints_with_the_tool_length(tmp_path):
     res = runner.invoke(main, ["run", str(p), "-c", cfg, "--set", "tools.2.length_mm=10", "--quiet"])
     assert res.exit_code == 2
     assert "tool 1 (G43 H1), which the config's tools table does not list" in res.stderr
+
+
+def test_metrics_are_a_named_type_and_the_json_keys():
+    from cnc_ilc.config import load_config
+    from cnc_ilc.gcode import read_program
+    from cnc_ilc.run import Metrics, run_program
+
+    cfg = load_config(None)
+    m = run_program(read_program(SAMPLES / "saddle.nc", cfg.kinematics.axes), cfg).metrics
+    assert isinstance(m, Metrics)
+    assert m.eps_p_max_um == m["eps_p_max_um"] > 0
+    assert "frame_cost_max" not in m                      # only for a moving-frame controller
+    assert list(m)[:4] == ["eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad"]
+    with pytest.raises(KeyError):
+        m["eps_p_max"]
+    with pytest.raises(AttributeError):
+        m.eps_p_max_um = 0.0                               # frozen: a run's figures do not change
