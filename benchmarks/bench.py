@@ -148,7 +148,6 @@ def bench_long(out: dict) -> None:
     import cnc_ilc.servo.loop as loop
     from cnc_ilc.config import load_config
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.report import inspect_program
     from cnc_ilc.stream import stream_program
 
     with tempfile.TemporaryDirectory() as d:
@@ -181,15 +180,19 @@ def bench_long(out: dict) -> None:
         finally:
             loop.run_periods = kernel
         out["run_over_kernel"] = round(total / acc[0], 3)
-        from cnc_ilc.parallel import default_jobs
-
-        for key, jobs in (("inspect_samples_per_s", default_jobs()), ("inspect_samples_per_s_j1", 1)):
-            inspect_program(prog, cfg, jobs=jobs)        # start the pool
-            t = time.perf_counter()
-            rep = inspect_program(prog, cfg, jobs=jobs)
-            ti = time.perf_counter() - t
-            out[key] = round(rep.cycle_time_s / cfg.feed.servo_period / ti, 0)
         del res
+        # inspect in a fresh process, as the command runs (its interpreter start-up left out), so that
+        # the figure does not depend on what this process did before
+        for key, jobs in (("inspect_samples_per_s", 0), ("inspect_samples_per_s_j1", 1)):
+            code = ("import sys, time; from cnc_ilc.config import load_config; "
+                    "from cnc_ilc.gcode import read_program; from cnc_ilc.report import inspect_program; "
+                    "from cnc_ilc.parallel import default_jobs; cfg = load_config(None); "
+                    "p = read_program(sys.argv[1], cfg.kinematics.axes); j = int(sys.argv[2]) or default_jobs(); "
+                    "inspect_program(p, cfg, jobs=j); t = time.perf_counter(); r = inspect_program(p, cfg, jobs=j); "
+                    "print(r.cycle_time_s / cfg.feed.servo_period / (time.perf_counter() - t))")
+            got = subprocess.run([sys.executable, "-c", code, str(one), str(jobs)], check=True, capture_output=True,
+                                 text=True, cwd=ROOT).stdout
+            out[key] = round(float(got), 0)
         # a runaway program (G91 left on after a block) is refused, whatever its path length
         lines = (ROOT / "gcode_samples" / "saddle.nc").read_text().splitlines()
         k = [i for i, ln in enumerate(lines) if ln.startswith(("G1", "X"))][100]

@@ -10,7 +10,6 @@ of the simulation, so both commands write the same program from the same run.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import tempfile
 import time
@@ -403,13 +402,11 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
 
 
 def _trim_heap() -> None:
-    """Give the heap freed by an iteration back to the system (glibc keeps it otherwise, and the
-    next iteration's peak would stack on it); a no-op where there is no ``malloc_trim``."""
-    import ctypes
-    import ctypes.util
+    """The heap freed by an iteration goes back to the system: the next iteration's peak would
+    otherwise stack on it."""
+    from .parallel import trim_heap
 
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim(0)
+    trim_heap()
 
 
 def _remove_stale(out_dir: Path, stem: str, n: int) -> None:

@@ -35,6 +35,8 @@ def pool(jobs: int) -> ProcessPoolExecutor:
         if _POOL is not None:
             _POOL.shutdown(cancel_futures=True)
         method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        if method == "fork":
+            trim_heap()          # forked workers then allocate from fresh pages, not the parent's free ones
         _POOL = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context(method))
         _POOL_SIZE = jobs
     return _POOL
@@ -44,6 +46,17 @@ def pool(jobs: int) -> ProcessPoolExecutor:
 def _shutdown() -> None:  # pragma: no cover - interpreter exit
     if _POOL is not None:
         _POOL.shutdown(cancel_futures=True)
+
+
+def trim_heap() -> None:
+    """Give the heap's free memory back to the system (glibc keeps it otherwise); a no-op where
+    there is no ``malloc_trim``."""
+    import contextlib
+    import ctypes
+    import ctypes.util
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim(0)
 
 
 def machine_for(kin):
