@@ -52,6 +52,18 @@ def _controller_choices() -> list[str]:
     return list(REGISTRY)
 
 
+def _law_choices() -> list[str]:
+    from .laws import REGISTRY
+
+    return list(REGISTRY)
+
+
+def _method_help() -> str:
+    from .laws import REGISTRY
+
+    return "Learning law (default: ilc.method): " + "; ".join(f"{n}: {law.summary}" for n, law in REGISTRY.items())
+
+
 _controller_opt = click.option("--controller", "controller", type=click.Choice(_controller_choices()),
                                default=None, help="Servo controller (sets controller.type; default from "
                                                   "the config).")
@@ -283,9 +295,7 @@ def _report_run(res, program, trace, plot, as_json) -> None:
 @_coords_opt
 @click.option("--iters", type=click.IntRange(0, 100), default=None,
               help="Learning iterations after the first run (default: ilc.iters, 7 in bc5.yaml).")
-@click.option("--method", type=click.Choice(["silc", "tracking", "tracking-g94"]), default=None,
-              help="sILC (contour errors, spatial) or tracking-error ILC (per axis, in time, "
-                   "written as G93 to keep the time base; tracking-g94: as G94, for comparison).")
+@click.option("--method", type=click.Choice(_law_choices()), default=None, help=_method_help())
 @click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None,
               help="Learning rate (default: ilc.alpha, 0.5).")
 @click.option("--out-dir", "out_dir", type=click.Path(file_okay=False), default=None,
@@ -341,7 +351,7 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
 @_config_opt
 @_set_opt
 @_coords_opt
-@click.option("--method", type=click.Choice(["silc", "tracking", "tracking-g94"]), default=None)
+@click.option("--method", type=click.Choice(_law_choices()), default=None, help=_method_help())
 @click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None)
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
               help="The next program (iteration K+1).")

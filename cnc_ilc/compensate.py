@@ -21,7 +21,6 @@ import numpy as np
 
 from . import __version__
 from .config import Config
-from .contour import estimate
 from .errors import CncIlcError
 from .feed import Reference, build_reference
 from .gcode import ContourText, Program, read_program, render_lines, render_program
@@ -29,7 +28,7 @@ from .ilc import ContourState, contour_texts, update
 from .io import write_atomic, write_lines_atomic
 from .logs import measure_log
 from .machine import Machine
-from .run import Metrics, RunResult, sync_index
+from .run import Metrics, RunResult
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
 
@@ -47,13 +46,10 @@ def learned_state(method: str, original: Reference, current: Reference) -> list[
 
 
 def learned_state_contour(method: str, o, c) -> ContourState:
-    """:func:`learned_state` of one contour: original ``o``, program K's ``c``."""
-    if method == "silc":
-        err = estimate(o.P, o.O, c.P, c.O, start=sync_index(o, c))
-        return ContourState(err.Pc.copy(), err.Oc.copy(), o.q.copy())
-    K = len(o.t)
-    q = c.q[:K] if len(c.q) >= K else np.vstack([c.q, np.repeat(c.q[-1:], K - len(c.q), 0)])
-    return ContourState(o.P.copy(), o.O.copy(), q.copy())
+    """:func:`learned_state` of one contour (original ``o``, program K's ``c``), by the law ``method``."""
+    from .laws import REGISTRY
+
+    return REGISTRY[method].state(o, c)
 
 
 class TextSpool(Mapping):

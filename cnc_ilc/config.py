@@ -574,7 +574,7 @@ def parse_config(text: str, source: str) -> Config:
             f"sim.substep_s: {sim.substep:g} must divide feed.servo_period_s = {feed.servo_period:g} exactly")
     il = root.sub("ilc")
     ilc = IlcCfg(
-        method=il.choice("method", ("silc", "tracking", "tracking-g94"), "silc"),
+        method=il.choice("method", _law_names(), "silc"),
         iters=il.num("iters", 7, lo=0, hi=100, integer=True),
         alpha=il.num("alpha", 0.5, lo=0, hi=2, lo_open=True),
         d_gain_mm=il.num("d_gain_mm", 0.0, lo=0, hi=100),
@@ -669,6 +669,13 @@ def _tools(raw) -> tuple[tuple[int, float], ...]:
         out.append((num, sec.num("length_mm", lo=0, hi=2000)))
         sec.done()
     return tuple(sorted(out))
+
+
+def _law_names() -> tuple[str, ...]:
+    """The learning laws' names, from their registry (imported here: the laws need this module)."""
+    from .laws import REGISTRY
+
+    return tuple(REGISTRY)
 
 
 def _home(sec: _Section, axes: list[Axis]) -> tuple[float, ...]:

@@ -285,10 +285,10 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
 
 
 def contour_text(method: str, program, c: ContourRef, st: ContourState, cfg, machine, what: str) -> ContourText:
-    """Replacement blocks for one contour of the original program."""
-    if method == "silc":
-        return silc_contour_text(program, c, st, cfg, machine, what)
-    return tracking_contour_text(program, c, st, cfg, machine, what, keep_time=(method == "tracking"))
+    """Replacement blocks for one contour of the original program, by the law ``method``."""
+    from .laws import REGISTRY
+
+    return REGISTRY[method].text(program, c, st, cfg, machine, what)
 
 
 def contour_texts(method: str, program: Program, original: Reference, states, cfg, machine,
@@ -299,12 +299,12 @@ def contour_texts(method: str, program: Program, original: Reference, states, cf
 
 
 def update_contour(method: str, state: ContourState, run_c, cfg: Config, alpha: float) -> ContourState:
-    """One learning step for one contour."""
-    return silc_update(state, run_c, cfg, alpha) if method == "silc" else tracking_update(state, run_c, alpha)
+    """One learning step for one contour, by the law ``method``."""
+    from .laws import REGISTRY
+
+    return REGISTRY[method].update(state, run_c, cfg, alpha)
 
 
 def update(method: str, states, run: RunResult, cfg: Config, alpha: float):
     """Apply one learning step to every contour."""
-    if method == "silc":
-        return [silc_update(st, rc, cfg, alpha) for st, rc in zip(states, run.contours, strict=True)]
-    return [tracking_update(st, rc, alpha) for st, rc in zip(states, run.contours, strict=True)]
+    return [update_contour(method, st, rc, cfg, alpha) for st, rc in zip(states, run.contours, strict=True)]

@@ -466,3 +466,20 @@ def test_the_divergence_guard_stops_before_a_limit_of_the_next_program(cfg, tmp_
     assert res.best_iter == 5
     assert len(res.outputs) == 6                          # iter1 … iter6; nothing learned from run 6
     assert not (tmp_path / "butterfly.iter7.nc").exists()
+
+
+def test_learning_laws_are_listed_from_one_registry(runner):
+    from cnc_ilc.errors import ConfigError
+    from cnc_ilc.laws import REGISTRY, LearningLaw
+
+    assert list(REGISTRY) == ["silc", "tracking", "tracking-g94"]
+    assert all(isinstance(law, LearningLaw) for law in REGISTRY.values())
+    with pytest.raises(ConfigError) as ei:
+        load_config(None, ["ilc.method=p-type"])
+    assert str(ei.value).endswith("one of " + ", ".join(REGISTRY))
+    helptext = runner.invoke(main, ["compensate", "--help"]).stdout
+    for name in REGISTRY:
+        assert name in helptext
+    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--log", SADDLE, "--method", "p-type",
+                               "-o", "x.nc"])
+    assert res.exit_code == 2

@@ -1,0 +1,34 @@
+"""The interface every learning law implements: three functions on one contour."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class LearningLaw:
+    """A learning law, as ``compensate`` and ``learn`` use it (one contour at a time).
+
+    Attributes
+    ----------
+    name : str
+        The ``--method`` / ``ilc.method`` value.
+    summary : str
+        One line for ``--help`` and the README.
+    state : callable(o, c) -> ContourState
+        The reference program K carries, on the original's desired samples (``o``: the original's
+        :class:`~cnc_ilc.feed.ContourRef`, ``c``: program K's).
+    update : callable(state, run_c, cfg, alpha) -> ContourState
+        One learning step from the run of program K (``run_c``: its
+        :class:`~cnc_ilc.run.ContourRun`, measured against the original).
+    text : callable(program, ref, state, cfg, machine, what) -> ContourText
+        The blocks of program K+1 for the contour (``ref``: the original's reference), after the
+        clamp and travel checks (raising :class:`~cnc_ilc.errors.LimitError`).
+    """
+
+    name: str
+    summary: str
+    state: Callable
+    update: Callable
+    text: Callable
