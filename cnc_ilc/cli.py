@@ -64,6 +64,22 @@ def _method_help() -> str:
     return "Learning law (default: ilc.method): " + "; ".join(f"{n}: {law.summary}" for n, law in REGISTRY.items())
 
 
+_model_config_opt = click.option("--model-config", "model_config", type=click.Path(exists=True, dir_okay=False),
+                                 default=None, help="The config a model-based law simulates (default: the "
+                                                    "machine's own, -c with its --set).")
+_model_set_opt = click.option("--model-set", "model_sets", multiple=True, metavar="KEY.PATH=VALUE",
+                              help="Override one value of the learning model only (repeatable), e.g. "
+                                   "--model-set axes.X.inertia=650.")
+
+
+def _model(config, sets, model_config, model_sets):
+    """The learning model's config, or None for the machine's own."""
+    if model_config is None and not model_sets:
+        return None
+    base, base_sets = (model_config, ()) if model_config is not None else (config, tuple(sets))
+    return _config(base, base_sets + tuple(model_sets))
+
+
 _controller_opt = click.option("--controller", "controller", type=click.Choice(_controller_choices()),
                                default=None, help="Servo controller (sets controller.type; default from "
                                                   "the config).")
@@ -306,9 +322,11 @@ def _report_run(res, program, trace, plot, as_json) -> None:
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
               help="PNG of the contour errors of every iteration against arc length.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@_model_config_opt
+@_model_set_opt
 @_jobs_opt
 def compensate(program, config, sets, controller, coords, iters, method, alpha, out_dir, target_um,
-               as_json, plot, quiet, jobs):
+               as_json, plot, quiet, model_config, model_sets, jobs):
     """Learn a compensated program by sILC and write one G-code program per iteration.
 
     Iteration K simulates DIR/<stem>.iter<K>.nc, the program with K learning
@@ -329,7 +347,7 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
     try:
         res = run_compensate(program, cfg, method=method, iters=iters, alpha=alpha,
                              out_dir=out_dir, target_um=target_um, coords=coords, progress=bar,
-                             jobs=jobs)
+                             jobs=jobs, model=_model(config, sets, model_config, model_sets))
     finally:
         bar.close()
     if plot:
@@ -356,7 +374,10 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
               help="The next program (iteration K+1).")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's metrics as JSON.")
-def learn(original, current, log, old_trace, config, sets, coords, method, alpha, output, as_json):
+@_model_config_opt
+@_model_set_opt
+def learn(original, current, log, old_trace, config, sets, coords, method, alpha, output, as_json, model_config,
+          model_sets):
     """One learning iteration from a real machine's log: measure it, write the next program.
 
     The log's columns are named in the config (trace.columns, trace.time);
@@ -375,7 +396,7 @@ def learn(original, current, log, old_trace, config, sets, coords, method, alpha
         raise CncIlcError("learn needs --log MEASURED.csv, the controller's log of the run of --current")
     cfg = _config(config, sets)
     _, run = run_learn(original, current, log, cfg, output, method=method, alpha=alpha,
-                       coords=coords)
+                       coords=coords, model=_model(config, sets, model_config, model_sets))
     if as_json:
         _echo_json({**run.to_dict(), "output": output})
     else:

@@ -96,7 +96,7 @@ class Pass:
 
 
 def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
-                  alpha: float, k: int, jobs: int = 1) -> Pass:
+                  alpha: float, k: int, jobs: int = 1, model: Config | None = None) -> Pass:
     """Run program K contour by contour, measuring against the original and learning as it goes.
 
     Memory is bounded by the contours in flight: each contour's references, run and learned
@@ -110,7 +110,7 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
         raise CncIlcError(f"{current.path}: has {len(current.contours)} contour(s), the original "
                           f"{len(original.contours)}")
     what = f"iteration {k} ({method})"
-    tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what)
+    tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what, model)
              for i in range(len(original.contours)))
     acc = StreamedRun(current, cfg)
     texts = TextSpool()
@@ -223,10 +223,14 @@ def original_of(program_path: str | Path, given: str | Path | None = None) -> Pa
 
 
 def next_program(method: str, original: Program, original_ref: Reference, current_ref: Reference,
-                 run: RunResult, cfg: Config, machine: Machine, alpha: float, k: int) -> str:
+                 run: RunResult, cfg: Config, machine: Machine, alpha: float, k: int,
+                 model: Config | None = None) -> str:
     """Text of program K+1 learned from the run of program K (both commands use this)."""
+    from .laws import LearnContext
+
     states = learned_state(method, original_ref, current_ref)
-    states = update(method, states, run, cfg, alpha)
+    ctxs = [LearnContext(original, o.index, o, machine, model or cfg) for o in original_ref.contours]
+    states = update(method, states, run, cfg, alpha, ctxs)
     what = f"iteration {k} ({method})"
     texts = contour_texts(method, original, original_ref, states, cfg, machine, what)
     head = header_lines(original.path, cfg, method, alpha, k, run.metrics, file_sha256(original.path))
@@ -305,7 +309,8 @@ class CompensateResult:
 def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                iters: int | None = None, alpha: float | None = None,
                out_dir: str | Path | None = None, target_um: float | None = None,
-               coords: str | None = None, progress=None, jobs: int = 1) -> CompensateResult:
+               coords: str | None = None, progress=None, jobs: int = 1,
+               model: Config | None = None) -> CompensateResult:
     """Learn a compensated program from repeated simulated runs.
 
     Iteration K runs program K (K = 0: the original; K > 0: ``<out_dir>/<stem>.iter<K>.nc``, K
@@ -337,7 +342,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     k = 0
     halvings: list[str] = []
     while True:
-        ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
+        ps = learning_pass(method, original, current, cfg, machine, a, k, jobs, model)
         m = ps.run.metrics
         res.warnings += [w.prefixed(f"iteration {k}, {current.path}: ") for w in ps.run.warnings]
         res.curves.append((f"iter {k}", *_curve(ps.run)))
@@ -361,7 +366,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             current = original if res.best_iter == 0 else read_program(
                 best, cfg.kinematics.axes, original.coords, compact=True, home=cfg.home)
             ps.texts.close()
-            ps = learning_pass(method, original, current, cfg, machine, a, k, jobs)
+            ps = learning_pass(method, original, current, cfg, machine, a, k, jobs, model)
             m = ps.run.metrics
         prev_rms = m.eps_p_rms_um
         if ps.error is not None:              # the next program would break a limit: nothing written
@@ -432,7 +437,7 @@ def _curve(run: RunResult):
 
 def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, out_path: str,
           method: str | None = None, alpha: float | None = None, coords: str | None = None,
-          iteration: int | None = None) -> tuple[str, RunResult]:
+          iteration: int | None = None, model: Config | None = None) -> tuple[str, RunResult]:
     """One learning step from a measured log of ``current`` run on a real machine.
 
     Returns the text written to ``out_path`` and the measured run.
@@ -450,7 +455,7 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
                           f"{len(orig_ref.contours)}")
     run = measure_log(current, cur_ref, orig_ref, trace_path, cfg, machine)
     k = iteration if iteration is not None else _iteration_of(current_path)
-    text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k)
+    text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k, model)
     write_atomic(out_path, text, protect=(original_path, current_path, trace_path))
     return text, run
 

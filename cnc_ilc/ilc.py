@@ -298,13 +298,16 @@ def contour_texts(method: str, program: Program, original: Reference, states, cf
             for c, st in zip(original.contours, states, strict=True)}
 
 
-def update_contour(method: str, state: ContourState, run_c, cfg: Config, alpha: float) -> ContourState:
-    """One learning step for one contour, by the law ``method``."""
+def update_contour(method: str, state: ContourState, run_c, cfg: Config, alpha: float, ctx=None) -> ContourState:
+    """One learning step for one contour, by the law ``method`` (``ctx``: a
+    :class:`~cnc_ilc.laws.LearnContext`, for a model-based law)."""
     from .laws import REGISTRY
 
-    return REGISTRY[method].update(state, run_c, cfg, alpha)
+    return REGISTRY[method].update(state, run_c, cfg, alpha, ctx)
 
 
-def update(method: str, states, run: RunResult, cfg: Config, alpha: float):
-    """Apply one learning step to every contour."""
-    return [update_contour(method, st, rc, cfg, alpha) for st, rc in zip(states, run.contours, strict=True)]
+def update(method: str, states, run: RunResult, cfg: Config, alpha: float, ctxs=None):
+    """Apply one learning step to every contour (``ctxs``: one LearnContext per contour)."""
+    ctxs = ctxs if ctxs is not None else [None] * len(states)
+    return [update_contour(method, st, rc, cfg, alpha, cx)
+            for st, rc, cx in zip(states, run.contours, ctxs, strict=True)]

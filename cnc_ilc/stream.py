@@ -86,12 +86,12 @@ def learn_job(task):
     """One contour of a learning pass (see :func:`cnc_ilc.compensate.learning_pass`), in any process."""
     from .parallel import machine_for
 
-    oj, cj, cfg, method, alpha, what = task
-    return learn_contour(oj, cj, cfg, machine_for(cfg.kinematics), method, alpha, what)
+    oj, cj, cfg, method, alpha, what, model = task
+    return learn_contour(oj, cj, cfg, machine_for(cfg.kinematics), method, alpha, what, model)
 
 
 def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine, method: str, alpha: float,
-                  what: str):
+                  what: str, model: Config | None = None):
     """Run program K's contour, measure it against the original's, learn program K+1's blocks.
 
     Returns (k, stats, ContourText, steps, warnings, duration); stats and text are None for a
@@ -110,7 +110,10 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     from .errors import LimitError
 
     try:
-        state = update_contour(method, learned_state_contour(method, o, c), run, cfg, alpha)
+        from .laws import LearnContext
+
+        ctx = LearnContext(oj, oj.k, o, machine, model or cfg)
+        state = update_contour(method, learned_state_contour(method, o, c), run, cfg, alpha, ctx)
         text = contour_text(method, oj, o, state, cfg, machine, what)
     except LimitError as exc:
         # program K+1 would break a limit: reported after the pass, once the divergence guard has

@@ -68,7 +68,7 @@ def test_outputs_read_back_and_keep_pre_and_postamble(cfg, tmp_path):
         assert Path(a).read_bytes() == Path(b).read_bytes()
 
 
-@pytest.mark.parametrize("method", ["silc", "tracking"])
+@pytest.mark.parametrize("method", ["silc", "tracking", "model-silc"])
 def test_learn_matches_compensate(cfg, tmp_path, method):
     runner = CliRunner()
     out = tmp_path / "c"
@@ -84,7 +84,21 @@ def test_learn_matches_compensate(cfg, tmp_path, method):
     res = runner.invoke(main, ["learn", SADDLE, "--current", str(cur), "--log", str(trace),
                                "--method", method, "-o", str(nxt)])
     assert res.exit_code == 0, res.stderr
-    assert nxt.read_text() == (out / "saddle.iter2.nc").read_text()
+    if method != "model-silc":
+        assert nxt.read_text() == (out / "saddle.iter2.nc").read_text()
+        return
+    # the model-based law re-reduces knots inside its model loop, which turns the trace's 12-digit
+    # rounding into last-digit differences: the two programs' paths agree to the 0.1 µm resolution
+    from cnc_ilc.feed import build_reference
+    from cnc_ilc.machine import Machine
+
+    m = Machine(cfg.kinematics)
+    a, b = (build_reference(read_program(p, cfg.kinematics.axes), cfg, m).contours[0]
+            for p in (nxt, out / "saddle.iter2.nc"))
+    from cnc_ilc.contour import estimate
+
+    assert abs(len(a.P) - len(b.P)) <= 2                     # the same time law, to a sample or two
+    assert estimate(a.P, a.O, b.P, b.O).eps_p.max() < 3e-4    # one path within 0.3 µm of the other
 
 
 def test_learn_accepts_other_rates_offsets_and_halsampler(cfg, tmp_path):
@@ -472,7 +486,7 @@ def test_learning_laws_are_listed_from_one_registry(runner):
     from cnc_ilc.errors import ConfigError
     from cnc_ilc.laws import REGISTRY, LearningLaw
 
-    assert list(REGISTRY) == ["silc", "tracking", "tracking-g94"]
+    assert list(REGISTRY) == ["silc", "tracking", "tracking-g94", "model-silc"]
     assert all(isinstance(law, LearningLaw) for law in REGISTRY.values())
     with pytest.raises(ConfigError) as ei:
         load_config(None, ["ilc.method=p-type"])
@@ -483,3 +497,33 @@ def test_learning_laws_are_listed_from_one_registry(runner):
     res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--log", SADDLE, "--method", "p-type",
                                "-o", "x.nc"])
     assert res.exit_code == 2
+
+
+def _scaled_model_sets(cfg, f):
+    """--model-set items: every axis's inertia, Kv and friction levels (fc, fs) times f."""
+    out = []
+    for a in cfg.axes:
+        out += [f"axes.{a.name}.inertia={a.inertia * f:.9g}", f"axes.{a.name}.kv_1_s={a.kv * f:.9g}",
+                f"axes.{a.name}.lugre.fc={a.lugre.fc * f:.9g}", f"axes.{a.name}.lugre.fs={a.lugre.fs * f:.9g}"]
+    return out
+
+
+def test_the_model_based_law_learns_in_one_run(cfg, tmp_path):
+    # P-type sILC halves the error per run; inverting the model takes it to the programs' resolution
+    res = compensate(SADDLE, cfg, method="model-silc", iters=1, out_dir=tmp_path)
+    m0, m1 = (it.metrics for it in res.iterations)
+    assert m1.eps_p_rms_um < 0.05 * m0.eps_p_rms_um          # measured −98 %
+    assert m1.eps_o_rms_rad < 0.05 * m0.eps_o_rms_rad
+    assert m1.eps_p_rms_um < 0.755                            # [L]'s 7-iteration sILC row, after one run
+
+
+@pytest.mark.parametrize("f", [1.3, 0.7])
+def test_the_model_based_law_is_robust_to_a_30_percent_model_error(cfg, tmp_path, f):
+    # the learning model's inertias, Kv and friction levels 30 % off the plant's, both signs
+    model = load_config(None, _scaled_model_sets(cfg, f))
+    assert model.axes[0].inertia == pytest.approx(cfg.axes[0].inertia * f)
+    res = compensate(SADDLE, cfg, method="model-silc", iters=1, out_dir=tmp_path, model=model)
+    m0, m1 = (it.metrics for it in res.iterations)
+    assert m1.eps_p_rms_um < 0.05 * m0.eps_p_rms_um          # measured −97.7 % (+30 %), −97.9 % (−30 %)
+    head = Path(res.outputs[0]).read_text()[:3000]
+    assert "method model-silc" in head

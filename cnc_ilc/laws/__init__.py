@@ -3,10 +3,11 @@ one module per law, and one registry that the CLI, the config and ``compensate``
 
 from __future__ import annotations
 
-from .base import LearningLaw
+from .base import LearnContext, LearningLaw
+from .model import MODEL_SILC
 from .silc import SILC
 from .tracking import TRACKING, TRACKING_G94
 
-REGISTRY: dict[str, LearningLaw] = {law.name: law for law in (SILC, TRACKING, TRACKING_G94)}
+REGISTRY: dict[str, LearningLaw] = {law.name: law for law in (SILC, TRACKING, TRACKING_G94, MODEL_SILC)}
 
-__all__ = ["REGISTRY", "LearningLaw"]
+__all__ = ["REGISTRY", "LearnContext", "LearningLaw"]

@@ -19,9 +19,10 @@ class LearningLaw:
     state : callable(o, c) -> ContourState
         The reference program K carries, on the original's desired samples (``o``: the original's
         :class:`~cnc_ilc.feed.ContourRef`, ``c``: program K's).
-    update : callable(state, run_c, cfg, alpha) -> ContourState
+    update : callable(state, run_c, cfg, alpha, ctx) -> ContourState
         One learning step from the run of program K (``run_c``: its
-        :class:`~cnc_ilc.run.ContourRun`, measured against the original).
+        :class:`~cnc_ilc.run.ContourRun`, measured against the original; ``ctx``: a
+        :class:`LearnContext`, for a law that uses a model of the machine).
     text : callable(program, ref, state, cfg, machine, what) -> ContourText
         The blocks of program K+1 for the contour (``ref``: the original's reference), after the
         clamp and travel checks (raising :class:`~cnc_ilc.errors.LimitError`).
@@ -32,3 +33,20 @@ class LearningLaw:
     state: Callable
     update: Callable
     text: Callable
+
+
+@dataclass(frozen=True)
+class LearnContext:
+    """What a model-based law needs beyond the run: the original contour and a model to simulate.
+
+    ``job``: the original program (or its contour's :class:`~cnc_ilc.stream.ContourJob`), ``k``
+    the contour's index, ``original`` its :class:`~cnc_ilc.feed.ContourRef`, ``machine`` the
+    kinematics, ``model`` the config whose servo loop the law simulates (the machine's own by
+    default; ``--model-config`` / ``--model-set`` make it differ from the plant).
+    """
+
+    job: object
+    k: int
+    original: object
+    machine: object
+    model: object

@@ -16,7 +16,11 @@ def _state(o, c) -> ContourState:
     return ContourState(err.Pc.copy(), err.Oc.copy(), o.q.copy())
 
 
+def _update(state, run_c, cfg, alpha, ctx=None):
+    return silc_update(state, run_c, cfg, alpha)
+
+
 SILC = LearningLaw(
     name="silc", summary="spatial ILC of the contour errors ([L] §III.E), written as G94 blocks",
-    state=_state, update=silc_update, text=silc_contour_text,
+    state=_state, update=_update, text=silc_contour_text,
 )

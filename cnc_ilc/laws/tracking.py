@@ -15,7 +15,7 @@ def _state(o, c) -> ContourState:
     return ContourState(o.P.copy(), o.O.copy(), q.copy())
 
 
-def _update(state, run_c, cfg, alpha):
+def _update(state, run_c, cfg, alpha, ctx=None):
     return tracking_update(state, run_c, alpha)
 
 
