@@ -152,3 +152,20 @@ def plot_circle(res, path, protect=()):
     fig.tight_layout()
     _save(fig, path, protect)
     plt.close(fig)
+
+
+def plot_rms(iterations_by_law: dict, path, title="", protect=()):
+    """ε_p RMS (µm) against iteration for each law, log scale: ``{law: [Iteration, …]}``."""
+    plt = _figure()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for law, its in iterations_by_law.items():
+        ax.semilogy([it.iter for it in its], [it.metrics["eps_p_rms_um"] for it in its], "o-", ms=3, label=law)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("tool-tip contour error ε_p RMS [µm]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    _save(fig, path, protect)
+    plt.close(fig)

@@ -15,10 +15,13 @@ from pathlib import Path
 from .compensate import METRICS, compensate
 from .config import load_config
 from .io import write_atomic
-from .plot import plot_curves
+from .plot import plot_curves, plot_rms
 from .samples import sample_program
 
 ROOT = Path(__file__).resolve().parents[1]
+
+#: the laws of Tables I and II: [L]'s two, and cncilc's model-based one
+LAWS = ("tracking", "silc", "model-silc")
 
 #: [L] Tables I–III (seed-notes §6): ε_p MAX µm, ε_p RMS µm, ε_o MAX rad, ε_o RMS rad
 PAPER = {
@@ -45,14 +48,14 @@ def _table(title: str, rows: list[tuple[str, tuple, tuple]], base: tuple, base_o
     for name, paper, ours in rows:
         cells = []
         for k in range(4):
-            cells.append(_fmt(paper[k], k))
+            cells.append("–" if paper is None else _fmt(paper[k], k))      # a law [L] does not have
             cells.append(_fmt(ours[k], k))
         out.append(f"| {name} | " + " | ".join(cells) + " |")
     out += ["", "% reduction from the first row ([L] / cncilc):", "",
             "| | ε_p MAX | ε_p RMS | ε_o MAX | ε_o RMS |", "|---|---|---|---|---|"]
     for name, paper, ours in rows[1:]:
-        cells = [f"{100 * (1 - paper[k] / base[k]):.1f} / {100 * (1 - ours[k] / base_ours[k]):.1f}"
-                 for k in range(4)]
+        cells = [("–" if paper is None else f"{100 * (1 - paper[k] / base[k]):.1f}")
+                 + f" / {100 * (1 - ours[k] / base_ours[k]):.1f}" for k in range(4)]
         out.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
@@ -81,7 +84,7 @@ def _first(res) -> tuple:
 def _two_methods(name: str, program: Path, iters: int, out: Path, title: str, cfg) -> str:
     work = out / f"{name}-programs"
     res = {}
-    for method in ("tracking", "silc"):
+    for method in LAWS:
         res[method] = compensate(str(program), cfg, method=method, iters=iters, alpha=0.5,
                                  out_dir=work / method)
         plot_curves(res[method].curves, out / f"{name}-{method}.png",
@@ -91,10 +94,12 @@ def _two_methods(name: str, program: Path, iters: int, out: Path, title: str, cf
     paper = PAPER[name]
     rows = [("initial", paper["initial"], init),
             ("tracking ILC", paper["tracking ILC"], _final(res["tracking"])),
-            ("sILC", paper["sILC"], _final(res["silc"]))]
-    for method in ("tracking", "silc"):
-        rows_it = res[method].to_text()
-        (out / f"{name}-{method}.txt").write_text(rows_it + "\n")
+            ("sILC", paper["sILC"], _final(res["silc"])),
+            ("model-based sILC (cncilc; not in [L])", None, _final(res["model-silc"]))]
+    for method in LAWS:
+        write_atomic(out / f"{name}-{method}.txt", res[method].to_text() + "\n")
+    plot_rms({m: r.iterations for m, r in res.items()}, out / f"{name}-rms.png",
+             title=f"{program.name}: ε_p RMS against iteration, every law")
     return _table(title, rows, paper["initial"], init) + _stops(res)
 
 
