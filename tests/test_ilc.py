@@ -527,3 +527,23 @@ def test_the_model_based_law_is_robust_to_a_30_percent_model_error(cfg, tmp_path
     assert m1.eps_p_rms_um < 0.05 * m0.eps_p_rms_um          # measured −97.7 % (+30 %), −97.9 % (−30 %)
     head = Path(res.outputs[0]).read_text()[:3000]
     assert "method model-silc" in head
+
+
+def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_path):
+    # friction, periodic disturbances and linear-scale quantisation off: the loop is linear (up to
+    # its current limit, not reached), the model exact, and one run takes the error to the floor of
+    # the programs' resolution (4 decimals: 0.1 µm steps)
+    base = load_config(None)
+    sets = []
+    for a in base.axes:
+        sets += [f"axes.{a.name}.lugre.fc=0", f"axes.{a.name}.lugre.fs=0", f"axes.{a.name}.lugre.sigma0=0",
+                 f"axes.{a.name}.lugre.sigma1=0", f"axes.{a.name}.disturbance.terms=[]"]
+        if not a.rotary:
+            sets.append(f"axes.{a.name}.encoder_res_mm=0")
+    cfg = load_config(None, sets)
+    res = compensate(SADDLE, cfg, method="model-silc", iters=1, out_dir=tmp_path)
+    m0, m1 = (it.metrics for it in res.iterations)
+    assert m0.saturated_samples == 0
+    assert m1.eps_p_rms_um < 0.1                               # measured 0.077 µm (−98.1 %)
+    assert m1.eps_p_max_um < 0.05 * m0.eps_p_max_um            # measured −96.3 %
+    assert m1.eps_o_rms_rad < 0.02 * m0.eps_o_rms_rad          # measured −98.9 %
