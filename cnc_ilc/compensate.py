@@ -28,6 +28,7 @@ from .ilc import ContourState, contour_texts, update
 from .io import write_atomic, write_lines_atomic
 from .logs import measure_log
 from .machine import Machine
+from .parallel import trim_heap
 from .run import Metrics, RunResult
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
@@ -381,7 +382,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         finally:
             ps.texts.close()
         del ps
-        _trim_heap()
+        trim_heap()                 # the freed heap back to the system before the next peak
         rec.output = str(out)
         res.outputs.append(str(out))
         rec.seconds = time.perf_counter() - t0
@@ -400,14 +401,6 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         res.stop += "; divergence: alpha halved at iteration " + ", ".join(halvings)
     _remove_stale(out_dir, src.stem, len(res.outputs))
     return res
-
-
-def _trim_heap() -> None:
-    """The heap freed by an iteration goes back to the system: the next iteration's peak would
-    otherwise stack on it."""
-    from .parallel import trim_heap
-
-    trim_heap()
 
 
 def _remove_stale(out_dir: Path, stem: str, n: int) -> None:

@@ -40,7 +40,7 @@ from scipy.signal import savgol_coeffs
 
 from .config import Config
 from .machine import Machine
-from .notices import Notice
+from .notices import Notice, skipped
 from .rows import row_min, row_norm
 from .spline import PathSpline
 
@@ -306,11 +306,11 @@ class Reference:
     contours: list[ContourRef]
     rapid_time_s: float
     warnings: list[Notice]
-    estimated_time_s: float = 0.0      # of contours not sampled (``skip`` of build_reference)
+    unsampled_time_s: float = 0.0      # s, of contours whose samples are not kept (a streamed run)
 
     @property
     def cycle_time_s(self) -> float:
-        return float(sum(c.duration for c in self.contours) + self.rapid_time_s + self.estimated_time_s)
+        return float(sum(c.duration for c in self.contours) + self.rapid_time_s + self.unsampled_time_s)
 
     @property
     def tip_path_length_mm(self) -> float:
@@ -347,8 +347,7 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     """Spline, feed plan and sampled reference of contour k (None if the tool tip does not move)."""
     from .errors import GcodeError
 
-    qk, feed, inv = program.contour_knots(k)
-    blocks = program.contour_knot_blocks(k)
+    qk, feed, inv, blocks = program.contour_knot_data(k)
     P, O, qj = program_to_pose(program, machine, qk)
     # drop knots that do not move the tool tip (a block per knot remains)
     keep = _moving_knots(P)
@@ -398,14 +397,11 @@ def programmed_time(program, k: int, machine: Machine) -> float:
     return float(np.sum(np.where(inv, 1.0 / feed, seg / np.where(inv, 1.0, feed))))
 
 
-def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool = True) -> Reference:
+def build_reference(program, cfg: Config, machine: Machine, check: bool = True) -> Reference:
     """The reference motion of every contour of a program, and the rapid time.
 
     Rapids are timed as a per-axis move at the configured rapid feed (limited
-    by each axis's velocity), and are not simulated. Contours in ``skip`` are
-    not sampled: their time at the programmed feeds is added to the cycle time
-    (``inspect`` does this for contours that leave the travel, so that a
-    runaway program costs no more than its block count).
+    by each axis's velocity), and are not simulated.
 
     With ``check`` (everything but ``inspect``), a program whose blocks or sampled
     path leave an axis's travel is refused first (:mod:`.limits`), before any
@@ -422,26 +418,17 @@ def build_reference(program, cfg: Config, machine: Machine, skip=(), check: bool
         check_travel(program, cfg, machine)
     refs = []
     warnings: list[Notice] = []
-    estimated = 0.0
     for k in range(len(program.contours)):
-        if k in skip:
-            line = program.blocks[program.contours[k].blocks[0]].line_no
-            warnings.append(Notice("runaway", f"contour at line {line}: runs away beyond the travel; not "
-                                              f"sampled (its time is estimated at the programmed feeds)"))
-            estimated += programmed_time(program, k, machine)
-            continue
         r = contour_reference(program, k, cfg, machine)
         if r is not None and check:
             check_reference_travel(program, r, cfg)
         if r is None:
-            line = program.blocks[program.contours[k].blocks[0]].line_no
-            warnings.append(Notice("skipped", f"contour at line {line}: its feed moves do not move the tool "
-                                              f"tip; skipped"))
+            warnings.append(skipped(program.blocks[program.contours[k].blocks[0]].line_no))
         else:
             refs.append(r)
     for r in refs:
         warnings.extend(r.plan.warnings)
-    return Reference(refs, rapid_time(program, cfg), warnings, estimated)
+    return Reference(refs, rapid_time(program, cfg), warnings)
 
 
 def rapid_time(program, cfg: Config) -> float:

@@ -56,7 +56,8 @@ def block_joints(program, machine: Machine, cfg: Config | None = None) -> tuple[
         targets = program_to_pose(program, machine, targets)[2]
     if cfg is not None and cfg.tools:
         tools = program.block_tools(idx)
-        targets = targets + np.array([cfg.joint_offset(int(t)) for t in tools])
+        used, where = np.unique(tools, return_inverse=True)       # a few tools, many blocks
+        targets = targets + np.array([cfg.joint_offset(int(t)) for t in used])[where]
     return idx, targets
 
 

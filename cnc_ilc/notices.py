@@ -40,3 +40,19 @@ class Notice(str):
 
     def __repr__(self) -> str:
         return f"Notice({self.kind!r}, {str(self)!r})"
+
+
+def skipped(line: int) -> Notice:
+    """A contour whose feed moves do not move the tool tip (not simulated)."""
+    return Notice("skipped", f"contour at line {line}: its feed moves do not move the tool tip; skipped")
+
+
+def runaway(line: int) -> Notice:
+    """A contour ``inspect`` does not sample because it runs away beyond the travel."""
+    return Notice("runaway", f"contour at line {line}: runs away beyond the travel; not sampled (its time "
+                             f"is estimated at the programmed feeds)")
+
+
+def not_settled(k: int, settle_max_s: float) -> Notice:
+    """Contour k's axes did not settle after its last reference sample."""
+    return Notice("settle", f"contour {k}: axes did not settle within {settle_max_s:g} s")

@@ -10,7 +10,7 @@ import numpy as np
 
 from .config import Config
 from .gcode import Program
-from .notices import Notice
+from .notices import Notice, runaway, skipped
 from .units import display_unit
 
 #: a contour whose tilt comes closer than this to 0 (rad) is reported as
@@ -141,14 +141,12 @@ def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -
     line = program.blocks[program.contours[k].blocks[0]].line_no
     out = ContourSummary(k)
     if skip:
-        out.ref_warnings.append(Notice("runaway", f"contour at line {line}: runs away beyond the travel; not "
-                                              f"sampled (its time is estimated at the programmed feeds)"))
+        out.ref_warnings.append(runaway(line))
         out.duration_s = programmed_time(program, k, machine)
         return out
     c = contour_reference(program, k, cfg, machine)
     if c is None:
-        out.ref_warnings.append(Notice("skipped", f"contour at line {line}: its feed moves do not move the "
-                                              f"tool tip; skipped"))
+        out.ref_warnings.append(skipped(line))
         return out
     Ts = cfg.feed.servo_period
     out.sampled = True

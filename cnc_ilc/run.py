@@ -19,7 +19,7 @@ from .feed import ContourRef, Reference, build_reference
 from .gcode import Program
 from .io import write_atomic
 from .machine import Machine
-from .notices import Notice
+from .notices import Notice, not_settled
 from .servo import frenet_frames, simulate
 from .units import display_scale, display_unit
 
@@ -416,7 +416,7 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
         run, n_steps, settled = simulate_contour(c, d, cfg, machine, c.index, progress)
         steps += n_steps
         if not settled:
-            warnings.append(Notice("settle", f"contour {c.index}: axes did not settle within {cfg.sim.settle_max:g} s"))
+            warnings.append(not_settled(c.index, cfg.sim.settle_max))
         runs.append(run)
     return RunResult(program, cfg, desired, runs, steps, warnings)
 

@@ -22,7 +22,7 @@ from .feed import Reference, contour_reference
 from .gcode import Program
 from .io import atomic_output
 from .machine import Machine
-from .notices import Notice
+from .notices import not_settled, skipped
 from .run import RunResult, contour_stats, simulate_contour
 from .units import display_scale
 
@@ -62,6 +62,9 @@ class ContourJob:
     def contour_knot_blocks(self, k: int) -> np.ndarray:
         return self.knot_blocks
 
+    def contour_knot_data(self, k: int):
+        return self.knots, self.feed, self.inverse_time, self.knot_blocks
+
     def contour_tool(self, k: int) -> int:
         return self.tool
 
@@ -75,11 +78,10 @@ class ContourJob:
 
 
 def job_of(program: Program, k: int) -> ContourJob:
-    q, f, inv = program.contour_knots(k)
+    q, f, inv, kb = program.contour_knot_data(k)
     idx = tuple(int(i) for i in program.contours[k].blocks)
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
-                      {i: program.blocks[i].line_no for i in idx}, program.contour_knot_blocks(k),
-                      program.contour_tool(k))
+                      {i: program.blocks[i].line_no for i in idx}, kb, program.contour_tool(k))
 
 
 def learn_job(task):
@@ -105,7 +107,7 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     c = contour_reference(cj, cj.k, cfg, machine)
     if o is None or c is None:
         line = oj.lines[oj.block_idx[0]]
-        return oj.k, None, None, 0, [_skipped(line)], 0.0
+        return oj.k, None, None, 0, [skipped(line)], 0.0
     run, steps, warn = _run_contour(cj, c, o, cfg, machine)
     from .errors import LimitError
 
@@ -122,10 +124,6 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     return oj.k, contour_stats(run, cfg), text, steps, warn, float(c.t[-1])
 
 
-def _skipped(line: int) -> Notice:
-    return Notice("skipped", f"contour at line {line}: its feed moves do not move the tool tip; skipped")
-
-
 def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
     """Check, simulate and measure one built contour: (ContourRun, sub-steps, warnings)."""
     from .limits import check_reference_travel
@@ -134,7 +132,7 @@ def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
     run, steps, settled = simulate_contour(c, desired, cfg, machine, job.k)
     warn = list(c.plan.warnings)
     if not settled:
-        warn.append(Notice("settle", f"contour {job.k}: axes did not settle within {cfg.sim.settle_max:g} s"))
+        warn.append(not_settled(job.k, cfg.sim.settle_max))
     return run, steps, warn
 
 
@@ -147,7 +145,7 @@ def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool, desired
     o = c if desired is None else contour_reference(desired, desired.k, cfg, machine)
     if c is None or o is None:
         line = job.lines[job.block_idx[0]]
-        return job.k, None, None, 0, [_skipped(line)], 0.0
+        return job.k, None, None, 0, [skipped(line)], 0.0
     run, steps, warn = _run_contour(job, c, o, cfg, machine)
     rows = _trace_rows(run, cfg, cfg.joint_offset(job.tool)) if trace else None
     return job.k, contour_stats(run, cfg), rows, steps, warn, float(c.t[-1])
@@ -236,7 +234,7 @@ class StreamedRun:
         r = self.result
         if not r.stats:
             raise GcodeError(r.program.path, 0, "no feed move (G01) moves the tool tip: nothing to simulate")
-        r.reference = Reference([], r.reference.rapid_time_s, [], self.duration)
+        r.reference = Reference([], r.reference.rapid_time_s, [], unsampled_time_s=self.duration)
         return r
 
 

@@ -234,17 +234,12 @@ class Program:
     def _motion(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if isinstance(self.blocks, CompactBlocks):
             return self.blocks.motion_arrays()
-        idx, kind, rows = [], [], []
-        for i, b in enumerate(self.blocks):
-            if b.motion is None:
-                continue
-            k = MOTIONS.index(b.motion)
-            for p in (*b.via, b.target):
-                idx.append(i)
-                kind.append(k)
-                rows.append(p)
-        return (np.array(idx, dtype=int), np.array(kind, dtype=np.int8),
-                np.array(rows, float).reshape(len(rows), len(self.axes)))
+        moving = [(i, b) for i, b in enumerate(self.blocks) if b.motion is not None]
+        idx = np.array([i for i, _ in moving], dtype=int)
+        kind = np.array([MOTIONS.index(b.motion) for _, b in moving], dtype=np.int8)
+        targets = np.array([b.target for _, b in moving], float).reshape(len(moving), len(self.axes))
+        via = {i: b.via for i, b in moving if b.via}
+        return _expand_via(idx, kind, targets, via, len(self.axes)) if via else (idx, kind, targets)
 
     def _contour_points(self, k: int) -> list[tuple[int, list]]:
         """(block index, the points it passes) for each block of contour k, with a straight block
@@ -278,8 +273,16 @@ class Program:
         split, see :meth:`_contour_points`): in G94 each span has the block's feed; in G93 each the
         inverse time that makes the spans add up to the block's time (shared in proportion to
         their chord lengths)."""
+        return self.contour_knot_data(k)[:3]
+
+    def contour_knot_blocks(self, k: int) -> np.ndarray:
+        """Block index (M+1,) of each knot of :meth:`contour_knots` (-1 for the start)."""
+        return self.contour_knot_data(k)[3]
+
+    def contour_knot_data(self, k: int):
+        """:meth:`contour_knots` and :meth:`contour_knot_blocks` of contour k, from one pass."""
         c = self.contours[k]
-        q, f, inv = [c.start], [], []
+        q, f, inv, kb = [c.start], [], [], [-1]
         for i, pts in self._contour_points(k):
             b = self.blocks[i]
             if b.inverse_time and len(pts) > 1:
@@ -289,15 +292,9 @@ class Program:
             else:
                 f.extend([b.feed] * len(pts))
             inv.extend([b.inverse_time] * len(pts))
+            kb.extend([i] * len(pts))
             q.extend(pts)
-        return np.array(q, float), np.array(f, float), np.array(inv, bool)
-
-    def contour_knot_blocks(self, k: int) -> np.ndarray:
-        """Block index (M+1,) of each knot of :meth:`contour_knots` (-1 for the start)."""
-        out = [-1]
-        for i, pts in self._contour_points(k):
-            out.extend([i] * len(pts))
-        return np.array(out, dtype=int)
+        return np.array(q, float), np.array(f, float), np.array(inv, bool), np.array(kb, dtype=int)
 
     def with_feed_scale(self, factor: float) -> Program:
         """The same program with every feed scaled (a feed override; G93 blocks get shorter)."""
