@@ -275,8 +275,9 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
 
 def _run_log(prog, orig, log, cfg, program, trace, plot, as_json) -> None:
     """``run --log``: measure a real machine's log of ``prog`` against ``orig`` (or itself)."""
-    from .errors import CncIlcError, GcodeError
+    from .errors import GcodeError
     from .feed import build_reference
+    from .limits import check_contour_pairs
     from .logs import measure_log
     from .machine import Machine
 
@@ -285,9 +286,8 @@ def _run_log(prog, orig, log, cfg, program, trace, plot, as_json) -> None:
     if not ref.contours:
         raise GcodeError(program, 0, "no feed move (G01) moves the tool tip: nothing to measure")
     desired = ref if orig is None else build_reference(orig, cfg, machine)
-    if len(desired.contours) != len(ref.contours):
-        raise CncIlcError(f"{program}: has {len(ref.contours)} contour(s), its original {orig.path} "
-                          f"{len(desired.contours)}")
+    if orig is not None:
+        check_contour_pairs(program, len(ref.contours), orig.path, len(desired.contours))
     res = measure_log(prog, ref, desired, log, cfg, machine)
     res.measured_against = orig.path if orig is not None else None
     _report_run(res, program, trace, plot, as_json)

@@ -103,13 +103,11 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     Memory is bounded by the contours in flight: each contour's references, run and learned
     state are reduced to its stats and its replacement blocks before the next one.
     """
-    from .limits import check_travel
+    from .limits import check_contour_pairs, check_travel
     from .stream import StreamedRun, job_of, learn_job, ordered_map
 
     check_travel(current, cfg, machine)
-    if len(current.contours) != len(original.contours):
-        raise CncIlcError(f"{current.path}: has {len(current.contours)} contour(s), the original "
-                          f"{len(original.contours)}")
+    check_contour_pairs(current.path, len(current.contours), original.path, len(original.contours))
     what = f"iteration {k} ({method})"
     tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what, model)
              for i in range(len(original.contours)))
@@ -435,6 +433,8 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
 
     Returns the text written to ``out_path`` and the measured run.
     """
+    from .limits import check_contour_pairs
+
     method = method or cfg.ilc.method
     alpha = cfg.ilc.alpha if alpha is None else alpha
     machine = Machine(cfg.kinematics)
@@ -443,9 +443,7 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
     current = read_program(current_path, cfg.kinematics.axes, co, home=cfg.home)
     orig_ref = build_reference(original, cfg, machine)
     cur_ref = build_reference(current, cfg, machine)
-    if len(cur_ref.contours) != len(orig_ref.contours):
-        raise CncIlcError(f"{current_path}: has {len(cur_ref.contours)} contour(s), the original "
-                          f"{len(orig_ref.contours)}")
+    check_contour_pairs(current_path, len(cur_ref.contours), original_path, len(orig_ref.contours))
     run = measure_log(current, cur_ref, orig_ref, trace_path, cfg, machine)
     k = iteration if iteration is not None else _iteration_of(current_path)
     text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k, model)

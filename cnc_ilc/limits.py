@@ -136,3 +136,12 @@ def check_reference_travel(program, ref, cfg: Config) -> None:
         line = program.blocks[b].line_no
         raise LimitError(TravelViolation(b, line, ax.name, float(col[k]), ax.travel).message(program.path)
                          + " (the path between the programmed points); nothing was simulated")
+
+
+def check_contour_pairs(path: str, n: int, original_path: str, m: int) -> None:
+    """Refuse a program whose ``n`` contours do not pair one to one with its original's ``m``."""
+    from .errors import CncIlcError
+
+    if n != m:
+        raise CncIlcError(f"{path}: has {n} contour(s), its original {original_path} {m}; a compensated "
+                          f"program's contours pair one to one with the original's")

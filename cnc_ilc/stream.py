@@ -256,14 +256,12 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
     ``original``: the part program to measure against (for a compensated program; its contours
     pair with the program's one to one).
     """
-    from .errors import CncIlcError
-    from .limits import check_travel
+    from .limits import check_contour_pairs, check_travel
 
     machine = machine or Machine(cfg.kinematics)
     check_travel(program, cfg, machine)
-    if original is not None and len(original.contours) != len(program.contours):
-        raise CncIlcError(f"{program.path}: has {len(program.contours)} contour(s), its original "
-                          f"{original.path} {len(original.contours)}")
+    if original is not None:
+        check_contour_pairs(program.path, len(program.contours), original.path, len(original.contours))
     acc = StreamedRun(program, cfg)
     result = acc.result
     result.measured_against = original.path if original is not None else program.path

@@ -189,3 +189,11 @@ def test_metrics_are_a_named_type_and_the_json_keys():
         m["eps_p_max"]
     with pytest.raises(AttributeError):
         m.eps_p_max_um = 0.0                               # frozen: a run's figures do not change
+
+
+def test_a_program_measured_against_an_original_of_other_contours_is_refused(tmp_path):
+    p = saddle_contours(tmp_path / "two.nc", 2)
+    res = CliRunner().invoke(main, ["run", str(p), "--original", str(SAMPLES / "saddle.nc"), "--quiet"])
+    assert res.exit_code == 2
+    assert "has 2 contour(s), its original" in res.stderr
+    assert "pair one to one" in res.stderr
