@@ -109,7 +109,7 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     check_travel(current, cfg, machine)
     check_contour_pairs(current.path, len(current.contours), original.path, len(original.contours))
     what = f"iteration {k} ({method})"
-    tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what, model)
+    tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what, model, k)
              for i in range(len(original.contours)))
     acc = StreamedRun(current, cfg)
     texts = TextSpool()
@@ -228,7 +228,8 @@ def next_program(method: str, original: Program, original_ref: Reference, curren
     from .laws import LearnContext
 
     states = learned_state(method, original_ref, current_ref)
-    ctxs = [LearnContext(original, o.index, o, machine, model or cfg) for o in original_ref.contours]
+    ctxs = [LearnContext(original, o.index, o, machine, (model or cfg).noise_free(), k)
+            for o in original_ref.contours]
     states = update(method, states, run, cfg, alpha, ctxs)
     what = f"iteration {k} ({method})"
     texts = contour_texts(method, original, original_ref, states, cfg, machine, what)
@@ -316,7 +317,8 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     learning updates), measures it against the original desired path, and writes the program of
     iteration K+1, ``<stem>.iter<K+1>.nc`` (the last one written has not been run).
     Stops after ``iters`` (iterations 0 … iters), when ε_p MAX ≤ ``target_um``,
-    or when ε_p RMS rises by more than 10 % (then per ``ilc.divergence``).
+    or when ε_p RMS rises by more than 10 % (then per ``ilc.divergence``: stop, halve α, or continue:
+    no guard, to measure a law's long-run behaviour).
 
     Raises
     ------
@@ -350,7 +352,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         if m.eps_p_rms_um < best_rms:
             best_rms = m.eps_p_rms_um
             res.best_iter = k
-        if k > 0 and m.eps_p_rms_um > 1.1 * prev_rms:
+        if k > 0 and cfg.ilc.divergence != "continue" and m.eps_p_rms_um > 1.1 * prev_rms:
             if cfg.ilc.divergence == "stop":
                 ps.texts.close()
                 res.stop = (f"divergence: eps_p RMS rose from {prev_rms:.4f} to "

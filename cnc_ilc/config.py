@@ -275,11 +275,14 @@ class SimCfg:
     substep: float            # s, drive/plant integration step
     settle_tol: float         # mm; ×0.01 rad/mm on rotary axes, at least two encoder counts
     settle_max: float         # s, longest run-out after the last reference sample
-    noise: bool
-    noise_std_mm: float
-    noise_std_rad: float
+    noise: bool               # sim.noise.enabled: every term below is off without it
+    noise_std_mm: float       # encoder noise, mm rms (linear axes)
+    noise_std_rad: float      # encoder noise, rad rms (rotary axes)
     seed: int
     disturbances: tuple[StepDisturbance, ...] = ()
+    noise_force_std: float = 0.0    # non-repeating drive force, rms, linear axes' force unit (N)
+    noise_torque_std: float = 0.0   # non-repeating drive torque, rms, rotary axes (N·m)
+    noise_bandwidth_hz: float = 50.0  # first-order bandwidth of that disturbance, Hz
 
 
 @dataclass(frozen=True)
@@ -300,11 +303,12 @@ class IlcCfg:
     alpha: float
     d_gain_mm: float          # λ of e = ε + λ∇ε, mm (0 = P-type; λ = v/L of [L] eq 13)
     q_cutoff_mm: float        # zero-phase spatial low-pass wavelength, mm (0 = off)
+    q_cutoff_hz: float        # zero-phase low-pass in time of silc's and tracking's updates, Hz (0 = off)
     step_clamp_um: float
     total_clamp_um: float
     step_clamp_o_rad: float
     total_clamp_o_rad: float
-    divergence: str           # stop | halve
+    divergence: str           # stop | halve | continue
     reduce_tol_um: float
     reduce_tol_o_rad: float
 
@@ -431,6 +435,12 @@ class Config:
         off = np.zeros(len(self.axes))
         off[2] = self.tool_length(tool)
         return off
+
+    def noise_free(self) -> Config:
+        """This config with ``sim.noise`` off: a learning model predicts the expected response."""
+        if not self.sim.noise:
+            return self
+        return dataclasses.replace(self, sim=dataclasses.replace(self.sim, noise=False))
 
     def axis(self, name: str) -> Axis:
         for a in self.axes:
@@ -561,6 +571,9 @@ def parse_config(text: str, source: str) -> Config:
         noise_std_mm=nz.num("std_mm", 0.0, lo=0, hi=1),
         noise_std_rad=nz.num("std_rad", 0.0, lo=0, hi=0.1),
         seed=nz.num("seed", 0, lo=0, hi=2**32 - 1, integer=True),
+        noise_force_std=nz.num("force_std", 0.0, lo=0, hi=1e4),
+        noise_torque_std=nz.num("torque_std", 0.0, lo=0, hi=1e4),
+        noise_bandwidth_hz=nz.num("bandwidth_hz", 50.0, lo=0, hi=1e4, lo_open=True),
     )
     nz.done()
     sim = dataclasses.replace(sim, disturbances=_disturbances(sm.raw("disturbances", []), kin.axes))
@@ -579,11 +592,12 @@ def parse_config(text: str, source: str) -> Config:
         alpha=il.num("alpha", 0.5, lo=0, hi=2, lo_open=True),
         d_gain_mm=il.num("d_gain_mm", 0.0, lo=0, hi=100),
         q_cutoff_mm=il.num("q_filter_cutoff_mm", 0.5, lo=0, hi=1e3),
+        q_cutoff_hz=il.num("q_filter_cutoff_hz", 0.0, lo=0, hi=1e4),
         step_clamp_um=il.num("step_clamp_um", 100.0, lo=0, hi=1e4, lo_open=True),
         total_clamp_um=il.num("total_clamp_um", 500.0, lo=0, hi=1e5, lo_open=True),
         step_clamp_o_rad=il.num("step_clamp_o_rad", 0.01, lo=0, hi=0.5, lo_open=True),
         total_clamp_o_rad=il.num("total_clamp_o_rad", 0.05, lo=0, hi=0.5, lo_open=True),
-        divergence=il.choice("divergence", ("stop", "halve"), "stop"),
+        divergence=il.choice("divergence", ("stop", "halve", "continue"), "stop"),
         reduce_tol_um=il.num("reduce_tol_um", 0.05, lo=0, hi=100),
         reduce_tol_o_rad=il.num("reduce_tol_o_rad", 5e-7, lo=0, hi=0.01),
     )

@@ -94,6 +94,16 @@ def _lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float) -> np.ndarray:
     return np.column_stack([np.interp(s, su, yu[:, j]) for j in range(x.shape[1])])
 
 
+def _lowpass_time(x: np.ndarray, Ts: float, cutoff_hz: float) -> np.ndarray:
+    """Zero-phase low-pass of x (K, d) sampled at the servo period Ts (s), cutoff in Hz."""
+    from scipy.signal import butter, filtfilt
+
+    if cutoff_hz <= 0 or len(x) < 16:
+        return x
+    b, a = butter(2, min(2.0 * Ts * cutoff_hz, 0.99))
+    return filtfilt(b, a, x, axis=0, padlen=min(3 * max(len(a), len(b)), len(x) - 1))
+
+
 def _clamp_rows(v: np.ndarray, limit: float) -> np.ndarray:
     n = np.linalg.norm(v, axis=1)
     scale = np.where(n > limit, limit / np.maximum(n, 1e-300), 1.0)
@@ -121,6 +131,9 @@ def silc_update(state: ContourState, run_c, cfg: Config, alpha: float) -> Contou
     if il.q_cutoff_mm > 0:
         dP = _lowpass(dP, s, il.q_cutoff_mm)
         dO = _lowpass(dO, s, il.q_cutoff_mm)
+    if il.q_cutoff_hz > 0:      # and in time, at the servo rate (README "Noise")
+        dP = _lowpass_time(dP, cfg.feed.servo_period, il.q_cutoff_hz)
+        dO = _lowpass_time(dO, cfg.feed.servo_period, il.q_cutoff_hz)
     dP = _clamp_rows(dP, il.step_clamp_um * 1e-3)
     dO = _clamp_rows(dO, il.step_clamp_o_rad)
     P = state.P + dP
@@ -129,14 +142,22 @@ def silc_update(state: ContourState, run_c, cfg: Config, alpha: float) -> Contou
     return ContourState(P, O, state.q)
 
 
-def tracking_update(state: ContourState, run_c, alpha: float) -> ContourState:
-    """One tracking-ILC step: q_r ← q_r + α (q_d − q_a) at the original sample times."""
+def tracking_update(state: ContourState, run_c, alpha: float, cutoff_hz: float = 0.0,
+                    Ts: float = 0.0) -> ContourState:
+    """One tracking-ILC step: q_r ← q_r + Q(α (q_d − q_a)) at the original sample times.
+
+    Q: a zero-phase low-pass of ``cutoff_hz`` in time at the servo period ``Ts`` (``ilc.q_filter_cutoff_hz``;
+    0: none, [L]'s law).
+    """
     K = len(state.q)
     qd = run_c.ref.q                        # original desired joints
     qa = run_c.q_act[:K]
     if len(qa) < K:
         qa = np.vstack([qa, np.repeat(qa[-1:], K - len(qa), axis=0)])
-    return ContourState(state.P, state.O, state.q + alpha * (qd - qa))
+    dq = alpha * (qd - qa)
+    if cutoff_hz > 0:
+        dq = _lowpass_time(dq, Ts, cutoff_hz)
+    return ContourState(state.P, state.O, state.q + dq)
 
 
 # --------------------------------------------------------------------------- knots
@@ -234,16 +255,16 @@ def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: C
 
 
 def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: Config,
-                      machine: Machine, what: str) -> ContourText:
+                      machine: Machine, what: str, min_chord: float = MIN_CHORD_MM) -> ContourText:
     """The G01 blocks that carry a learned sILC reference for one contour (G94 feeds).
 
     Knots are the learned samples reduced to ``ilc.reduce_tol_um`` /
-    ``ilc.reduce_tol_o_rad``; each block keeps the feed of the original
-    block it falls in (a G93 original block gives its mean speed).
+    ``ilc.reduce_tol_o_rad``, at least ``min_chord`` mm apart; each block keeps the feed of the
+    original block it falls in (a G93 original block gives its mean speed).
     """
     _check_correction(program, ref, st.P, st.O, cfg, what)
     idx = reduce_knots(st.P, st.O, cfg.ilc.reduce_tol_um * 1e-3, cfg.ilc.reduce_tol_o_rad, 400)
-    idx = _spaced(st.P, idx)[1:]              # the contour start stays where the rapid put it
+    idx = _spaced(st.P, idx, min_chord)[1:]   # the contour start stays where the rapid put it
     q = machine.ik(st.P[idx], st.O[idx], q_prev=ref.knots_q[0])
     _check_travel(program, ref, q, ref.s[idx], cfg, what)
     qprog = pose_to_program(program, machine, q)

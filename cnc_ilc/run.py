@@ -423,9 +423,13 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
 
 def simulate_contour(c: ContourRef, d: ContourRef, cfg: Config, machine: Machine, k: int,
                      progress=None) -> tuple[ContourRun, int, bool]:
-    """Simulate contour ``c`` (noise stream ``k``, its index in the program) and measure it against ``d``:
+    """Simulate contour ``c`` (noise stream ``k``, its index in the program, and the key of its reference:
+    a program run's noise is its own, see :func:`~cnc_ilc.servo.loop.run_key`) and measure it against ``d``:
     (run, sub-steps, settled). One contour of every path: in-process, streamed, or on a worker."""
-    sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg))
+    from .servo.loop import run_key
+
+    key = run_key(c.q) if cfg.sim.noise else None       # every program run its own noise
+    sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg), run_key=key)
     run = measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
     run.saturated = sim.saturated
     run.frame_cost = sim.frame_cost

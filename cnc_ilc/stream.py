@@ -88,13 +88,14 @@ def learn_job(task):
     """One contour of a learning pass (see :func:`cnc_ilc.compensate.learning_pass`), in any process."""
     from .parallel import machine_for
 
-    oj, cj, cfg, method, alpha, what, model = task
-    return learn_contour(oj, cj, cfg, machine_for(cfg.kinematics), method, alpha, what, model)
+    oj, cj, cfg, method, alpha, what, model, iteration = task
+    return learn_contour(oj, cj, cfg, machine_for(cfg.kinematics), method, alpha, what, model, iteration)
 
 
 def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine, method: str, alpha: float,
-                  what: str, model: Config | None = None):
-    """Run program K's contour, measure it against the original's, learn program K+1's blocks.
+                  what: str, model: Config | None = None, iteration: int = 0):
+    """Run program K's contour (K = ``iteration``), measure it against the original's, learn program
+    K+1's blocks.
 
     Returns (k, stats, ContourText, steps, warnings, duration); stats and text are None for a
     contour whose feed moves do not move the tool tip; text is the LimitError when the learned
@@ -114,7 +115,7 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     try:
         from .laws import LearnContext
 
-        ctx = LearnContext(oj, oj.k, o, machine, model or cfg)
+        ctx = LearnContext(oj, oj.k, o, machine, (model or cfg).noise_free(), iteration)
         state = update_contour(method, learned_state_contour(method, o, c), run, cfg, alpha, ctx)
         text = contour_text(method, oj, o, state, cfg, machine, what)
     except LimitError as exc:

@@ -35,6 +35,12 @@ def cfg():
 
 
 @pytest.fixture(scope="session")
+def quiet(cfg):
+    """The default config with ``sim.noise`` off: for tests of deterministic physics."""
+    return cfg.noise_free()
+
+
+@pytest.fixture(scope="session")
 def machine(cfg):
     return Machine(cfg.kinematics)
 

@@ -249,10 +249,11 @@ def test_target_stops_early(cfg, tmp_path):
     assert all(it.metrics["eps_p_max_um"] > 3.5 for it in res.iterations[:-1])
 
 
-def test_tracking_without_time_base_slides_back(cfg, machine, tmp_path):
+def test_tracking_without_time_base_slides_back(quiet, machine, tmp_path):
     # seed-notes §2: written as G94, the time-domain correction is re-timed along the
     # path and slides back where the feed changes (the butterfly's wing tips); G93
-    # keeps the time base
+    # keeps the time base. Noise off: with bc5's noise the G94 run reaches the clamp at iteration 3
+    cfg = quiet
     src = str(SAMPLES / "butterfly.nc")
     g94 = compensate(src, cfg, method="tracking-g94", iters=3, out_dir=tmp_path / "g94")
     g93 = compensate(src, cfg, method="tracking", iters=3, out_dir=tmp_path / "g93")
@@ -519,14 +520,49 @@ def test_the_model_based_law_learns_in_one_run(cfg, tmp_path):
 
 @pytest.mark.parametrize("f", [1.3, 0.7])
 def test_the_model_based_law_is_robust_to_a_30_percent_model_error(cfg, tmp_path, f):
-    # the learning model's inertias, Kv and friction levels 30 % off the plant's, both signs
+    # the learning model's inertias, Kv and friction levels 30 % off the plant's, both signs;
+    # bc5's noise on (the plant's), the model noise-free
     model = load_config(None, _scaled_model_sets(cfg, f))
     assert model.axes[0].inertia == pytest.approx(cfg.axes[0].inertia * f)
-    res = compensate(SADDLE, cfg, method="model-silc", iters=1, out_dir=tmp_path, model=model)
-    m0, m1 = (it.metrics for it in res.iterations)
-    assert m1.eps_p_rms_um < 0.05 * m0.eps_p_rms_um          # measured −97.7 % (+30 %), −97.9 % (−30 %)
+    assert cfg.sim.noise
+    res = compensate(SADDLE, cfg, method="model-silc", iters=3, out_dir=tmp_path, model=model)
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert r[1] < 0.05 * r[0]                    # measured −96.3 % (+30 %), −96.1 % (−30 %)
+    assert r[2] < r[1]
+    assert r[3] < 0.05 * r[0]                    # measured −96.6 % both: at the noise floor,
+    assert r[3] < 1.1 * r[2]                     # where it moves by a few % (+4 % measured)
     head = Path(res.outputs[0]).read_text()[:3000]
     assert "method model-silc" in head
+
+
+def test_the_model_based_law_meets_the_seven_iteration_rows_in_two_with_noise(cfg, tmp_path):
+    # [L] Table I's 7-iteration sILC row: ε_p RMS 0.755 µm, ε_o RMS 6.845e-6 rad
+    res = compensate(SADDLE, cfg, method="model-silc", iters=2, out_dir=tmp_path)
+    m2 = res.iterations[2].metrics
+    assert m2.eps_p_rms_um <= 0.755                    # measured 0.133 µm
+    assert m2.eps_o_rms_rad <= 6.845e-6                # measured 5.06e-6 rad
+    assert m2.eps_o_max_rad < 0.15 * res.iterations[0].metrics.eps_o_max_rad   # the start-up peak: −88.5 %
+
+
+def test_the_model_law_gain_is_the_running_mean():
+    from cnc_ilc.laws.model import gain
+
+    assert [gain(0.5, k) for k in range(4)] == [1.0, 0.5, 1 / 3, 0.25]
+    assert gain(0.25, 0) == 0.5
+    assert gain(2.0, 1) == 0.5
+
+
+@pytest.mark.parametrize("method", ["silc", "tracking", "tracking-g94", "model-silc"])
+def test_twenty_noisy_iterations_stay_bounded(cfg, tmp_path, method):
+    # bc5's noise on, no divergence guard; silc and the tracking laws with the time-domain Q-filter
+    # at 2 min(Kv)/2π (without it silc creeps up on the butterfly and tracking reaches the clamp)
+    sets = [] if method == "model-silc" else ["ilc.q_filter_cutoff_hz=15.9"]
+    c = load_config(None, [*sets, "ilc.divergence=continue"])
+    res = compensate(SADDLE, c, method=method, iters=20, out_dir=tmp_path)
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert len(r) == 21
+    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.234 model-silc
+    assert min(r) < 0.05 * r[0]
 
 
 def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_path):
@@ -540,7 +576,7 @@ def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_
                  f"axes.{a.name}.lugre.sigma1=0", f"axes.{a.name}.disturbance.terms=[]"]
         if not a.rotary:
             sets.append(f"axes.{a.name}.encoder_res_mm=0")
-    cfg = load_config(None, sets)
+    cfg = load_config(None, [*sets, "sim.noise.enabled=false"])
     res = compensate(SADDLE, cfg, method="model-silc", iters=1, out_dir=tmp_path)
     m0, m1 = (it.metrics for it in res.iterations)
     assert m0.saturated_samples == 0

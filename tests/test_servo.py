@@ -34,16 +34,16 @@ def _ramp_lag(cfg, kff):
     return r.q_ref[k] - r.q_act[k], v / np.array([a.kv for a in c.axes])
 
 
-def test_ramp_lag_is_v_over_kv_without_feedforward(cfg):
+def test_ramp_lag_is_v_over_kv_without_feedforward(quiet):
     # P position loop + PI velocity loop, no friction: steady ramp error = v / Kv
-    lag, v_over_kv = _ramp_lag(cfg, 0.0)
+    lag, v_over_kv = _ramp_lag(quiet, 0.0)
     np.testing.assert_allclose(lag, v_over_kv, rtol=2e-3)
 
 
-def test_full_feedforward_removes_the_ramp_lag(cfg):
+def test_full_feedforward_removes_the_ramp_lag(quiet):
     # on a ramp the backward-difference feedforward is exact and the PI velocity
     # loop has no steady error, so the lag vanishes
-    lag, v_over_kv = _ramp_lag(cfg, 1.0)
+    lag, v_over_kv = _ramp_lag(quiet, 1.0)
     assert np.all(np.abs(lag) < 1e-3 * v_over_kv)
 
 
@@ -90,7 +90,8 @@ def test_runs_on_until_settled(cfg):
 
 
 @pytest.mark.parametrize("axis", range(5))
-def test_encoder_quantisation(cfg, axis):
+def test_encoder_quantisation(quiet, axis):
+    cfg = quiet                 # the readings without sim.noise's encoder noise
     q = _ramp(cfg, np.array([3.0, 3.0, 3.0, 0.02, 0.02]), 0.5)
     r = simulate(q, cfg)
     res = cfg.axes[axis].encoder_res

@@ -121,7 +121,19 @@ sim:
   substep_s: 0.0001           # 10 kHz drive/plant step
   settle_tol_mm: 0.0001
   settle_max_s: 2.0
-  noise: {enabled: false, std_mm: 0.0, std_rad: 0.0, seed: 0}
+  # What a real machine does not repeat from run to run (README "Noise"). Every learning
+  # figure depends on it; --set sim.noise.enabled=false turns all of it off and gives the
+  # figures of a noise-free simulation exactly.
+  noise:
+    enabled: true
+    std_mm: 2.0e-5            # encoder noise, 0.02 µm rms: a fifth of the 0.1 µm scale's count
+                              # (the level the identification demo uses)
+    std_rad: 5.0e-7           # rotary encoder noise, 0.5 µrad rms: a quarter of the 2.1 µrad count
+    force_std: 2.0            # N rms, linear axes: non-repeating drive force (current-loop noise,
+                              # cutting-force variation), a tenth of the 20 N repeating θ(x)
+    torque_std: 0.3           # N·m rms, rotary axes: a tenth of their 3 N·m repeating θ(x)
+    bandwidth_hz: 50.0        # first-order bandwidth of that force, Hz
+    seed: 0                   # each program run draws its own realisation from this seed
 
 ilc:
   method: silc
@@ -129,6 +141,7 @@ ilc:
   alpha: 0.5                  # [L] §IV: every experiment
   d_gain_mm: 0.0             # λ of e = ε + λ dε/ds (0: the P-type law of [L])
   q_filter_cutoff_mm: 0.5     # zero-phase low-pass of the update, wavelength mm (0: off)
+  q_filter_cutoff_hz: 0       # and in time, Hz (0: off, [L]'s laws); 15.9 = 2 min(Kv)/2π bounds long noisy runs
   step_clamp_um: 100          # per-iteration step saturation
   total_clamp_um: 500         # safety: a program needing more is not written
   step_clamp_o_rad: 0.01

@@ -42,7 +42,8 @@ class LearnContext:
     ``job``: the original program (or its contour's :class:`~cnc_ilc.stream.ContourJob`), ``k``
     the contour's index, ``original`` its :class:`~cnc_ilc.feed.ContourRef`, ``machine`` the
     kinematics, ``model`` the config whose servo loop the law simulates (the machine's own by
-    default; ``--model-config`` / ``--model-set`` make it differ from the plant).
+    default, noise off; ``--model-config`` / ``--model-set`` make it differ from the plant),
+    ``iteration`` the iteration K whose run the update learns from (0: the original's).
     """
 
     job: object
@@ -50,3 +51,4 @@ class LearnContext:
     original: object
     machine: object
     model: object
+    iteration: int = 0

@@ -6,28 +6,58 @@ carries, e_K the error measured on the machine, and F̂(r) the model's error for
 simulation of the config's servo loop), it looks for the r_K+1 whose predicted change cancels the
 measured error,
 
-    F̂(r_K+1) = F̂(r_K) − e_K,
+    F̂(r_K+1) = F̂(r_K) − γ_K e_K,      γ_K = min(2α, 1) / (K + 1),
 
 by a fixed number of inner P-type iterations *on the model* (each one simulation, with sILC's
-Q-filter and step clamp). With an exact model one machine run
-then takes the error to the floor of the program's resolution; with a wrong model the increments,
-not the absolute errors, must be right, which makes it robust (measured ±30 % in inertia,
-friction and Kv: see the README). Departure from [L]: [L] has no model-based law.
+Q-filter and step clamp). With an exact model the first machine run (γ_0 = 1 at α = 0.5)
+takes the repeating error to the floor of the program's resolution; with a wrong model the
+increments, not the absolute errors, must be right, which makes it robust (measured ±30 % in
+inertia, friction and Kv: see the README).
+
+The gain γ_K = 1/(K+1) after the first run is that of the running mean: what a run measures is
+the repeating error plus the run's own noise, and a full inversion of every run would write each
+run's noise into the next program (the error's noise variance doubles, σ² → 2σ²). With
+γ_K = 1/(K+1) the program after K+1 runs carries the mean of their noise, and the error's noise
+variance falls as σ²(1 + 1/(K+1)); a residual repeating error from model error falls as
+1/(K+1) (stochastic approximation; the learning-gain choice of Butcher, Karimi & Longchamp for
+ILC with non-repeating disturbances). Departure from [L]: [L] has no model-based law.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..ilc import ContourState, _clamp_rows, _lowpass, silc_contour_text
+from ..ilc import ContourState, _clamp_rows, _lowpass, _lowpass_time, silc_contour_text
 from .base import LearningLaw
 from .silc import _state
 
-#: inner iterations on the model per machine run, and their gain (0.8 at α = 0.5: each leaves a
+#: inner iterations on the model per machine run, and their gain (0.8: each leaves a
 #: fifth of the model's residual, so three reach the floor of the programs' 0.1 µm resolution; a fixed
 #: count, not a search for the best iterate, keeps the update a smooth function of the measured error)
 INNER_ITERS = 3
 INNER_GAIN = 0.8
+#: shortest knot chord of this law's programs, mm: 10 counts of the 0.1 µm program resolution,
+#: so that the start-up correction (the first ~0.05 mm of a contour, where the axes break away
+#: from rest) has knots to live on (sILC's 0.02 mm keeps at most two there)
+MIN_CHORD_MM = 0.001
+
+
+def orientation_cutoff_hz(cfg) -> float:
+    """The tool-axis update's Q-filter cutoff, Hz: twice the slowest rotary position loop's bandwidth,
+    2 min(Kv) / 2π (0: no rotary axis, the spatial Q-filter is used).
+
+    In time, not along s: at a contour's start the path speed is low, and a fixed spatial
+    wavelength is a very low temporal frequency there, which smooths away the correction of the
+    rotary axes' break-away (measured on the saddle: ε_o MAX 1.37e-4 rad with the spatial
+    filter, 4.8e-5 with this one; README "Start-up peaks").
+    """
+    kv = [a.kv for a in cfg.axes if a.rotary]
+    return 2.0 * min(kv) / (2.0 * np.pi) if kv else 0.0
+
+
+def _text(program, ref, st, cfg, machine, what):
+    """sILC's blocks, with knots down to :data:`MIN_CHORD_MM` apart."""
+    return silc_contour_text(program, ref, st, cfg, machine, what, MIN_CHORD_MM)
 
 
 def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
@@ -37,7 +67,7 @@ def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
     from ..stream import ContourJob, job_of
 
     oj = ctx.job if isinstance(ctx.job, ContourJob) else job_of(ctx.job, ctx.k)
-    text = silc_contour_text(oj, ctx.original, st, ctx.model, ctx.machine, "model")
+    text = _text(oj, ctx.original, st, ctx.model, ctx.machine, "model")
     b0 = oj.block_idx[0]
     n = len(text.q)
     job = ContourJob(oj.k, oj.path, oj.coords, np.vstack([oj.knots[:1], text.q]), np.asarray(text.feed, float),
@@ -50,6 +80,11 @@ def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
     return ep[:K], eo[:K]
 
 
+def gain(alpha: float, iteration: int) -> float:
+    """γ_K, the fraction of run K's measured error the update inverts (module docstring)."""
+    return min(2.0 * alpha, 1.0) / (iteration + 1)
+
+
 def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
     """One machine iteration: inner iterations on the model towards F̂(r) = F̂(r_K) − e_K."""
     if ctx is None:
@@ -58,15 +93,19 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
     ep, eo = run_c.err.vectors(run_c.Pd, run_c.Od)
     ep, eo = ep[:K], eo[:K]
     mp, mo = _model_errors(state, ctx)
-    tp, to = mp - ep, mo - eo                       # what the model should show next
+    g = gain(alpha, ctx.iteration)
+    tp, to = mp - g * ep, mo - g * eo               # what the model should show next
     s = run_c.s[:K]
     il = cfg.ilc
     cur = state
-    dp, do = mp - tp, mo - to                       # = e_K: the first step is sILC's, at the inner gain
-    gain = INNER_GAIN * alpha / 0.5
+    dp, do = mp - tp, mo - to                       # = γ e_K: the first step is sILC's, at the inner gain
+    fo = orientation_cutoff_hz(cfg)
+    Ts = cfg.feed.servo_period
     for j in range(INNER_ITERS):
-        dP = _clamp_rows(_lowpass(-gain * dp, s, il.q_cutoff_mm), il.step_clamp_um * 1e-3)
-        dO = _clamp_rows(_lowpass(-gain * do, s, il.q_cutoff_mm), il.step_clamp_o_rad)
+        dP = _clamp_rows(_lowpass(-INNER_GAIN * dp, s, il.q_cutoff_mm), il.step_clamp_um * 1e-3)
+        dO = -INNER_GAIN * do
+        dO = _lowpass_time(dO, Ts, fo) if fo > 0 else _lowpass(dO, s, il.q_cutoff_mm)
+        dO = _clamp_rows(dO, il.step_clamp_o_rad)
         O = cur.O + dO
         cur = ContourState(cur.P + dP, O / np.linalg.norm(O, axis=1)[:, None], cur.q)
         if j + 1 < INNER_ITERS:
@@ -79,5 +118,5 @@ MODEL_SILC = LearningLaw(
     name="model-silc",
     summary="sILC with the update found by inner iterations on the config's simulated loop (model "
             "inversion): learns in one or two machine runs",
-    state=_state, update=_update, text=silc_contour_text,
+    state=_state, update=_update, text=_text,
 )

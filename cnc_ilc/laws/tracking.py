@@ -16,7 +16,7 @@ def _state(o, c) -> ContourState:
 
 
 def _update(state, run_c, cfg, alpha, ctx=None):
-    return tracking_update(state, run_c, alpha)
+    return tracking_update(state, run_c, alpha, cfg.ilc.q_cutoff_hz, cfg.feed.servo_period)
 
 
 def _text_g93(program, ref, st, cfg, machine, what):

@@ -27,23 +27,26 @@ _B1 = types.boolean[::1]
 
 
 @numba.njit(types.void(STEP_TYPE, types.int64, types.int64, _F3, _F2, _F2, _F3, _F3, _F2, _F2, _F1, _F1,
-                       _F2, types.int64, types.float64, _F2, _F2, _B1), cache=True, error_model="numpy")
-def run_periods(step, k0, k1, ref, geo, par, rip, dist, steps, pstate, cpar, cstate, noise, n_sub, Ts,
+                       _F2, _F2, types.int64, types.float64, _F2, _F2, _B1), cache=True, error_model="numpy")
+def run_periods(step, k0, k1, ref, geo, par, rip, dist, steps, pstate, cpar, cstate, noise, force, n_sub, Ts,
                 out, cmd_out, sat_out):  # pragma: no cover - compiled
-    """Advance controller and plant through servo periods k0 … k1−1 (rows of ref, geo, noise, out)."""
+    """Advance controller and plant through servo periods k0 … k1−1 (rows of ref, geo and out).
+
+    Row k − k0 of ``noise`` is added to period k's encoder readings, of ``force`` to its axes'
+    disturbance force (the chunk's rows of :class:`NoiseSource`)."""
     n = ref.shape[1]
     enc = np.empty(n)
     cmd = np.empty(n)
     h = Ts / n_sub
     for k in range(k0, k1):
         for i in range(n):
-            enc[i] = encoder(pstate[i, 0], par[i, 6]) + noise[k, i]
+            enc[i] = encoder(pstate[i, 0], par[i, 6]) + noise[k - k0, i]
             out[k, i] = enc[i]
         step(k, Ts, ref, geo, enc, cpar, cstate, cmd)
         sat = False
         for i in range(n):
             cmd_out[k, i] = cmd[i]
-            if advance_axis(i, cmd[i], k * Ts, par, rip, dist, steps, pstate, n_sub, h):
+            if advance_axis(i, cmd[i], k * Ts, par, rip, dist, steps, pstate, n_sub, h, force[k - k0, i]):
                 sat = True
         sat_out[k] = sat
 
@@ -149,19 +152,69 @@ def _padded(a: np.ndarray, total: int) -> np.ndarray:
     return out
 
 
-def measurement_noise(cfg: Config, total: int, rng_offset: int) -> np.ndarray:
-    """The encoder noise (total, n) of ``sim.noise``, mm or rad per axis, from the stream
-    ``sim.noise.seed + rng_offset`` (zeros when it is off)."""
-    n = len(cfg.axes)
-    if not cfg.sim.noise:
-        return np.zeros((total, n))
-    rng = np.random.default_rng(cfg.sim.seed + rng_offset)
-    std = np.array([cfg.sim.noise_std_rad if a.rotary else cfg.sim.noise_std_mm for a in cfg.axes])
-    return rng.standard_normal((total, n)) * std
+class NoiseSource:
+    """The encoder noise and the non-repeating drive disturbance of ``sim.noise``, chunk by chunk.
+
+    The encoder noise is white, ``std_mm`` / ``std_rad`` rms, from the stream
+    ``sim.noise.seed + rng_offset`` (``run_key`` None: the identification procedures') or
+    (seed, rng_offset, run_key) (:func:`run_key`: a new realisation for every program run).
+    The disturbance is white noise through a first-order low-pass of ``bandwidth_hz`` (an AR(1)
+    sequence at the servo period, started in its stationary distribution), ``force_std``
+    (linear axes, N) or ``torque_std`` (rotary, N·m) rms, held over each period, from a stream of
+    its own, so the encoder noise does not depend on it. Chunks concatenate to one draw: the
+    values do not depend on the chunk sizes. Zeros when ``sim.noise.enabled`` is false.
+    """
+
+    def __init__(self, cfg: Config, rng_offset: int = 0, run_key: int | None = None):
+        sm = cfg.sim
+        self.n = len(cfg.axes)
+        self.on = sm.noise
+        self.std = np.array([sm.noise_std_rad if a.rotary else sm.noise_std_mm for a in cfg.axes])
+        self.fstd = np.array([sm.noise_torque_std if a.rotary else sm.noise_force_std for a in cfg.axes])
+        self.a = float(np.exp(-2.0 * np.pi * sm.noise_bandwidth_hz * cfg.feed.servo_period))
+        key = [sm.seed, rng_offset] if run_key is None else [sm.seed, rng_offset, run_key]
+        self.rng = (np.random.default_rng(sm.seed + rng_offset) if run_key is None
+                    else np.random.default_rng(key))
+        self.frng = np.random.default_rng([*key, 1])
+        self.zi = None
+
+    def next(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The next m periods' encoder noise and disturbance force, (m, n) each."""
+        from scipy.signal import lfilter
+
+        if not self.on:
+            return np.zeros((m, self.n)), np.zeros((m, self.n))
+        meas = self.rng.standard_normal((m, self.n)) * self.std
+        if not self.fstd.any():
+            return meas, np.zeros((m, self.n))
+        a = self.a
+        if self.zi is None:
+            self.zi = a * self.frng.standard_normal((1, self.n))
+        w = self.frng.standard_normal((m, self.n))
+        f, self.zi = lfilter([np.sqrt(1.0 - a * a)], [1.0, -a], w, axis=0, zi=self.zi)
+        return meas, np.ascontiguousarray(f * self.fstd)
+
+
+def measurement_noise(cfg: Config, total: int, rng_offset: int, run_key: int | None = None) -> np.ndarray:
+    """The encoder noise (total, n) of ``sim.noise``, mm or rad per axis (see :class:`NoiseSource`)."""
+    return NoiseSource(cfg, rng_offset, run_key).next(total)[0]
+
+
+def run_key(q_ref: np.ndarray) -> int:
+    """A 63-bit key of a sampled reference (K, n): the noise stream of a run of it.
+
+    Every program a learning loop writes is a new run with its own noise (non-repeating);
+    rerunning the same program gives the same figures (determinism).
+    """
+    import hashlib
+
+    h = hashlib.blake2b(np.ascontiguousarray(q_ref, dtype=np.float64).tobytes(), digest_size=8)
+    return int.from_bytes(h.digest(), "little") >> 1
 
 
 def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
-             rng_offset: int = 0, frames: np.ndarray | None = None) -> ServoResult:
+             rng_offset: int = 0, frames: np.ndarray | None = None,
+             run_key: int | None = None) -> ServoResult:
     """Simulate the configured controller and plant following a sampled joint reference.
 
     Parameters
@@ -176,6 +229,8 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
         Servo periods per kernel call (granularity of ``progress``).
     rng_offset : int
         Added to the config's noise seed (one stream per contour).
+    run_key : int, optional
+        Makes the noise streams those of one run (see :class:`NoiseSource`).
     frames : ndarray (K, 9), optional
         The path's Frenet frames (tangent, normal, binormal) in workpiece frame;
         by default from finite differences of ``q_ref``'s first three columns.
@@ -203,7 +258,7 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
     geo = np.ascontiguousarray(_padded(geo, total))
     ref = np.ascontiguousarray(reference_rows(_padded(q_ref, total), Ts))
     ref[K:, :, 1:] = 0.0            # at rest over the run-out
-    noise = measurement_noise(cfg, total, rng_offset)
+    noise = NoiseSource(cfg, rng_offset, run_key)
     tol = settle_tolerance(cfg)
     pstate = initial_plant_state(q_ref[0])
     cpar = np.ascontiguousarray(ctl.params(settings, cfg), dtype=float)
@@ -217,8 +272,9 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
         m = min(chunk, total - k) if k < K else min(50, total - k)
         if k < K:
             m = min(m, K - k)
-        run_periods(ctl.step, k, k + m, ref, geo, par, rip, dist, steps, pstate, cpar, cstate, noise,
-                    n_sub, Ts, out, cmd, sat)
+        meas, force = noise.next(m)
+        run_periods(ctl.step, k, k + m, ref, geo, par, rip, dist, steps, pstate, cpar, cstate, meas,
+                    force, n_sub, Ts, out, cmd, sat)
         k += m
         if progress is not None:
             progress(m)

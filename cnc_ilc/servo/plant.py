@@ -4,10 +4,11 @@ Per axis and sub-step h (default 10 kHz), with u the drive force:
 
     velocity drive:  u = sat( Kp (e_v + ∫e_v / Ti) ),  e_v = v_cmd − v   (PI velocity loop, current limit)
     current drive:   u = sat( u_cmd )                                   (force / current command)
-    m ẍ = s·(u + d(t) − F_fric − F_ripple − θ(x) − c v)                  (mechanics)
+    m ẍ = s·(u + d(t) + w(t) − F_fric − F_ripple − θ(x) − c v)           (mechanics)
 
 with s the unit scale (1000 for kg, N and mm; 1 for rad or for the normalised
-V units of [Z]), d(t) the step disturbances of ``sim.disturbances``.
+V units of [Z]), d(t) the step disturbances of ``sim.disturbances`` and w(t)
+the non-repeating disturbance of ``sim.noise`` (held over each servo period).
 
 - F_fric: LuGre friction, [Z] eq 29, with the asymmetric term of eq 38 acting
   in one direction only (zhao-spec §5 item 15): F −= a3 · sat⁻(v), where
@@ -107,8 +108,11 @@ def step_force(steps, i, t):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def advance_axis(i, cmd, t, par, rip, dist, steps, state, n_sub, h):  # pragma: no cover - compiled
-    """Advance axis i through one servo period under drive command cmd; True if the drive saturated."""
+def advance_axis(i, cmd, t, par, rip, dist, steps, state, n_sub, h, extra=0.0):  # pragma: no cover - compiled
+    """Advance axis i through one servo period under drive command cmd; True if the drive saturated.
+
+    ``extra``: a further disturbance force on the axis over the period (the non-repeating one of
+    ``sim.noise``), in the axis's force unit."""
     kp = par[i, 0]
     ti = par[i, 1]
     minv = par[i, 3] / par[i, 2]
@@ -128,7 +132,7 @@ def advance_axis(i, cmd, t, par, rip, dist, steps, state, n_sub, h):  # pragma: 
     v = state[i, 1]
     z = state[i, 2]
     integ = state[i, 3]
-    d = step_force(steps, i, t)
+    d = step_force(steps, i, t) + extra
     sat = False
     for _ in range(n_sub):
         if current:

@@ -1,0 +1,111 @@
+"""sim.noise: encoder noise and a non-repeating drive disturbance, one realisation per program run."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from cnc_ilc.cli import main
+from cnc_ilc.compensate import compensate
+from cnc_ilc.config import load_config
+from cnc_ilc.servo.loop import NoiseSource, measurement_noise, run_key
+
+from .conftest import SAMPLES
+from .conftest import ok as _ok
+
+SADDLE = str(SAMPLES / "saddle.nc")
+
+
+def _noisy(cfg, **kw):
+    sim = dataclasses.replace(cfg.sim, noise=True, **kw)
+    return dataclasses.replace(cfg, sim=sim)
+
+
+def test_bc5_turns_noise_on_at_its_documented_levels(cfg):
+    s = cfg.sim
+    assert s.noise
+    assert (s.noise_std_mm, s.noise_std_rad, s.noise_force_std, s.noise_torque_std, s.noise_bandwidth_hz) == (
+        2.0e-5, 5.0e-7, 2.0, 0.3, 50.0)
+    assert not cfg.noise_free().sim.noise
+    assert cfg.noise_free().axes == cfg.axes
+
+
+def test_noise_off_gives_the_noise_free_figures_exactly(runner):
+    # the saddle's and butterfly's initial rows as printed by the code before sim.noise had a
+    # disturbance (commit 0c60b40, bc5 with noise off), to the last bit
+    want = {"saddle": (6.415413160562664, 4.070019453065362, 0.00043414026084797697, 0.00030139370685889)}
+    for name, (pmax, prms, omax, orms) in want.items():
+        res = _ok(runner.invoke(main, ["run", str(SAMPLES / f"{name}.nc"), "--json", "--quiet",
+                                       "--set", "sim.noise.enabled=false"]))
+        d = json.loads(res.stdout)
+        assert (d["eps_p_max_um"], d["eps_p_rms_um"], d["eps_o_max_rad"], d["eps_o_rms_rad"]) == (
+            pmax, prms, omax, orms)
+        noisy = json.loads(_ok(runner.invoke(main, ["run", str(SAMPLES / f"{name}.nc"), "--json",
+                                                    "--quiet"])).stdout)
+        assert noisy["eps_p_rms_um"] != prms
+
+
+def test_noise_source_chunks_concatenate_and_the_identification_stream_is_kept(cfg):
+    c = _noisy(cfg, seed=3)
+    whole_m, whole_f = NoiseSource(c, 5, 77).next(3000)
+    ns = NoiseSource(c, 5, 77)
+    parts = [ns.next(m) for m in (1000, 1, 1999)]
+    assert np.array_equal(whole_m, np.vstack([p[0] for p in parts]))
+    np.testing.assert_allclose(whole_f, np.vstack([p[1] for p in parts]), rtol=0, atol=1e-12)
+    # without a run key: the stream seed + offset the identification procedures were fitted on
+    std = np.array([c.sim.noise_std_rad if a.rotary else c.sim.noise_std_mm for a in c.axes])
+    want = np.random.default_rng(3 + 5).standard_normal((400, len(c.axes))) * std
+    assert np.array_equal(measurement_noise(c, 400, 5), want)
+
+
+def test_disturbance_has_its_rms_and_bandwidth(cfg):
+    c = _noisy(cfg, seed=1, noise_force_std=2.0, noise_torque_std=0.3, noise_bandwidth_hz=50.0)
+    _, f = NoiseSource(c, 0, 1).next(200_000)
+    want = np.array([0.3 if a.rotary else 2.0 for a in c.axes])
+    np.testing.assert_allclose(f.std(axis=0), want, rtol=0.03)
+    a = np.exp(-2 * np.pi * 50.0 * c.feed.servo_period)          # AR(1) pole of a 50 Hz first-order lag
+    lag1 = np.array([np.corrcoef(f[1:, i], f[:-1, i])[0, 1] for i in range(f.shape[1])])
+    np.testing.assert_allclose(lag1, a, atol=0.01)
+    off = NoiseSource(cfg.noise_free(), 0, 1).next(10)
+    assert not off[0].any()
+    assert not off[1].any()
+
+
+def test_every_program_run_draws_its_own_realisation(cfg):
+    q = np.zeros((50, 5))
+    q2 = q.copy()
+    q2[10, 0] = 1e-9
+    assert run_key(q) == run_key(q.copy())
+    assert run_key(q) != run_key(q2)
+    a = NoiseSource(cfg, 0, run_key(q)).next(100)
+    b = NoiseSource(cfg, 0, run_key(q2)).next(100)
+    assert not np.array_equal(a[0], b[0])
+    assert not np.array_equal(a[1], b[1])
+
+
+def test_a_noisy_run_is_deterministic_and_a_compensated_program_reruns_its_iteration(runner, tmp_path):
+    t1, t2 = tmp_path / "a.csv", tmp_path / "b.csv"
+    for t in (t1, t2):
+        _ok(runner.invoke(main, ["run", SADDLE, "--quiet", "--trace", str(t)]))
+    assert t1.read_bytes() == t2.read_bytes()
+    res = compensate(SADDLE, load_config(None), method="silc", iters=1, out_dir=tmp_path / "c")
+    d = json.loads(_ok(runner.invoke(main, ["run", res.outputs[0], "--json", "--quiet"])).stdout)
+    m1 = res.iterations[1].metrics
+    assert d["eps_p_rms_um"] == m1.eps_p_rms_um
+    assert d["eps_o_max_rad"] == m1.eps_o_max_rad
+    # and it is not the noise-free run of that program
+    q = json.loads(_ok(runner.invoke(main, ["run", res.outputs[0], "--json", "--quiet", "--set",
+                                            "sim.noise.enabled=false"])).stdout)
+    assert abs(q["eps_p_rms_um"] - d["eps_p_rms_um"]) > 1e-4     # measured 1.6e-3 µm
+
+
+def test_noise_keys_are_validated(runner):
+    res = runner.invoke(main, ["run", SADDLE, "--set", "sim.noise.bandwidth_hz=0"])
+    assert res.exit_code == 2
+    assert "sim.noise.bandwidth_hz" in res.stderr
+    assert "Traceback" not in res.stderr
+    res = runner.invoke(main, ["run", SADDLE, "--set", "sim.noise.force_std=-1"])
+    assert res.exit_code == 2
+    assert "sim.noise.force_std" in res.stderr
