@@ -527,10 +527,9 @@ def test_the_model_based_law_is_robust_to_a_30_percent_model_error(cfg, tmp_path
     assert cfg.sim.noise
     res = compensate(SADDLE, cfg, method="model-silc", iters=3, out_dir=tmp_path, model=model)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
-    assert r[1] < 0.05 * r[0]                    # measured −96.3 % (+30 %), −96.1 % (−30 %)
-    assert r[2] < r[1]
-    assert r[3] < 0.05 * r[0]                    # measured −96.6 % both: at the noise floor,
-    assert r[3] < 1.1 * r[2]                     # where it moves by a few % (+4 % measured)
+    assert r[1] < 0.05 * r[0]                    # measured −95.9 % (+30 %), −96.0 % (−30 %)
+    assert r[3] < r[2] < r[1]                    # falls every run: 0.166, 0.154, 0.147 / 0.163, 0.141, 0.136
+    assert r[3] < 0.05 * r[0]                    # measured −96.4 %, −96.6 %
     head = Path(res.outputs[0]).read_text()[:3000]
     assert "method model-silc" in head
 
@@ -539,9 +538,9 @@ def test_the_model_based_law_meets_the_seven_iteration_rows_in_two_with_noise(cf
     # [L] Table I's 7-iteration sILC row: ε_p RMS 0.755 µm, ε_o RMS 6.845e-6 rad
     res = compensate(SADDLE, cfg, method="model-silc", iters=2, out_dir=tmp_path)
     m2 = res.iterations[2].metrics
-    assert m2.eps_p_rms_um <= 0.755                    # measured 0.133 µm
-    assert m2.eps_o_rms_rad <= 6.845e-6                # measured 5.06e-6 rad
-    assert m2.eps_o_max_rad < 0.15 * res.iterations[0].metrics.eps_o_max_rad   # the start-up peak: −88.5 %
+    assert m2.eps_p_rms_um <= 0.755                    # measured 0.140 µm
+    assert m2.eps_o_rms_rad <= 6.845e-6                # measured 6.59e-6 rad
+    assert m2.eps_o_max_rad < 0.15 * res.iterations[0].metrics.eps_o_max_rad   # the start-up peak: −88.0 %
 
 
 def test_the_model_law_gain_is_the_running_mean():
@@ -561,7 +560,7 @@ def test_twenty_noisy_iterations_stay_bounded(cfg, tmp_path, method):
     res = compensate(SADDLE, c, method=method, iters=20, out_dir=tmp_path)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
     assert len(r) == 21
-    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.234 model-silc
+    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.249 model-silc
     assert min(r) < 0.05 * r[0]
 
 

@@ -43,16 +43,31 @@ MIN_CHORD_MM = 0.001
 
 
 def orientation_cutoff_hz(cfg) -> float:
-    """The tool-axis update's Q-filter cutoff, Hz: twice the slowest rotary position loop's bandwidth,
-    2 min(Kv) / 2π (0: no rotary axis, the spatial Q-filter is used).
+    """The time-domain part of the tool-axis update's Q-filter, Hz: the slowest rotary position
+    loop's bandwidth, min(Kv) / 2π (0: no rotary axis, the spatial Q-filter alone).
 
-    In time, not along s: at a contour's start the path speed is low, and a fixed spatial
-    wavelength is a very low temporal frequency there, which smooths away the correction of the
-    rotary axes' break-away (measured on the saddle: ε_o MAX 1.37e-4 rad with the spatial
-    filter, 4.8e-5 with this one; README "Start-up peaks").
+    At a contour's start the path speed is low, and sILC's fixed spatial wavelength is a very low
+    temporal frequency there, which smooths away the correction of the rotary axes' break-away.
+    What the loop can follow is set in time, not along s; above its bandwidth the inner
+    P-type iterations stop contracting (at twice it, 15.9 Hz on bc5, the tool-axis error of
+    boat-xyzbc.ngc rose again at the second run). Measured on the saddle, noise off, 3 runs,
+    ε_o MAX: spatial filter alone 1.37e-4 rad, with this one 4.97e-5 (README "Start-up peaks").
     """
     kv = [a.kv for a in cfg.axes if a.rotary]
-    return 2.0 * min(kv) / (2.0 * np.pi) if kv else 0.0
+    return min(kv) / (2.0 * np.pi) if kv else 0.0
+
+
+def _union_lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float, Ts: float, cutoff_hz: float) -> np.ndarray:
+    """What passes sILC's spatial Q-filter *or* a low-pass in time: Q = 1 − (1 − Q_s)(1 − Q_t).
+
+    The spatial part keeps what a fast stretch of path needs (a wavelength of 0.5 mm is 50 Hz at
+    25 mm/s); the time part keeps what the slow start of a contour needs, where the same wavelength
+    is a few Hz. ``cutoff_hz`` 0: the spatial filter alone.
+    """
+    xs = _lowpass(x, s, cutoff_mm)
+    if cutoff_hz <= 0:
+        return xs
+    return xs + _lowpass_time(x - xs, Ts, cutoff_hz)
 
 
 def _text(program, ref, st, cfg, machine, what):
@@ -103,8 +118,7 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
     Ts = cfg.feed.servo_period
     for j in range(INNER_ITERS):
         dP = _clamp_rows(_lowpass(-INNER_GAIN * dp, s, il.q_cutoff_mm), il.step_clamp_um * 1e-3)
-        dO = -INNER_GAIN * do
-        dO = _lowpass_time(dO, Ts, fo) if fo > 0 else _lowpass(dO, s, il.q_cutoff_mm)
+        dO = _union_lowpass(-INNER_GAIN * do, s, il.q_cutoff_mm, Ts, fo)
         dO = _clamp_rows(dO, il.step_clamp_o_rad)
         O = cur.O + dO
         cur = ContourState(cur.P + dP, O / np.linalg.norm(O, axis=1)[:, None], cur.q)
