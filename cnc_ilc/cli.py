@@ -374,10 +374,13 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
               help="The next program (iteration K+1).")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's metrics as JSON.")
+@click.option("--iteration", "iteration", type=click.IntRange(0, None), default=None,
+              help="K, the iteration --current is (default: from its cncilc header, else from a name "
+                   "like saddle.iter3.nc, else 0). model-silc's gain depends on it.")
 @_model_config_opt
 @_model_set_opt
-def learn(original, current, log, old_trace, config, sets, coords, method, alpha, output, as_json, model_config,
-          model_sets):
+def learn(original, current, log, old_trace, config, sets, coords, method, alpha, output, as_json, iteration,
+          model_config, model_sets):
     """One learning iteration from a real machine's log: measure it, write the next program.
 
     The log's columns are named in the config (trace.columns, trace.time);
@@ -396,7 +399,7 @@ def learn(original, current, log, old_trace, config, sets, coords, method, alpha
         raise CncIlcError("learn needs --log MEASURED.csv, the controller's log of the run of --current")
     cfg = _config(config, sets)
     _, run = run_learn(original, current, log, cfg, output, method=method, alpha=alpha,
-                       coords=coords, model=_model(config, sets, model_config, model_sets))
+                       coords=coords, iteration=iteration, model=_model(config, sets, model_config, model_sets))
     if as_json:
         _echo_json({**run.to_dict(), "output": output})
     else:

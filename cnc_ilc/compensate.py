@@ -454,8 +454,18 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
 
 
 def _iteration_of(path: str) -> int:
-    """K from a name like ``saddle.iter3.nc``, the program of iteration K (0 for the original)."""
+    """K of the program of iteration K: from cncilc's header ("compensated program, iteration K"),
+    else from a name like ``saddle.iter3.nc``, else 0 (the original)."""
     import re
 
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            head = [fh.readline() for _ in range(_HEADER_LINES)]
+    except OSError:
+        head = []
+    for ln in head:
+        m = re.search(r"cncilc .*compensated program, iteration (\d+)", ln)
+        if m:
+            return int(m.group(1))
     m = re.search(r"\.iter(\d+)\.nc$", str(path))
     return int(m.group(1)) if m else 0

@@ -582,3 +582,21 @@ def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_
     assert m1.eps_p_rms_um < 0.1                               # measured 0.077 µm (−98.1 %)
     assert m1.eps_p_max_um < 0.05 * m0.eps_p_max_um            # measured −96.3 %
     assert m1.eps_o_rms_rad < 0.02 * m0.eps_o_rms_rad          # measured −98.9 %
+
+
+def test_learn_knows_the_iteration_of_a_renamed_program(cfg, tmp_path):
+    # the model law's gain depends on K: a compensated program says its iteration in its header,
+    # whatever it has been renamed to on the way to the machine
+    from cnc_ilc.compensate import _iteration_of
+
+    res = compensate(SADDLE, cfg, method="silc", iters=1, out_dir=tmp_path)
+    moved = tmp_path / "for-the-machine.nc"
+    moved.write_text(Path(res.outputs[1]).read_text())
+    assert _iteration_of(res.outputs[1]) == 2
+    assert _iteration_of(moved) == 2
+    assert _iteration_of(SADDLE) == 0
+    plain = tmp_path / "part.iter5.nc"
+    plain.write_text(Path(SADDLE).read_text())
+    assert _iteration_of(plain) == 5
+    out = CliRunner().invoke(main, ["learn", "--help"])
+    assert "--iteration" in out.stdout
