@@ -283,6 +283,7 @@ class SimCfg:
     noise_force_std: float = 0.0    # non-repeating drive force, rms, linear axes' force unit (N)
     noise_torque_std: float = 0.0   # non-repeating drive torque, rms, rotary axes (N·m)
     noise_bandwidth_hz: float = 50.0  # first-order bandwidth of that disturbance, Hz
+    start: str = "rest"       # how a contour's axes start: rest (unloaded) | approach (loaded by it)
 
 
 @dataclass(frozen=True)
@@ -576,7 +577,8 @@ def parse_config(text: str, source: str) -> Config:
         noise_bandwidth_hz=nz.num("bandwidth_hz", 50.0, lo=0, hi=1e4, lo_open=True),
     )
     nz.done()
-    sim = dataclasses.replace(sim, disturbances=_disturbances(sm.raw("disturbances", []), kin.axes))
+    sim = dataclasses.replace(sim, disturbances=_disturbances(sm.raw("disturbances", []), kin.axes),
+                              start=sm.choice("start", ("rest", "approach"), "rest"))
     sm.done()
     if sim.substep > feed.servo_period:
         raise ConfigError(
@@ -782,6 +784,9 @@ def _controller(sec: _Section, cfg: Config) -> ControllerCfg:
             settings[name] = ctl.parse(sec.sub(name), cfg.kinematics.axes)
     sec.done()
     REGISTRY[kind].check(settings[kind], cfg)
+    if cfg.sim.start == "approach" and REGISTRY[kind].drive != "velocity":
+        raise ConfigError(f"sim.start: approach loads the velocity loops' integrators; controller.type "
+                          f"{kind} drives current; allowed with it: rest")
     return ControllerCfg(kind, settings[kind])
 
 

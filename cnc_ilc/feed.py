@@ -280,6 +280,8 @@ class ContourRef:
     knots_q : ndarray (M, 5), mm and rad — joints at the (deduplicated) knots.
     knot_block : ndarray (M,) — program block index of each knot (-1 for the start).
     span_speed : ndarray (M-1,), mm/s — programmed speed of each span (G93: its block's mean).
+    approach_dir : ndarray (5,) — sign of each joint's motion on the approach move (−1, 0, +1;
+        zeros when no move led to the start): how the axes arrive (``sim.start: approach``).
     """
 
     index: int
@@ -293,6 +295,7 @@ class ContourRef:
     knots_q: np.ndarray
     knot_block: np.ndarray
     span_speed: np.ndarray | None = None
+    approach_dir: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -374,7 +377,18 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     q = machine.ik(Ps, Os, q_prev=qj[0])
     fk, ik = feed[keep[1:] - 1], inv[keep[1:] - 1]
     speed = np.where(ik, np.diff(spline.s_knots) * fk, fk)
-    return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep], speed)
+    return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep], speed,
+                      _approach_dir(program, k, machine, qj[0]))
+
+
+def _approach_dir(program, k: int, machine: Machine, q0: np.ndarray) -> np.ndarray:
+    """Signs (5,) of the joints' motion on contour k's approach move, ending at its start q0."""
+    src = program.contour_approach(k) if hasattr(program, "contour_approach") else None
+    if src is None:
+        return np.zeros(len(q0))
+    _, _, qa = program_to_pose(program, machine, np.asarray(src, float)[None, :])
+    d = q0 - qa[0]
+    return np.where(np.abs(d) > 1e-9, np.sign(d), 0.0)
 
 
 def _moving_knots(P: np.ndarray) -> np.ndarray:

@@ -429,7 +429,9 @@ def simulate_contour(c: ContourRef, d: ContourRef, cfg: Config, machine: Machine
     from .servo.loop import run_key
 
     key = run_key(c.q) if cfg.sim.noise else None       # every program run its own noise
-    sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg), run_key=key)
+    arrive = c.approach_dir if cfg.sim.start == "approach" else None
+    sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg), run_key=key,
+                   arrive=arrive)
     run = measure_contour(d, sim.q_act, sim.q_ref, machine, WINDOW_MM, ran=c)
     run.saturated = sim.saturated
     run.frame_cost = sim.frame_cost

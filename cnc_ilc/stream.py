@@ -54,6 +54,7 @@ class ContourJob:
     lines: dict = field(default_factory=dict)
     knot_blocks: np.ndarray | None = None
     tool: int = 0                        # the length-offset tool of the contour (G43 H)
+    approach_from: tuple | None = None   # where the contour's approach move started (program coordinates)
 
     # the parts of the Program interface contour_reference and the limit checks use
     def contour_knots(self, k: int):
@@ -68,6 +69,9 @@ class ContourJob:
     def contour_tool(self, k: int) -> int:
         return self.tool
 
+    def contour_approach(self, k: int):
+        return self.approach_from
+
     def __post_init__(self):
         self.contours = {self.k: _Contour(self.block_idx)}
         first = {}                                   # the first span of each block
@@ -81,7 +85,8 @@ def job_of(program: Program, k: int) -> ContourJob:
     q, f, inv, kb = program.contour_knot_data(k)
     idx = tuple(int(i) for i in program.contours[k].blocks)
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
-                      {i: program.blocks[i].line_no for i in idx}, kb, program.contour_tool(k))
+                      {i: program.blocks[i].line_no for i in idx}, kb, program.contour_tool(k),
+                      program.contour_approach(k))
 
 
 def learn_job(task):

@@ -2,7 +2,7 @@
 ( butterfly sample path of cncilc 0.1.0: seed-notes section 7 )
 ( tool tip on z = [x^2 - y^2]/160, tool axis along the surface normal; chord step 0.5 mm )
 ( axis coordinates for machine: bc5 [Li et al. 2022 BC machine] )
-( config: <embedded bc5.yaml> sha256 5405c2699bdb045e19fec98c210637089e1a5a856133cc5db71c97e3687d9610 )
+( config: <embedded bc5.yaml> sha256 6408ff22f0fcc62318b8f6a49eae23de6268016dce2d552d570949f22421089c )
 G21 G90 G94 G17 G40 G54
 M3 S8000
 G0 X0.2218 Y9.4595 Z-0.2015 B13.0208 C71.0754

@@ -12,7 +12,7 @@ from cnc_ilc.compensate import compensate
 from cnc_ilc.config import load_config
 from cnc_ilc.servo.loop import NoiseSource, measurement_noise, run_key
 
-from .conftest import SAMPLES
+from .conftest import CONFIGS, SAMPLES
 from .conftest import ok as _ok
 
 SADDLE = str(SAMPLES / "saddle.nc")
@@ -109,3 +109,48 @@ def test_noise_keys_are_validated(runner):
     res = runner.invoke(main, ["run", SADDLE, "--set", "sim.noise.force_std=-1"])
     assert res.exit_code == 2
     assert "sim.noise.force_std" in res.stderr
+
+
+def test_contours_know_where_their_approach_started(tmp_path):
+    from cnc_ilc.gcode import read_program
+
+    p = tmp_path / "two.nc"
+    p.write_text("G21 G90 G94\nG0 X10 Y0 Z5 B0 C0\nG1 X11 F600\nG0 Z10\nG0 X20 Y3\nG1 X21 F600\n")
+    prog = read_program(p, ("X", "Y", "Z", "B", "C"))
+    assert prog.contour_approach(0) == (0.0, 0.0, 0.0, 0.0, 0.0)       # from the start position
+    assert prog.contour_approach(1) == (11.0, 0.0, 10.0, 0.0, 0.0)     # the second rapid's start
+
+
+def test_an_axis_arriving_loaded_holds_still_and_breaks_away_sooner(quiet):
+    from cnc_ilc.servo.loop import simulate
+
+    cfg = quiet
+    K = 400
+    hold = np.tile(np.array([10.0, 0.0, 0.0, 0.0, 0.0]), (K, 1))
+    for d in (1.0, -1.0):
+        arrive = np.array([d, d, d, d, d])
+        r = simulate(hold, cfg, arrive=arrive)
+        # the loaded start is an equilibrium: the bristle force is held by the integrator
+        assert np.abs(r.q_act[:K] - hold).max(axis=0)[0] <= 2 * cfg.axes[0].encoder_res
+    # a ramp in +X after arriving moving +X lags less at first than from rest, and from rest less than
+    # after arriving moving −X (the drive must then swing its force through zero)
+    t = np.arange(K) * cfg.feed.servo_period
+    ramp = hold.copy()
+    ramp[:, 0] += 5.0 * np.maximum(t - 0.1, 0.0) ** 2          # mm, from rest at t = 0.1 s
+    lag = {}
+    for name, arrive in (("with", np.array([1.0, 0, 0, 0, 0])), ("rest", None),
+                         ("against", np.array([-1.0, 0, 0, 0, 0]))):
+        r = simulate(ramp, cfg, arrive=arrive)
+        lag[name] = np.abs(ramp[:150, 0] - r.q_act[:150, 0]).max()
+    assert lag["with"] < lag["rest"] < lag["against"]
+
+
+def test_approach_start_needs_a_velocity_drive(runner):
+    res = runner.invoke(main, ["run", SADDLE, "--quiet", "-c", str(CONFIGS / "micromill.yaml"),
+                               "--set", "sim.start=approach"])        # micromill: PID, current drives
+    assert res.exit_code == 2
+    assert "sim.start" in res.stderr
+    assert "Traceback" not in res.stderr
+    res = runner.invoke(main, ["run", SADDLE, "--quiet", "--set", "sim.start=later"])
+    assert res.exit_code == 2
+    assert "sim.start" in res.stderr

@@ -121,6 +121,7 @@ sim:
   substep_s: 0.0001           # 10 kHz drive/plant step
   settle_tol_mm: 0.0001
   settle_max_s: 2.0
+  start: rest                 # contours start unloaded (approach: loaded by the approach move, README)
   # What a real machine does not repeat from run to run (README "Noise"). Every learning
   # figure depends on it; --set sim.noise.enabled=false turns all of it off and gives the
   # figures of a noise-free simulation exactly.

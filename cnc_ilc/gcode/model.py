@@ -163,11 +163,14 @@ class Contour:
 
     ``start`` is the position before the first feed move (mm and rad, program
     coordinates); ``blocks`` are indices into :attr:`Program.blocks` of the
-    feed moves, in order; ``span`` the first and last such index.
+    feed moves, in order; ``span`` the first and last such index;
+    ``approach_from`` where the last move before the contour (its approach) started, program
+    coordinates (None: no move led to ``start``).
     """
 
     start: tuple[float, ...]
     blocks: tuple[int, ...]
+    approach_from: tuple[float, ...] | None = None
 
     @property
     def span(self) -> tuple[int, int]:
@@ -278,6 +281,10 @@ class Program:
     def contour_knot_blocks(self, k: int) -> np.ndarray:
         """Block index (M+1,) of each knot of :meth:`contour_knots` (-1 for the start)."""
         return self.contour_knot_data(k)[3]
+
+    def contour_approach(self, k: int) -> tuple[float, ...] | None:
+        """Where contour k's approach move started (program coordinates; None: no approach)."""
+        return self.contours[k].approach_from
 
     def contour_knot_data(self, k: int):
         """:meth:`contour_knots` and :meth:`contour_knot_blocks` of contour k, from one pass."""

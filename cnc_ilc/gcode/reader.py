@@ -618,19 +618,22 @@ def split_contours(blocks, n_axes: int, compact: bool) -> tuple[Contour, ...]:
     """Maximal runs of feed moves; a rapid, a dwell (G04) or a homing move ends one."""
     contours = []
     run: list[int] = []
-    start = None
+    start = approach = None
     prev_target = (0.0,) * n_axes
+    move_from = None                      # where the last position-changing block started
     for i, b in enumerate(blocks):
         if b.motion == "feed":
             if not run:
-                start = prev_target
+                start, approach = prev_target, move_from
             run.append(i)
         elif (b.motion == "rapid" or b.dwell_s > 0) and run:
-            contours.append(Contour(start, _indices(run, compact)))
+            contours.append(Contour(start, _indices(run, compact), approach))
             run = []
+        if b.target != prev_target:
+            move_from = prev_target
         prev_target = b.target
     if run:
-        contours.append(Contour(start, _indices(run, compact)))
+        contours.append(Contour(start, _indices(run, compact), approach))
     return tuple(contours)
 
 

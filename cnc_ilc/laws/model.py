@@ -87,7 +87,7 @@ def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
     n = len(text.q)
     job = ContourJob(oj.k, oj.path, oj.coords, np.vstack([oj.knots[:1], text.q]), np.asarray(text.feed, float),
                      np.zeros(n, bool), (b0,), {b0: oj.lines[b0]}, np.concatenate([[-1], np.full(n, b0)]),
-                     oj.tool)
+                     oj.tool, oj.approach_from)
     ref = contour_reference(job, oj.k, ctx.model, ctx.machine)
     run, _, _ = simulate_contour(ref, ctx.original, ctx.model, ctx.machine, oj.k)
     K = run.n_des

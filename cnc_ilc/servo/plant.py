@@ -82,10 +82,26 @@ def axis_row(a, drive: str) -> np.ndarray:
                      a.lugre.sigma1, a.lugre.a3, a.ripple.pitch_mm, DRIVES[drive]], dtype=float)
 
 
-def initial_plant_state(q0: np.ndarray) -> np.ndarray:
-    """Axes at rest at q0 (n,), mm and rad."""
+def initial_plant_state(q0: np.ndarray, par: np.ndarray | None = None,
+                        arrive: np.ndarray | None = None) -> np.ndarray:
+    """Axes at rest at q0 (n,), mm and rad.
+
+    Unloaded (bristles undeflected, integrators empty) unless ``arrive`` (n,) gives the sign of
+    each axis's last motion: then as an axis stands after sliding to a stop in that direction,
+    its LuGre bristle at z = ±(fc + fs)/σ0 ([Z] eq 29 as v → 0) and its velocity loop's
+    integrator holding the bristle force σ0 z (``par``: the plant array of :func:`plant_params`,
+    velocity drives).
+    """
     st = np.zeros((len(q0), N_STATE))
     st[:, S_X] = q0
+    if arrive is None or par is None:
+        return st
+    for i, d in enumerate(arrive):
+        if d == 0.0 or par[i, P_S0] <= 0.0:
+            continue
+        z = d * (par[i, P_FC] + par[i, P_FS]) / par[i, P_S0]
+        st[i, S_Z] = z
+        st[i, S_I] = par[i, P_S0] * z * par[i, P_TI] / par[i, P_KP]
     return st
 
 
