@@ -43,7 +43,7 @@ _config_opt = click.option("-c", "--config", "config", type=click.Path(dir_okay=
                            default=None, help="Machine YAML (default: embedded bc5.yaml).")
 _set_opt = click.option("--set", "sets", multiple=True, metavar="KEY.PATH=VALUE",
                         help="Override one config value (repeatable), validated as in the YAML; "
-                             "e.g. --set controller.type=pid --set sim.noise.enabled=true.")
+                             "e.g. --set controller.type=pid --set sim.noise.enabled=false.")
 
 
 def _controller_choices() -> list[str]:

@@ -6,7 +6,7 @@ A spec (YAML)::
     programs: [gcode_samples/saddle.nc]
     command: compensate               # run | compensate
     options: {iters: 3}               # compensate: iters, method, alpha, target_um
-    set: [sim.noise.enabled=true]     # optional, applied to every cell
+    set: [sim.noise.enabled=false]    # optional, applied to every cell
     grid:                             # config key paths; the cells are their product
       ilc.alpha: [0.3, 0.5, 0.7]
       ilc.q_filter_cutoff_mm: [0.25, 0.5, 1.0]
