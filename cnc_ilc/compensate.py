@@ -164,17 +164,22 @@ def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
 _HEADER_LINES = 12
 
 
+def _header(path: str | Path) -> list[str]:
+    """The leading lines of a program where cncilc writes its header ([] if it cannot be read)."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return [fh.readline() for _ in range(_HEADER_LINES)]
+    except OSError:
+        return []
+
+
 def compensated_source(path: str | Path) -> tuple[str, str] | None:
     """The source path and its sha256 named in a compensated program's header (None if the
     program is not one cncilc wrote, or predates the sha256 line)."""
     import re
 
     src = sha = None
-    try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            head = [fh.readline() for _ in range(_HEADER_LINES)]
-    except OSError:
-        return None
+    head = _header(path)
     if not any("cncilc" in ln and "compensated program" in ln for ln in head):
         return None
     for ln in head:
@@ -458,12 +463,7 @@ def _iteration_of(path: str) -> int:
     else from a name like ``saddle.iter3.nc``, else 0 (the original)."""
     import re
 
-    try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            head = [fh.readline() for _ in range(_HEADER_LINES)]
-    except OSError:
-        head = []
-    for ln in head:
+    for ln in _header(path):
         m = re.search(r"cncilc .*compensated program, iteration (\d+)", ln)
         if m:
             return int(m.group(1))

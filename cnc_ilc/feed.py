@@ -383,7 +383,7 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
 
 def _approach_dir(program, k: int, machine: Machine, q0: np.ndarray) -> np.ndarray:
     """Signs (5,) of the joints' motion on contour k's approach move, ending at its start q0."""
-    src = program.contour_approach(k) if hasattr(program, "contour_approach") else None
+    src = program.contour_approach(k)
     if src is None:
         return np.zeros(len(q0))
     _, _, qa = program_to_pose(program, machine, np.asarray(src, float)[None, :])

@@ -78,30 +78,32 @@ class ContourState:
     q: np.ndarray
 
 
-def _lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float) -> np.ndarray:
-    """Zero-phase low-pass of x (K, d) along arc length s (K,), cutoff wavelength in mm."""
+def _zero_phase(x: np.ndarray, wn: float) -> np.ndarray:
+    """x (K, d), uniformly sampled, through a 2nd-order Butterworth low-pass forwards and
+    backwards; ``wn`` the cutoff as a fraction of Nyquist (at most 0.99)."""
     from scipy.signal import butter, filtfilt
 
+    b, a = butter(2, min(wn, 0.99))
+    return filtfilt(b, a, x, axis=0, padlen=min(3 * max(len(a), len(b)), len(x) - 1))
+
+
+def _lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float) -> np.ndarray:
+    """Zero-phase low-pass of x (K, d) along arc length s (K,), cutoff wavelength in mm."""
     ds = float(np.median(np.diff(s))) if len(s) > 1 else 0.0
     if cutoff_mm <= 0 or ds <= 0 or len(s) < 16:
         return x
     n = int(np.ceil(s[-1] / ds)) + 1
     su = np.linspace(s[0], s[-1], n)
     xu = np.column_stack([np.interp(su, s, x[:, j]) for j in range(x.shape[1])])
-    wn = min(2.0 * ds / cutoff_mm, 0.99)     # Nyquist = 1/(2 ds) cycles per mm
-    b, a = butter(2, wn)
-    yu = filtfilt(b, a, xu, axis=0, padlen=min(3 * max(len(a), len(b)), n - 1))
+    yu = _zero_phase(xu, 2.0 * ds / cutoff_mm)      # Nyquist = 1/(2 ds) cycles per mm
     return np.column_stack([np.interp(s, su, yu[:, j]) for j in range(x.shape[1])])
 
 
 def _lowpass_time(x: np.ndarray, Ts: float, cutoff_hz: float) -> np.ndarray:
     """Zero-phase low-pass of x (K, d) sampled at the servo period Ts (s), cutoff in Hz."""
-    from scipy.signal import butter, filtfilt
-
     if cutoff_hz <= 0 or len(x) < 16:
         return x
-    b, a = butter(2, min(2.0 * Ts * cutoff_hz, 0.99))
-    return filtfilt(b, a, x, axis=0, padlen=min(3 * max(len(a), len(b)), len(x) - 1))
+    return _zero_phase(x, 2.0 * Ts * cutoff_hz)
 
 
 def _clamp_rows(v: np.ndarray, limit: float) -> np.ndarray:

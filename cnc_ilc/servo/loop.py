@@ -233,7 +233,8 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
         Makes the noise streams those of one run (see :class:`NoiseSource`).
     arrive : ndarray (n,), optional
         Signs of the axes' last motion before the reference starts (``sim.start: approach``):
-        the plant starts loaded by it (:func:`~.plant.initial_plant_state`); velocity drives only.
+        the plant starts loaded by it (:func:`~.plant.initial_plant_state`); velocity drives only
+        (the config refuses ``approach`` with a current-drive controller).
     frames : ndarray (K, 9), optional
         The path's Frenet frames (tangent, normal, binormal) in workpiece frame;
         by default from finite differences of ``q_ref``'s first three columns.
@@ -263,11 +264,6 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
     ref[K:, :, 1:] = 0.0            # at rest over the run-out
     noise = NoiseSource(cfg, rng_offset, run_key)
     tol = settle_tolerance(cfg)
-    if arrive is not None and ctl.drive != "velocity":
-        from ..errors import ConfigError
-
-        raise ConfigError(f"sim.start: approach loads the velocity loops' integrators; controller "
-                          f"{cfg.controller.type} drives current: use sim.start: rest")
     pstate = initial_plant_state(q_ref[0], par, arrive)
     cpar = np.ascontiguousarray(ctl.params(settings, cfg), dtype=float)
     cstate = np.ascontiguousarray(ctl.initial_state(settings, cfg, q_ref[0]), dtype=float)
