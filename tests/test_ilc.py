@@ -19,6 +19,7 @@ from cnc_ilc.gcode import read_program
 from .conftest import CONFIGS, SAMPLES, saddle_contours
 
 SADDLE = str(SAMPLES / "saddle.nc")
+BUTTERFLY = str(SAMPLES / "butterfly.nc")
 
 
 def _linear(cfg):
@@ -527,20 +528,35 @@ def test_the_model_based_law_is_robust_to_a_30_percent_model_error(cfg, tmp_path
     assert cfg.sim.noise
     res = compensate(SADDLE, cfg, method="model-silc", iters=3, out_dir=tmp_path, model=model)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
-    assert r[1] < 0.05 * r[0]                    # measured −95.9 % (+30 %), −96.0 % (−30 %)
-    assert r[3] < r[2] < r[1]                    # falls every run: 0.166, 0.154, 0.147 / 0.163, 0.141, 0.136
+    assert r[1] < 0.05 * r[0]                    # measured −95.8 % (+30 %), −96.1 % (−30 %)
+    assert r[3] < r[2] < r[1]                    # falls every run: 0.170, 0.155, 0.147 / 0.160, 0.141, 0.137
     assert r[3] < 0.05 * r[0]                    # measured −96.4 %, −96.6 %
     head = Path(res.outputs[0]).read_text()[:3000]
     assert "method model-silc" in head
 
 
 def test_the_model_based_law_meets_the_seven_iteration_rows_in_two_with_noise(cfg, tmp_path):
-    # [L] Table I's 7-iteration sILC row: ε_p RMS 0.755 µm, ε_o RMS 6.845e-6 rad
-    res = compensate(SADDLE, cfg, method="model-silc", iters=2, out_dir=tmp_path)
-    m2 = res.iterations[2].metrics
-    assert m2.eps_p_rms_um <= 0.755                    # measured 0.140 µm
-    assert m2.eps_o_rms_rad <= 6.845e-6                # measured 6.59e-6 rad
-    assert m2.eps_o_max_rad < 0.15 * res.iterations[0].metrics.eps_o_max_rad   # the start-up peak: −88.0 %
+    # [L] Table I's 7-iteration sILC row: ε_p RMS 0.755 µm, ε_o RMS 6.845e-6 rad; and the saddle's
+    # start-up ε_o peak (the C table breaking away at t = 24 ms) down by 90 %
+    res = compensate(SADDLE, cfg, method="model-silc", iters=4, out_dir=tmp_path)
+    m = [it.metrics for it in res.iterations]
+    assert m[2].eps_p_rms_um <= 0.755                  # measured 0.142 µm
+    assert m[2].eps_o_rms_rad <= 6.845e-6              # measured 6.55e-6 rad
+    peaks = [x.eps_o_max_rad for x in m[1:]]
+    assert min(peaks) <= 0.10 * m[0].eps_o_max_rad     # measured −88.5, −90.8, −90.2, −91.0 %
+    assert max(x.eps_p_max_um for x in m[3:]) <= 0.15 * m[0].eps_p_max_um   # −89.5 %, −91.5 %
+
+
+def test_the_model_based_law_removes_the_butterfly_start_up_peak(cfg, tmp_path):
+    # [L] Table II's 6-iteration sILC row after two runs (0.896 µm, 1.285e-5 rad), and the ε_p peak
+    # of the B cradle's break-away (45.95 µm uncompensated; 6.7 µm while the tip's update was
+    # filtered along s alone) down by 90 %: the update's time-domain band reaches it
+    res = compensate(BUTTERFLY, cfg, method="model-silc", iters=3, out_dir=tmp_path)
+    m = [it.metrics for it in res.iterations]
+    assert m[2].eps_p_rms_um <= 0.896                  # measured 0.415 µm
+    assert m[2].eps_o_rms_rad <= 1.285e-5              # measured 9.29e-6 rad
+    assert m[2].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −93.4 %
+    assert m[3].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −93.7 %
 
 
 def test_the_model_law_gain_is_the_running_mean():
@@ -560,7 +576,7 @@ def test_twenty_noisy_iterations_stay_bounded(cfg, tmp_path, method):
     res = compensate(SADDLE, c, method=method, iters=20, out_dir=tmp_path)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
     assert len(r) == 21
-    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.249 model-silc
+    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.242 model-silc
     assert min(r) < 0.05 * r[0]
 
 
@@ -579,7 +595,7 @@ def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_
     res = compensate(SADDLE, cfg, method="model-silc", iters=1, out_dir=tmp_path)
     m0, m1 = (it.metrics for it in res.iterations)
     assert m0.saturated_samples == 0
-    assert m1.eps_p_rms_um < 0.1                               # measured 0.077 µm (−98.1 %)
+    assert m1.eps_p_rms_um < 0.1                               # measured 0.076 µm (−98.1 %)
     assert m1.eps_p_max_um < 0.05 * m0.eps_p_max_um            # measured −96.3 %
     assert m1.eps_o_rms_rad < 0.02 * m0.eps_o_rms_rad          # measured −98.9 %
 

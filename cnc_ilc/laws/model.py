@@ -36,25 +36,29 @@ from .silc import _state
 #: count, not a search for the best iterate, keeps the update a smooth function of the measured error)
 INNER_ITERS = 3
 INNER_GAIN = 0.8
-#: shortest knot chord of this law's programs, mm: 10 counts of the 0.1 µm program resolution,
+#: shortest knot chord of this law's programs, mm: 5 counts of the 0.1 µm program resolution,
 #: so that the start-up correction (the first ~0.05 mm of a contour, where the axes break away
-#: from rest) has knots to live on (sILC's 0.02 mm keeps at most two there)
-MIN_CHORD_MM = 0.001
+#: from rest) has knots to live on: sILC's 0.02 mm keeps at most two there. The first knot
+#: after the start is where the correction can first differ from the original's start point:
+#: at the saddle's start the tip covers 1 µm in 13 ms, 0.5 µm in 10 ms (saddle ε_o MAX, noise on,
+#: best of 4 runs: 1 µm knots −89.0 %, 0.5 µm −91.0 %, 0.3 µm −90.7 %; README "Start-up peaks")
+MIN_CHORD_MM = 0.0005
 
 
-def orientation_cutoff_hz(cfg) -> float:
-    """The time-domain part of the tool-axis update's Q-filter, Hz: the slowest rotary position
-    loop's bandwidth, min(Kv) / 2π (0: no rotary axis, the spatial Q-filter alone).
+def loop_cutoff_hz(cfg) -> float:
+    """The time-domain part of the update's Q-filter, Hz: the slowest position loop's
+    bandwidth, min(Kv) / 2π over every axis (7.96 Hz on bc5, its C axis).
 
     At a contour's start the path speed is low, and sILC's fixed spatial wavelength is a very low
-    temporal frequency there, which smooths away the correction of the rotary axes' break-away.
-    What the loop can follow is set in time, not along s; above its bandwidth the inner
-    P-type iterations stop contracting (at twice it, 15.9 Hz on bc5, the tool-axis error of
-    boat-xyzbc.ngc rose again at the second run). Measured on the saddle, noise off, 3 runs,
-    ε_o MAX: spatial filter alone 1.37e-4 rad, with this one 4.97e-5 (README "Start-up peaks").
+    temporal frequency there, which smooths away the correction of the axes' break-away. What the
+    loop can follow is set in time, not along s. The tool tip's update takes the same cutoff as
+    the tool axis's, because a rotary axis's lag moves the tip too (the butterfly's start-up
+    ε_p peak is the B cradle's break-away seen through its 60 mm lever). Above the bandwidth
+    the inner P-type iterations stop contracting where the tool axis swings fast (at twice it,
+    15.9 Hz on bc5, the tool-axis error of boat-xyzbc.ngc rose again at the second run; at B's
+    11.9 Hz likewise). Measured, noise on: README "Start-up peaks".
     """
-    kv = [a.kv for a in cfg.axes if a.rotary]
-    return min(kv) / (2.0 * np.pi) if kv else 0.0
+    return min(a.kv for a in cfg.axes) / (2.0 * np.pi)
 
 
 def _union_lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float, Ts: float, cutoff_hz: float) -> np.ndarray:
@@ -114,11 +118,12 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
     il = cfg.ilc
     cur = state
     dp, do = mp - tp, mo - to                       # = γ e_K: the first step is sILC's, at the inner gain
-    fo = orientation_cutoff_hz(cfg)
+    fc = loop_cutoff_hz(cfg)
     Ts = cfg.feed.servo_period
     for j in range(INNER_ITERS):
-        dP = _clamp_rows(_lowpass(-INNER_GAIN * dp, s, il.q_cutoff_mm), il.step_clamp_um * 1e-3)
-        dO = _union_lowpass(-INNER_GAIN * do, s, il.q_cutoff_mm, Ts, fo)
+        dP = _union_lowpass(-INNER_GAIN * dp, s, il.q_cutoff_mm, Ts, fc)
+        dP = _clamp_rows(dP, il.step_clamp_um * 1e-3)
+        dO = _union_lowpass(-INNER_GAIN * do, s, il.q_cutoff_mm, Ts, fc)
         dO = _clamp_rows(dO, il.step_clamp_o_rad)
         O = cur.O + dO
         cur = ContourState(cur.P + dP, O / np.linalg.norm(O, axis=1)[:, None], cur.q)
