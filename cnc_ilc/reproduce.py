@@ -123,17 +123,24 @@ def table3(out: Path) -> str:
                       out_dir=out / "table3-programs" / "f1500")
     fast = compensate(str(f3000), cfg, method="silc", iters=6, alpha=0.5,
                       out_dir=out / "table3-programs" / "f3000")
+    model = compensate(str(f3000), cfg, method="model-silc", iters=6, alpha=0.5,
+                       out_dir=out / "table3-programs" / "f3000-model-silc")
     plot_curves([("F1500 uncompensated", *base.curves[0][1:]),
                  ("F3000 uncompensated", *fast.curves[0][1:]),
-                 ("F3000 after 6 sILC iterations", *fast.curves[-1][1:])],
+                 ("F3000 after 6 sILC iterations", *fast.curves[-1][1:]),
+                 ("F3000 after 6 model-silc iterations", *model.curves[-1][1:])],
                 out / "table3.png", title="butterfly: F3000 with sILC against F1500 without")
-    (out / "table3-silc.txt").write_text(fast.to_text() + "\n")
+    write_atomic(out / "table3-silc.txt", fast.to_text() + "\n")
+    write_atomic(out / "table3-model-silc.txt", model.to_text() + "\n")
+    plot_rms({"silc": fast.iterations, "model-silc": model.iterations}, out / "table3-rms.png",
+             title=f"{f3000.name}: ε_p RMS against iteration")
     paper = PAPER["table3"]
     rows = [("F1500, uncompensated", paper["F1500, uncompensated"], _first(base)),
             ("F3000, after 6 sILC iterations", paper["F3000, after 6 sILC iterations"],
-             _final(fast))]
+             _final(fast)),
+            ("F3000, after 6 model-based sILC iterations (cncilc; not in [L])", None, _final(model))]
     extra = (f"\n\ncncilc, F3000 uncompensated: ε_p MAX {_first(fast)[0]:.3f} µm, "
-             f"RMS {_first(fast)[1]:.3f} µm" + _stops({"silc": fast}))
+             f"RMS {_first(fast)[1]:.3f} µm" + _stops({"silc": fast, "model-silc": model}))
     return _table("Table III: butterfly, F3000 after 6 sILC iterations vs F1500 uncompensated",
                   rows, paper["F1500, uncompensated"], _first(base)) + extra
 
