@@ -311,6 +311,88 @@ class CompensateResult:
         return "\n".join(lines)
 
 
+@dataclass
+class _Loop:
+    """The state ``compensate`` carries from one iteration to the next, and its handlers.
+
+    Per-run state, apart from the model (``cfg``, ``machine``) and the original program: the
+    program iteration ``k`` runs (``current``), the learning rate ``alpha`` (halved by the guard),
+    the previous iteration's ε_p RMS that the divergence guard compares against, and the result.
+    """
+
+    original: Program
+    cfg: Config
+    machine: Machine
+    method: str
+    jobs: int
+    model: Config | None
+    out_dir: Path
+    src: Path
+    src_sha: str
+    res: CompensateResult
+    alpha: float
+    current: Program | None = None
+    prev_rms: float = math.inf
+    best_rms: float = math.inf
+    k: int = 0
+    halvings: list[str] = field(default_factory=list)
+
+    def run(self) -> Pass:
+        """Run program k and learn program k+1 from it."""
+        return learning_pass(self.method, self.original, self.current, self.cfg, self.machine,
+                             self.alpha, self.k, self.jobs, self.model)
+
+    def record(self, ps: Pass) -> Iteration:
+        """Iteration k's row, warnings and curve; the best iteration so far."""
+        m = ps.run.metrics
+        self.res.warnings += [w.prefixed(f"iteration {self.k}, {self.current.path}: ")
+                              for w in ps.run.warnings]
+        self.res.curves.append((f"iter {self.k}", *_curve(ps.run)))
+        rec = Iteration(self.k, m, 0.0, self.alpha)
+        self.res.iterations.append(rec)
+        if m.eps_p_rms_um < self.best_rms:
+            self.best_rms = m.eps_p_rms_um
+            self.res.best_iter = self.k
+        return rec
+
+    def diverged(self, m: Metrics) -> bool:
+        """ε_p RMS rose by more than 10 % over the previous iteration, and the guard is on."""
+        return (self.k > 0 and self.cfg.ilc.divergence != "continue"
+                and m.eps_p_rms_um > 1.1 * self.prev_rms)
+
+    def stop_diverged(self, ps: Pass, m: Metrics) -> None:
+        ps.texts.close()
+        self.res.stop = (f"divergence: eps_p RMS rose from {self.prev_rms:.4f} to "
+                         f"{m.eps_p_rms_um:.4f} um at iteration {self.k}")
+
+    def halve(self, ps: Pass, rec: Iteration) -> Pass:
+        """Halve α and learn again from the best program so far (``ilc.divergence: halve``)."""
+        self.alpha *= 0.5
+        rec.alpha = self.alpha
+        self.halvings.append(f"{self.k} (to {self.alpha:g})")
+        best = self.res.best_program
+        self.current = self.original if self.res.best_iter == 0 else self.read(best)
+        ps.texts.close()
+        return self.run()
+
+    def write_next(self, ps: Pass, m: Metrics) -> Path:
+        """Write program k+1 (line by line; a long program's text is never held whole)."""
+        head = header_lines(self.original.path, self.cfg, self.method, self.alpha, self.k, m,
+                            self.src_sha)
+        out = self.out_dir / f"{self.src.stem}.iter{self.k + 1}.nc"     # the program iteration k+1 runs
+        try:
+            write_lines_atomic(out, render_lines(self.original, ps.texts, head, self.cfg.decimals),
+                               protect=(self.src,))
+        finally:
+            ps.texts.close()
+        return out
+
+    def read(self, path: str | Path) -> Program:
+        """A written program, read back as arrays, with the original's coordinate mode."""
+        return read_program(path, self.cfg.kinematics.axes, self.original.coords, compact=True,
+                            home=self.cfg.home)
+
+
 def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                iters: int | None = None, alpha: float | None = None,
                out_dir: str | Path | None = None, target_um: float | None = None,
@@ -335,57 +417,29 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     iters = cfg.ilc.iters if iters is None else iters
     alpha = cfg.ilc.alpha if alpha is None else alpha
     src = Path(program_path)
-    out_dir = Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc")
-    t0 = time.perf_counter()
-    machine = Machine(cfg.kinematics)
     original = read_program(src, cfg.kinematics.axes, coords or cfg.coords, home=cfg.home)
-    src_sha = file_sha256(src)
-    res = CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256)
-    current = original
-    best_rms = math.inf
-    prev_rms = math.inf
-    a = alpha
-    k = 0
-    halvings: list[str] = []
+    lp = _Loop(original, cfg, Machine(cfg.kinematics), method, jobs, model,
+               Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc"), src,
+               file_sha256(src), CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256),
+               alpha, current=original)
+    res = lp.res
+    t0 = time.perf_counter()
     while True:
-        ps = learning_pass(method, original, current, cfg, machine, a, k, jobs, model)
+        ps = lp.run()
+        rec = lp.record(ps)
         m = ps.run.metrics
-        res.warnings += [w.prefixed(f"iteration {k}, {current.path}: ") for w in ps.run.warnings]
-        res.curves.append((f"iter {k}", *_curve(ps.run)))
-        rec = Iteration(k, m, 0.0, a)
-        res.iterations.append(rec)
-        if m.eps_p_rms_um < best_rms:
-            best_rms = m.eps_p_rms_um
-            res.best_iter = k
-        if k > 0 and cfg.ilc.divergence != "continue" and m.eps_p_rms_um > 1.1 * prev_rms:
+        if lp.diverged(m):
             if cfg.ilc.divergence == "stop":
-                ps.texts.close()
-                res.stop = (f"divergence: eps_p RMS rose from {prev_rms:.4f} to "
-                            f"{m.eps_p_rms_um:.4f} um at iteration {k}")
+                lp.stop_diverged(ps, m)
                 rec.seconds = time.perf_counter() - t0
                 break
-            a *= 0.5
-            rec.alpha = a
-            halvings.append(f"{k} (to {a:g})")
-            # go on from the best program so far
-            best = res.best_program
-            current = original if res.best_iter == 0 else read_program(
-                best, cfg.kinematics.axes, original.coords, compact=True, home=cfg.home)
-            ps.texts.close()
-            ps = learning_pass(method, original, current, cfg, machine, a, k, jobs, model)
+            ps = lp.halve(ps, rec)
             m = ps.run.metrics
-        prev_rms = m.eps_p_rms_um
+        lp.prev_rms = m.eps_p_rms_um
         if ps.error is not None:              # the next program would break a limit: nothing written
             ps.texts.close()
             raise ps.error
-        done_target = target_um is not None and m.eps_p_max_um <= target_um
-        head = header_lines(original.path, cfg, method, a, k, m, src_sha)
-        out = out_dir / f"{src.stem}.iter{k + 1}.nc"           # the program iteration k+1 runs
-        # written line by line, and read back as arrays: a long program's text is never held whole
-        try:
-            write_lines_atomic(out, render_lines(original, ps.texts, head, cfg.decimals), protect=(src,))
-        finally:
-            ps.texts.close()
+        out = lp.write_next(ps, m)
         del ps
         trim_heap()                 # the freed heap back to the system before the next peak
         rec.output = str(out)
@@ -393,18 +447,18 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         rec.seconds = time.perf_counter() - t0
         if progress is not None:
             progress(1)
-        if done_target:
+        if target_um is not None and m.eps_p_max_um <= target_um:
             res.stop = f"target met: eps_p MAX {m.eps_p_max_um:.4f} <= {target_um:g} um"
             break
-        if k >= iters:
+        if lp.k >= iters:
             res.stop = "iterations done"
             break
-        current = read_program(out, cfg.kinematics.axes, original.coords, compact=True, home=cfg.home)
-        k += 1
+        lp.current = lp.read(out)
+        lp.k += 1
         t0 = time.perf_counter()
-    if halvings:
-        res.stop += "; divergence: alpha halved at iteration " + ", ".join(halvings)
-    _remove_stale(out_dir, src.stem, len(res.outputs))
+    if lp.halvings:
+        res.stop += "; divergence: alpha halved at iteration " + ", ".join(lp.halvings)
+    _remove_stale(lp.out_dir, src.stem, len(res.outputs))
     return res
 
 
