@@ -526,6 +526,91 @@ def _axis(name: str, sec: _Section) -> Axis:
     )
 
 
+def _feed(fd: _Section) -> FeedCfg:
+    """The ``feed`` section."""
+    if "default_feed_mm_min" in fd.data:
+        raise ConfigError("feed.default_feed_mm_min: no longer read (a feed move with no F in effect is an "
+                          "error, as on a controller); remove the key")
+    feed = FeedCfg(
+        servo_period=fd.num("servo_period_s", 0.002, lo=1e-5, hi=0.1),
+        rapid_feed=fd.num("rapid_feed_mm_min", 10000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
+    )
+    fd.done()
+    return feed
+
+
+def _sim(sm: _Section, kin, feed: FeedCfg) -> SimCfg:
+    """The ``sim`` section, its ``noise`` and its ``disturbances``; the substep must divide the servo period."""
+    nz = sm.sub("noise")
+    sim = SimCfg(
+        substep=sm.num("substep_s", 1e-4, lo=1e-7, hi=1e-3),
+        settle_tol=sm.num("settle_tol_mm", 1e-4, lo=0, lo_open=True),
+        settle_max=sm.num("settle_max_s", 2.0, lo=0, hi=60),
+        noise=nz.flag("enabled", False),
+        noise_std_mm=nz.num("std_mm", 0.0, lo=0, hi=1),
+        noise_std_rad=nz.num("std_rad", 0.0, lo=0, hi=0.1),
+        seed=nz.num("seed", 0, lo=0, hi=2**32 - 1, integer=True),
+        noise_force_std=nz.num("force_std", 0.0, lo=0, hi=1e4),
+        noise_torque_std=nz.num("torque_std", 0.0, lo=0, hi=1e4),
+        noise_bandwidth_hz=nz.num("bandwidth_hz", 50.0, lo=0, hi=1e4, lo_open=True),
+    )
+    nz.done()
+    sim = dataclasses.replace(sim, disturbances=_disturbances(sm.raw("disturbances", []), kin.axes),
+                              start=sm.choice("start", ("rest", "approach"), "rest"))
+    sm.done()
+    if sim.substep > feed.servo_period:
+        raise ConfigError(
+            f"sim.substep_s: {sim.substep:g} is out of range; allowed (0, feed.servo_period_s = {feed.servo_period:g}]")
+    ratio = feed.servo_period / sim.substep
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise ConfigError(
+            f"sim.substep_s: {sim.substep:g} must divide feed.servo_period_s = {feed.servo_period:g} exactly")
+    return sim
+
+
+def _ilc(il: _Section) -> IlcCfg:
+    """The ``ilc`` section."""
+    ilc = IlcCfg(
+        method=il.choice("method", _law_names(), "silc"),
+        iters=il.num("iters", 7, lo=0, hi=100, integer=True),
+        alpha=il.num("alpha", 0.5, lo=0, hi=2, lo_open=True),
+        d_gain_mm=il.num("d_gain_mm", 0.0, lo=0, hi=100),
+        q_cutoff_mm=il.num("q_filter_cutoff_mm", 0.5, lo=0, hi=1e3),
+        q_cutoff_hz=il.num("q_filter_cutoff_hz", 0.0, lo=0, hi=1e4),
+        step_clamp_um=il.num("step_clamp_um", 100.0, lo=0, hi=1e4, lo_open=True),
+        total_clamp_um=il.num("total_clamp_um", 500.0, lo=0, hi=1e5, lo_open=True),
+        step_clamp_o_rad=il.num("step_clamp_o_rad", 0.01, lo=0, hi=0.5, lo_open=True),
+        total_clamp_o_rad=il.num("total_clamp_o_rad", 0.05, lo=0, hi=0.5, lo_open=True),
+        divergence=il.choice("divergence", ("stop", "halve", "continue"), "stop"),
+        reduce_tol_um=il.num("reduce_tol_um", 0.05, lo=0, hi=100),
+        reduce_tol_o_rad=il.num("reduce_tol_o_rad", 5e-7, lo=0, hi=0.01),
+    )
+    il.done()
+    return ilc
+
+
+def _trace(tr: _Section, kin) -> TraceCfg:
+    """The ``trace`` section: the log's time column and the axes' columns, actual and commanded."""
+    cols = tr.sub("columns")
+    mapping = []
+    for ax in kin.axes:
+        default = f"{ax}_act_deg" if ax in ROTARY_AXES else f"{ax}_act_mm"
+        mapping.append((ax, cols.text(ax, default)))
+    cols.done()
+    cmds = tr.sub("commands")
+    cmd_map = tuple((ax, cmds.text(ax, f"{ax}_cmd")) for ax in kin.axes)
+    cmds.done()
+    trace = TraceCfg(
+        time=tr.text("time", "t_s"),
+        time_scale=tr.num("time_scale", 1.0, lo=0, lo_open=True),
+        columns=tuple(mapping),
+        angle_unit=tr.choice("angle_unit", ("deg", "rad"), "deg"),
+        commands=cmd_map,
+    )
+    tr.done()
+    return trace
+
+
 def parse_config(text: str, source: str) -> Config:
     """Validate YAML text into a :class:`Config`.
 
@@ -553,75 +638,10 @@ def parse_config(text: str, source: str) -> Config:
     tools = _tools(root.raw("tools", {}))
     coords = root.choice("coords", ("axis", "tcp"), "axis")
     decimals = root.num("decimals", 4, lo=1, hi=8, integer=True)
-    fd = root.sub("feed")
-    if "default_feed_mm_min" in fd.data:
-        raise ConfigError("feed.default_feed_mm_min: no longer read (a feed move with no F in effect is an "
-                          "error, as on a controller); remove the key")
-    feed = FeedCfg(
-        servo_period=fd.num("servo_period_s", 0.002, lo=1e-5, hi=0.1),
-        rapid_feed=fd.num("rapid_feed_mm_min", 10000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
-    )
-    fd.done()
-    sm = root.sub("sim")
-    nz = sm.sub("noise")
-    sim = SimCfg(
-        substep=sm.num("substep_s", 1e-4, lo=1e-7, hi=1e-3),
-        settle_tol=sm.num("settle_tol_mm", 1e-4, lo=0, lo_open=True),
-        settle_max=sm.num("settle_max_s", 2.0, lo=0, hi=60),
-        noise=nz.flag("enabled", False),
-        noise_std_mm=nz.num("std_mm", 0.0, lo=0, hi=1),
-        noise_std_rad=nz.num("std_rad", 0.0, lo=0, hi=0.1),
-        seed=nz.num("seed", 0, lo=0, hi=2**32 - 1, integer=True),
-        noise_force_std=nz.num("force_std", 0.0, lo=0, hi=1e4),
-        noise_torque_std=nz.num("torque_std", 0.0, lo=0, hi=1e4),
-        noise_bandwidth_hz=nz.num("bandwidth_hz", 50.0, lo=0, hi=1e4, lo_open=True),
-    )
-    nz.done()
-    sim = dataclasses.replace(sim, disturbances=_disturbances(sm.raw("disturbances", []), kin.axes),
-                              start=sm.choice("start", ("rest", "approach"), "rest"))
-    sm.done()
-    if sim.substep > feed.servo_period:
-        raise ConfigError(
-            f"sim.substep_s: {sim.substep:g} is out of range; allowed (0, feed.servo_period_s = {feed.servo_period:g}]")
-    ratio = feed.servo_period / sim.substep
-    if abs(ratio - round(ratio)) > 1e-9:
-        raise ConfigError(
-            f"sim.substep_s: {sim.substep:g} must divide feed.servo_period_s = {feed.servo_period:g} exactly")
-    il = root.sub("ilc")
-    ilc = IlcCfg(
-        method=il.choice("method", _law_names(), "silc"),
-        iters=il.num("iters", 7, lo=0, hi=100, integer=True),
-        alpha=il.num("alpha", 0.5, lo=0, hi=2, lo_open=True),
-        d_gain_mm=il.num("d_gain_mm", 0.0, lo=0, hi=100),
-        q_cutoff_mm=il.num("q_filter_cutoff_mm", 0.5, lo=0, hi=1e3),
-        q_cutoff_hz=il.num("q_filter_cutoff_hz", 0.0, lo=0, hi=1e4),
-        step_clamp_um=il.num("step_clamp_um", 100.0, lo=0, hi=1e4, lo_open=True),
-        total_clamp_um=il.num("total_clamp_um", 500.0, lo=0, hi=1e5, lo_open=True),
-        step_clamp_o_rad=il.num("step_clamp_o_rad", 0.01, lo=0, hi=0.5, lo_open=True),
-        total_clamp_o_rad=il.num("total_clamp_o_rad", 0.05, lo=0, hi=0.5, lo_open=True),
-        divergence=il.choice("divergence", ("stop", "halve", "continue"), "stop"),
-        reduce_tol_um=il.num("reduce_tol_um", 0.05, lo=0, hi=100),
-        reduce_tol_o_rad=il.num("reduce_tol_o_rad", 5e-7, lo=0, hi=0.01),
-    )
-    il.done()
-    tr = root.sub("trace")
-    cols = tr.sub("columns")
-    mapping = []
-    for ax in kin.axes:
-        default = f"{ax}_act_deg" if ax in ROTARY_AXES else f"{ax}_act_mm"
-        mapping.append((ax, cols.text(ax, default)))
-    cols.done()
-    cmds = tr.sub("commands")
-    cmd_map = tuple((ax, cmds.text(ax, f"{ax}_cmd")) for ax in kin.axes)
-    cmds.done()
-    trace = TraceCfg(
-        time=tr.text("time", "t_s"),
-        time_scale=tr.num("time_scale", 1.0, lo=0, lo_open=True),
-        columns=tuple(mapping),
-        angle_unit=tr.choice("angle_unit", ("deg", "rad"), "deg"),
-        commands=cmd_map,
-    )
-    tr.done()
+    feed = _feed(root.sub("feed"))
+    sim = _sim(root.sub("sim"), kin, feed)
+    ilc = _ilc(root.sub("ilc"))
+    trace = _trace(root.sub("trace"), kin)
     controller_sec = root.sub("controller")
     ident = _identify(root.sub("identify"))
     root.done()
