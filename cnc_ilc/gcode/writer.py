@@ -67,6 +67,43 @@ def render_program(program: Program, replacements: dict[int, ContourText], heade
     return "\n".join(render_lines(program, replacements, header, decimals)) + "\n"
 
 
+def _replaced_contour(program: Program, c, rep: ContourText, st: ModalState, ctx: Ctx, decimals: int):
+    """The lines of one replaced contour: its M codes, the new G01 blocks, then the modal state the
+    original had after it (``st`` is advanced through the original's blocks of the contour)."""
+    axes = program.axes
+    i, last = c.span
+    for j in range(i, last + 1):     # keep non-motion lines of the contour (e.g. M codes)
+        blk = program.blocks[j]
+        if blk.motion is None and any(code.startswith("M") for code in blk.codes):
+            yield blk.source
+    if not st.absolute:
+        yield "G90"
+    yield "G93" if rep.inverse_time else "G94"
+    qs = np.asarray(rep.q)
+    fs = np.asarray(rep.feed)
+    prev_f = None
+    for j in range(qs.shape[0]):
+        if rep.inverse_time:
+            fw = f"F{_fmt(fs[j] * 60.0, decimals)}"
+        else:
+            fv = fs[j] * 60.0 / (1.0 if st.units_mm else INCH)
+            fw = f"F{_fmt(fv, decimals)}"
+            fw = None if fw == prev_f else fw
+            prev_f = fw if fw is not None else prev_f
+        yield format_move(axes, qs[j], decimals, st.units_mm, fw, "G1" if j == 0 else "")
+    for j in range(i, last + 1):     # the state of the original at the end of the contour
+        _follow(st, program.blocks[j], ctx)
+    restore = []
+    if not st.absolute:
+        restore.append("G91")
+    if st.inverse_time != rep.inverse_time:
+        restore.append("G93" if st.inverse_time else "G94")
+    if not st.inverse_time and st.f_word is not None:
+        restore.append(st.f_word)
+    if restore:
+        yield " ".join(restore)
+
+
 def render_lines(program: Program, replacements: dict[int, ContourText], header: list[str],
                  decimals: int):
     """The lines (without newlines) of ``program`` with the feed moves of some contours replaced.
@@ -96,43 +133,9 @@ def render_lines(program: Program, replacements: dict[int, ContourText], header:
         b = program.blocks[i]
         text = b.source
         if i in spans:
-            k = spans[i]
-            rep = replacements[k]
-            c = program.contours[k]
-            last = c.span[1]
-            inner = [program.blocks[j] for j in range(i, last + 1)
-                     if program.blocks[j].motion is None]
-            for blk in inner:   # keep non-motion lines of the contour (e.g. M codes)
-                if any(code.startswith("M") for code in blk.codes):
-                    yield (blk.source)
-            if not st.absolute:
-                yield ("G90")
-            yield ("G93" if rep.inverse_time else "G94")
-            qs = np.asarray(rep.q)
-            fs = np.asarray(rep.feed)
-            prev_f = None
-            for j in range(qs.shape[0]):
-                if rep.inverse_time:
-                    fw = f"F{_fmt(fs[j] * 60.0, decimals)}"
-                else:
-                    fv = fs[j] * 60.0 / (1.0 if st.units_mm else INCH)
-                    fw = f"F{_fmt(fv, decimals)}"
-                    fw = None if fw == prev_f else fw
-                    prev_f = fw if fw is not None else prev_f
-                yield (format_move(axes, qs[j], decimals, st.units_mm, fw, "G1" if j == 0 else ""))
-            # state of the original at the end of the contour
-            for j in range(i, last + 1):
-                _follow(st, program.blocks[j], ctx)
-            restore = []
-            if not st.absolute:
-                restore.append("G91")
-            if st.inverse_time != rep.inverse_time:
-                restore.append("G93" if st.inverse_time else "G94")
-            if not st.inverse_time and st.f_word is not None:
-                restore.append(st.f_word)
-            if restore:
-                yield (" ".join(restore))
-            skip_until = last
+            c = program.contours[spans[i]]
+            yield from _replaced_contour(program, c, replacements[spans[i]], st, ctx, decimals)
+            skip_until = c.span[1]
             fix_rapid = True
             continue
         if i <= skip_until:
