@@ -317,7 +317,7 @@ class _Loop:
 
     Per-run state, apart from the model (``cfg``, ``machine``) and the original program: the
     program iteration ``k`` runs (``current``), the learning rate ``alpha`` (halved by the guard),
-    the previous iteration's ε_p RMS that the divergence guard compares against, and the result.
+    the best ε_p RMS so far, which the divergence guard compares against, and the result.
     """
 
     original: Program
@@ -332,7 +332,6 @@ class _Loop:
     res: CompensateResult
     alpha: float
     current: Program | None = None
-    prev_rms: float = math.inf
     best_rms: float = math.inf
     k: int = 0
     halvings: list[str] = field(default_factory=list)
@@ -356,14 +355,20 @@ class _Loop:
         return rec
 
     def diverged(self, m: Metrics) -> bool:
-        """ε_p RMS rose by more than 10 % over the previous iteration, and the guard is on."""
+        """ε_p RMS is more than 10 % above the best so far, and the guard is on.
+
+        Against the best, not the previous iteration: a law that creeps up by a few per cent a run
+        is caught as well (sILC on the butterfly with noise: 0.494, 0.508, 0.551, 0.597, 0.651 µm at
+        iterations 9–13, each step +3 to +9 %).
+        """
         return (self.k > 0 and self.cfg.ilc.divergence != "continue"
-                and m.eps_p_rms_um > 1.1 * self.prev_rms)
+                and m.eps_p_rms_um > 1.1 * self.best_rms)
 
     def stop_diverged(self, ps: Pass, m: Metrics) -> None:
         ps.texts.close()
-        self.res.stop = (f"divergence: eps_p RMS rose from {self.prev_rms:.4f} to "
-                         f"{m.eps_p_rms_um:.4f} um at iteration {self.k}")
+        self.res.stop = (f"divergence: eps_p RMS rose to {m.eps_p_rms_um:.4f} um at iteration {self.k}, "
+                         f"more than 10 % above the best, {self.best_rms:.4f} um at iteration "
+                         f"{self.res.best_iter}")
 
     def halve(self, ps: Pass, rec: Iteration) -> Pass:
         """Halve α and learn again from the best program so far (``ilc.divergence: halve``)."""
@@ -404,8 +409,9 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     learning updates), measures it against the original desired path, and writes the program of
     iteration K+1, ``<stem>.iter<K+1>.nc`` (the last one written has not been run).
     Stops after ``iters`` (iterations 0 … iters), when ε_p MAX ≤ ``target_um``,
-    or when ε_p RMS rises by more than 10 % (then per ``ilc.divergence``: stop, halve α, or continue:
-    no guard, to measure a law's long-run behaviour).
+    or when ε_p RMS is more than 10 % above the best so far (then per ``ilc.divergence``: stop,
+    halve α and go on from the best program, or continue: no guard, to measure a law's long-run
+    behaviour).
 
     Raises
     ------
@@ -435,7 +441,6 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                 break
             ps = lp.halve(ps, rec)
             m = ps.run.metrics
-        lp.prev_rms = m.eps_p_rms_um
         if ps.error is not None:              # the next program would break a limit: nothing written
             ps.texts.close()
             raise ps.error

@@ -223,11 +223,29 @@ def test_divergence_guard_stops_and_keeps_the_best(tmp_path):
     res = compensate(SADDLE, cfg, alpha=2.0, iters=8, out_dir=tmp_path)
     assert res.stop.startswith("divergence")
     rms = [it.metrics["eps_p_rms_um"] for it in res.iterations]
-    assert rms[-1] > 1.1 * rms[-2]
+    assert rms[-1] > 1.1 * min(rms[:-1])
+    assert all(r <= 1.1 * min(rms[:i + 1]) for i, r in enumerate(rms[:-1]))   # the first one above
     assert res.best_iter == int(np.argmin(rms))
     assert len(res.outputs) == len(res.iterations) - 1    # the diverged step is not written
     best = res.best_program
     assert best == SADDLE or best in res.outputs
+
+
+def test_the_divergence_guard_compares_with_the_best_so_far(cfg, tmp_path):
+    # a slow creep (+4 % a run) is caught once it is 10 % above the best, not only a 10 % step
+    from types import SimpleNamespace
+
+    from cnc_ilc.compensate import CompensateResult, _Loop
+
+    lp = _Loop(None, cfg, None, "silc", 1, None, tmp_path, Path(SADDLE), "", CompensateResult(SADDLE, "silc", 0.5),
+               0.5)
+    lp.best_rms, lp.k = 1.0, 3
+    creep = [1.04, 1.0816, 1.1249]
+    assert [lp.diverged(SimpleNamespace(eps_p_rms_um=r)) for r in creep] == [False, False, True]
+    lp.k = 0
+    assert not lp.diverged(SimpleNamespace(eps_p_rms_um=5.0))        # iteration 0 has nothing to compare
+    lp.k, lp.cfg = 3, load_config(None, ["ilc.divergence=continue"])
+    assert not lp.diverged(SimpleNamespace(eps_p_rms_um=5.0))
 
 
 def test_divergence_guard_can_halve_alpha(tmp_path):
