@@ -9,7 +9,8 @@ measured error,
     F̂(r_K+1) = F̂(r_K) − γ_K e_K,      γ_K = min(2α, 1) / (K + 1),
 
 by a fixed number of inner P-type iterations *on the model* (each one simulation, with sILC's
-Q-filter and step clamp). With an exact model the first machine run (γ_0 = 1 at α = 0.5)
+step clamp, and sILC's spatial Q-filter widened by a band in time, :func:`loop_cutoff_hz`, for the
+contours' slow starts). With an exact model the first machine run (γ_0 = 1 at α = 0.5)
 takes the repeating error to the floor of the program's resolution; with a wrong model the
 increments, not the absolute errors, must be right, which makes it robust (measured ±30 % in
 inertia, friction and Kv: see the README).
