@@ -89,6 +89,16 @@ def job_of(program: Program, k: int) -> ContourJob:
                       program.contour_approach(k))
 
 
+def text_job(oj: ContourJob, text) -> ContourJob:
+    """Contour ``oj.k`` as a program K+1 with ``text``'s blocks would carry it (one block index, the
+    contour's first, for every new knot): what a law needs to build that program's reference."""
+    b0 = oj.block_idx[0]
+    n = len(text.q)
+    return ContourJob(oj.k, oj.path, oj.coords, np.vstack([oj.knots[:1], text.q]), np.asarray(text.feed, float),
+                      np.full(n, bool(text.inverse_time)), (b0,), {b0: oj.lines[b0]},
+                      np.concatenate([[-1], np.full(n, b0)]), oj.tool, oj.approach_from)
+
+
 def learn_job(task):
     """One contour of a learning pass (see :func:`cnc_ilc.compensate.learning_pass`), in any process."""
     from .parallel import machine_for

@@ -491,15 +491,31 @@ def test_a_headerless_log_with_sample_numbers_runs_at_the_servo_period(tmp_path)
     assert not (tmp_path / "n.nc").exists()
 
 
-def test_the_divergence_guard_stops_before_a_limit_of_the_next_program(cfg, tmp_path):
-    # butterfly, tracking ILC: iteration 6's run diverges (its G93 feeds are slowed) and the program it
-    # would learn needs a 70 mm correction; the guard stops on the run, the clamp is never reached
+def test_the_divergence_guard_stops_before_a_limit_of_the_next_program(cfg, tmp_path, monkeypatch):
+    # butterfly, tracking ILC without its time-base check: iteration 6's run diverges (its G93 feeds
+    # are slowed) and the program it would learn needs a 70 mm correction; the guard stops on the
+    # run, the clamp is never reached
+    import cnc_ilc.laws.tracking as tracking
+
+    monkeypatch.setattr(tracking, "_slowed", lambda st, ctx, cfg: False)
     src = str(SAMPLES / "butterfly.nc")
     res = compensate(src, cfg, method="tracking", iters=6, out_dir=tmp_path)
     assert res.stop.startswith("divergence: eps_p RMS rose")
     assert res.best_iter == 5
     assert len(res.outputs) == 6                          # iter1 … iter6; nothing learned from run 6
     assert not (tmp_path / "butterfly.iter7.nc").exists()
+
+
+def test_tracking_keeps_its_time_base_at_the_axis_limits(cfg, tmp_path):
+    # butterfly: from iteration 6 a whole tracking step asks C for more than its acceleration at a
+    # body notch (1.10 × amax); the step is halved until the G93 feeds need no slowing, so no run
+    # loses its time base and the error does not jump (before: 1.04 → 6.57 µm RMS at iteration 6)
+    c = load_config(None, ["ilc.divergence=continue"])
+    res = compensate(BUTTERFLY, c, method="tracking", iters=8, out_dir=tmp_path)
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert not [w for w in res.warnings if w.kind == "feed"]
+    assert r[6] < r[5]                                   # measured 0.844 < 1.040 µm
+    assert max(r[6:]) <= 1.1 * min(r)                    # 0.844, 0.848, 0.848
 
 
 def test_learning_laws_are_listed_from_one_registry(runner):

@@ -84,16 +84,11 @@ def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
     """The model's error vectors (K, 3), (K, 3) for the reference ``st``, against the original."""
     from ..feed import contour_reference
     from ..run import simulate_contour
-    from ..stream import ContourJob, job_of
+    from ..stream import ContourJob, job_of, text_job
 
     oj = ctx.job if isinstance(ctx.job, ContourJob) else job_of(ctx.job, ctx.k)
     text = _text(oj, ctx.original, st, ctx.model, ctx.machine, "model")
-    b0 = oj.block_idx[0]
-    n = len(text.q)
-    job = ContourJob(oj.k, oj.path, oj.coords, np.vstack([oj.knots[:1], text.q]), np.asarray(text.feed, float),
-                     np.zeros(n, bool), (b0,), {b0: oj.lines[b0]}, np.concatenate([[-1], np.full(n, b0)]),
-                     oj.tool, oj.approach_from)
-    ref = contour_reference(job, oj.k, ctx.model, ctx.machine)
+    ref = contour_reference(text_job(oj, text), oj.k, ctx.model, ctx.machine)
     run, _, _ = simulate_contour(ref, ctx.original, ctx.model, ctx.machine, oj.k)
     K = run.n_des
     ep, eo = run.err.vectors(run.Pd, run.Od)
