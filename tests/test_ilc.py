@@ -164,7 +164,8 @@ def test_bad_logs_are_refused(tmp_path, mutate, needle):
     assert not out.exists()
 
 
-def test_correction_beyond_clamp_is_refused(tmp_path):
+@pytest.mark.parametrize("method", ["silc", "tracking"])
+def test_correction_beyond_clamp_is_refused(tmp_path, method):
     cfgp = tmp_path / "tight.yaml"
     cfgp.write_text((CONFIGS / "bc5.yaml").read_text().replace(
         "total_clamp_um: 500 ", "total_clamp_um: 1.0 "))
@@ -173,11 +174,12 @@ def test_correction_beyond_clamp_is_refused(tmp_path):
     before = src.read_bytes()
     out = tmp_path / "out"
     res = CliRunner().invoke(main, ["compensate", str(src), "-c", str(cfgp), "--out-dir", str(out),
-                                    "--quiet"])
+                                    "--quiet", "--method", method])
     assert res.exit_code == 2
     err = res.stderr.strip()
     assert "\n" not in err
     assert "beyond ilc.total_clamp_um = 1 µm" in err
+    assert f"iteration 0 ({method})" in err       # tracking's time-base check leaves the refusal to its text
     assert f"{src}:" in err                # names the block
     assert not out.exists() or not list(out.iterdir())
     assert src.read_bytes() == before

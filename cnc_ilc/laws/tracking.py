@@ -49,12 +49,17 @@ def _update_g93(state, run_c, cfg, alpha, ctx=None):
 
 
 def _slowed(st: ContourState, ctx, cfg) -> bool:
-    """Would the G93 program of ``st`` be slowed to honour the axis limits?"""
+    """Would the G93 program of ``st`` be slowed to honour the axis limits? (A program that breaks a
+    travel or clamp limit is not: the law's text refuses it, naming the iteration.)"""
+    from ..errors import LimitError
     from ..feed import contour_reference
     from ..stream import ContourJob, job_of, text_job
 
     oj = ctx.job if isinstance(ctx.job, ContourJob) else job_of(ctx.job, ctx.k)
-    text = tracking_contour_text(oj, ctx.original, st, cfg, ctx.machine, "tracking", keep_time=True)
+    try:
+        text = tracking_contour_text(oj, ctx.original, st, cfg, ctx.machine, "tracking", keep_time=True)
+    except LimitError:
+        return False
     ref = contour_reference(text_job(oj, text), oj.k, cfg, ctx.machine)
     return ref is not None and any(w.kind == "feed" for w in ref.plan.warnings)
 
