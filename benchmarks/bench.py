@@ -158,6 +158,10 @@ def bench_long(out: dict) -> None:
         out["run_1h_s_all_cores"], _ = _time_rss(["run", str(one), "--quiet"])
         out["compensate_1h_iters1_s"], out["compensate_1h_rss_mb"] = _time_rss(
             ["compensate", str(one), "--quiet", "-j", "1", "--iters", "1", "--out-dir", str(Path(d) / "c")])
+        # the model law: one learning pass (iteration 0's run and program 1), 3 model runs a contour
+        out["compensate_1h_model_silc_iters0_s"], out["compensate_1h_model_silc_rss_mb"] = _time_rss(
+            ["compensate", str(one), "--quiet", "-j", "1", "--iters", "0", "--method", "model-silc",
+             "--out-dir", str(Path(d) / "m")])
         out["run_long_s"], out["run_long_rss_mb"] = _time_rss(["run", str(ten), "--quiet", "-j", "1"])
         out["run_long_over_1h_rss"] = round(out["run_long_rss_mb"] / out["run_1h_rss_mb"], 3)
         out["compensate_over_run_rss_1h"] = round(out["compensate_1h_rss_mb"] / out["run_1h_rss_mb"], 3)
