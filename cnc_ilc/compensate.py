@@ -231,9 +231,10 @@ def next_program(method: str, original: Program, original_ref: Reference, curren
                  model: Config | None = None) -> str:
     """Text of program K+1 learned from the run of program K (both commands use this)."""
     from .laws import LearnContext
+    from .stream import job_of
 
     states = learned_state(method, original_ref, current_ref)
-    ctxs = [LearnContext(original, o.index, o, machine, (model or cfg).noise_free(), k)
+    ctxs = [LearnContext(job_of(original, o.index), o.index, o, machine, (model or cfg).noise_free(), k)
             for o in original_ref.contours]
     states = update(method, states, run, cfg, alpha, ctxs)
     what = f"iteration {k} ({method})"

@@ -346,8 +346,9 @@ def pose_to_program(program, machine: Machine, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def contour_reference(program, k: int, cfg: Config, machine: Machine) -> ContourRef | None:
-    """Spline, feed plan and sampled reference of contour k (None if the tool tip does not move)."""
+def _spline_and_plan(program, k: int, cfg: Config, machine: Machine):
+    """Contour k's path spline and feed plan, with what the reference is sampled from:
+    (spline, plan, qj, keep, blocks, feed, inv), or None if the tool tip does not move."""
     from .errors import GcodeError
 
     qk, feed, inv, blocks = program.contour_knot_data(k)
@@ -373,6 +374,22 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
         fb = np.where(ib, 1.0 / dur, fb)
     plan = plan_feed(spline, fb, ib, cfg, machine, qj[0])
     plan.warnings = [w.prefixed(f"contour at line {line0}: ") for w in plan.warnings]
+    return spline, plan, qj, keep, blocks, feed, inv
+
+
+def contour_plan(program, k: int, cfg: Config, machine: Machine) -> FeedPlan | None:
+    """Contour k's feed plan alone (None if the tool tip does not move): whether its feeds
+    must be slowed, without sampling the reference."""
+    sp = _spline_and_plan(program, k, cfg, machine)
+    return None if sp is None else sp[1]
+
+
+def contour_reference(program, k: int, cfg: Config, machine: Machine) -> ContourRef | None:
+    """Spline, feed plan and sampled reference of contour k (None if the tool tip does not move)."""
+    sp = _spline_and_plan(program, k, cfg, machine)
+    if sp is None:
+        return None
+    spline, plan, qj, keep, blocks, feed, inv = sp
     Ps, Os = spline.at(plan.s)
     q = machine.ik(Ps, Os, q_prev=qj[0])
     fk, ik = feed[keep[1:] - 1], inv[keep[1:] - 1]

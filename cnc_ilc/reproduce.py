@@ -60,10 +60,15 @@ def _table(title: str, rows: list[tuple[str, tuple, tuple]], base: tuple, base_o
     return "\n".join(out)
 
 
+def _final_iter(res) -> int:
+    """The iteration a table row shows: the last, or the best if the divergence guard stopped the run."""
+    return res.best_iter if res.stop.startswith("divergence") else len(res.iterations) - 1
+
+
 def _final(res) -> tuple:
-    """The last iteration's metrics; the best one's if the divergence guard stopped the run."""
-    it = res.iterations[res.best_iter] if res.stop.startswith("divergence") else res.iterations[-1]
-    return tuple(it.metrics[k] for k in METRICS)
+    """The metrics of :func:`_final_iter`'s iteration."""
+    m = res.iterations[_final_iter(res)].metrics
+    return tuple(m[k] for k in METRICS)
 
 
 def _stops(res_by_method: dict) -> str:
@@ -127,8 +132,8 @@ def table3(out: Path) -> str:
                        out_dir=out / "table3-programs" / "f3000-model-silc")
     plot_curves([("F1500 uncompensated", *base.curves[0][1:]),
                  ("F3000 uncompensated", *fast.curves[0][1:]),
-                 ("F3000 after 6 sILC iterations", *fast.curves[-1][1:]),
-                 ("F3000 after 6 model-silc iterations", *model.curves[-1][1:])],
+                 ("F3000 after 6 sILC iterations", *fast.curves[_final_iter(fast)][1:]),
+                 (f"F3000, model-silc iteration {_final_iter(model)}", *model.curves[_final_iter(model)][1:])],
                 out / "table3.png", title="butterfly: F3000 with sILC against F1500 without")
     write_atomic(out / "table3-silc.txt", fast.to_text() + "\n")
     write_atomic(out / "table3-model-silc.txt", model.to_text() + "\n")
@@ -138,7 +143,8 @@ def table3(out: Path) -> str:
     rows = [("F1500, uncompensated", paper["F1500, uncompensated"], _first(base)),
             ("F3000, after 6 sILC iterations", paper["F3000, after 6 sILC iterations"],
              _final(fast)),
-            ("F3000, after 6 model-based sILC iterations (cncilc; not in [L])", None, _final(model))]
+            (f"F3000, model-based sILC, iteration {_final_iter(model)} of 6 (cncilc; not in [L])", None,
+             _final(model))]
     extra = (f"\n\ncncilc, F3000 uncompensated: ε_p MAX {_first(fast)[0]:.3f} µm, "
              f"RMS {_first(fast)[1]:.3f} µm" + _stops({"silc": fast, "model-silc": model}))
     return _table("Table III: butterfly, F3000 after 6 sILC iterations vs F1500 uncompensated",

@@ -60,9 +60,6 @@ class ContourJob:
     def contour_knots(self, k: int):
         return self.knots, self.feed, self.inverse_time
 
-    def contour_knot_blocks(self, k: int) -> np.ndarray:
-        return self.knot_blocks
-
     def contour_knot_data(self, k: int):
         return self.knots, self.feed, self.inverse_time, self.knot_blocks
 

@@ -278,16 +278,13 @@ class Program:
         their chord lengths)."""
         return self.contour_knot_data(k)[:3]
 
-    def contour_knot_blocks(self, k: int) -> np.ndarray:
-        """Block index (M+1,) of each knot of :meth:`contour_knots` (-1 for the start)."""
-        return self.contour_knot_data(k)[3]
-
     def contour_approach(self, k: int) -> tuple[float, ...] | None:
         """Where contour k's approach move started (program coordinates; None: no approach)."""
         return self.contours[k].approach_from
 
     def contour_knot_data(self, k: int):
-        """:meth:`contour_knots` and :meth:`contour_knot_blocks` of contour k, from one pass."""
+        """:meth:`contour_knots` of contour k, and the block index (M+1,) of each knot (-1 for the
+        start), from one pass."""
         c = self.contours[k]
         q, f, inv, kb = [c.start], [], [], [-1]
         for i, pts in self._contour_points(k):

@@ -39,11 +39,11 @@ class LearningLaw:
 class LearnContext:
     """What a model-based law needs beyond the run: the original contour and a model to simulate.
 
-    ``job``: the original program (or its contour's :class:`~cnc_ilc.stream.ContourJob`), ``k``
-    the contour's index, ``original`` its :class:`~cnc_ilc.feed.ContourRef`, ``machine`` the
-    kinematics, ``model`` the config whose servo loop the law simulates (the machine's own by
-    default, noise off; ``--model-config`` / ``--model-set`` make it differ from the plant),
-    ``iteration`` the iteration K whose run the update learns from (0: the original's).
+    ``job``: the original's contour as a :class:`~cnc_ilc.stream.ContourJob`, ``k`` its index,
+    ``original`` its :class:`~cnc_ilc.feed.ContourRef`, ``machine`` the kinematics, ``model`` the
+    config whose servo loop the law simulates (the machine's own by default, noise off;
+    ``--model-config`` / ``--model-set`` make it differ from the plant), ``iteration`` the
+    iteration K whose run the update learns from (0: the original's).
     """
 
     job: object
@@ -52,3 +52,10 @@ class LearnContext:
     machine: object
     model: object
     iteration: int = 0
+
+    def job_with(self, text):
+        """The contour as program K+1 with ``text``'s blocks would carry it (a ContourJob, for
+        :func:`~cnc_ilc.feed.contour_reference` and :func:`~cnc_ilc.feed.contour_plan`)."""
+        from ..stream import text_job
+
+        return text_job(self.job, text)

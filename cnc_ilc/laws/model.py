@@ -84,12 +84,10 @@ def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
     """The model's error vectors (K, 3), (K, 3) for the reference ``st``, against the original."""
     from ..feed import contour_reference
     from ..run import simulate_contour
-    from ..stream import ContourJob, job_of, text_job
 
-    oj = ctx.job if isinstance(ctx.job, ContourJob) else job_of(ctx.job, ctx.k)
-    text = _text(oj, ctx.original, st, ctx.model, ctx.machine, "model")
-    ref = contour_reference(text_job(oj, text), oj.k, ctx.model, ctx.machine)
-    run, _, _ = simulate_contour(ref, ctx.original, ctx.model, ctx.machine, oj.k)
+    text = _text(ctx.job, ctx.original, st, ctx.model, ctx.machine, "model")
+    ref = contour_reference(ctx.job_with(text), ctx.k, ctx.model, ctx.machine)
+    run, _, _ = simulate_contour(ref, ctx.original, ctx.model, ctx.machine, ctx.k)
     K = run.n_des
     ep, eo = run.err.vectors(run.Pd, run.Od)
     return ep[:K], eo[:K]

@@ -52,16 +52,14 @@ def _slowed(st: ContourState, ctx, cfg) -> bool:
     """Would the G93 program of ``st`` be slowed to honour the axis limits? (A program that breaks a
     travel or clamp limit is not: the law's text refuses it, naming the iteration.)"""
     from ..errors import LimitError
-    from ..feed import contour_reference
-    from ..stream import ContourJob, job_of, text_job
+    from ..feed import contour_plan
 
-    oj = ctx.job if isinstance(ctx.job, ContourJob) else job_of(ctx.job, ctx.k)
     try:
-        text = tracking_contour_text(oj, ctx.original, st, cfg, ctx.machine, "tracking", keep_time=True)
+        text = tracking_contour_text(ctx.job, ctx.original, st, cfg, ctx.machine, "tracking", keep_time=True)
     except LimitError:
         return False
-    ref = contour_reference(text_job(oj, text), oj.k, cfg, ctx.machine)
-    return ref is not None and any(w.kind == "feed" for w in ref.plan.warnings)
+    plan = contour_plan(ctx.job_with(text), ctx.k, cfg, ctx.machine)      # the plan alone: no sampling
+    return plan is not None and any(w.kind == "feed" for w in plan.warnings)
 
 
 def _text_g93(program, ref, st, cfg, machine, what):
