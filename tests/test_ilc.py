@@ -578,6 +578,7 @@ def test_the_model_based_law_meets_the_seven_iteration_rows_in_two_with_noise(cf
     m = [it.metrics for it in res.iterations]
     assert m[2].eps_p_rms_um <= 0.755                  # measured 0.142 µm
     assert m[2].eps_o_rms_rad <= 6.845e-6              # measured 6.55e-6 rad
+    assert m[2].eps_o_max_rad < 0.15 * m[0].eps_o_max_rad    # measured −90.8 % at iteration 2
     peaks = [x.eps_o_max_rad for x in m[1:]]
     assert min(peaks) <= 0.10 * m[0].eps_o_max_rad     # measured −88.5, −90.8, −90.2, −91.0 %
     assert max(x.eps_p_max_um for x in m[3:]) <= 0.15 * m[0].eps_p_max_um   # −89.5 %, −91.5 %

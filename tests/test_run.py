@@ -105,12 +105,14 @@ def test_feed_override_scales_cycle_time(runner):
 
 def test_run_log_measures_a_logged_run(runner, tmp_path):
     # the errors of a logged run equal those cncilc computed when it simulated that run (to the
-    # trace's 12 significant digits: the noisy positions are not on the encoder's grid)
-    trace = tmp_path / "t.csv"
-    sim = _run_json(runner, str(SAMPLES / "butterfly.nc"), "--trace", str(trace), "--quiet")
-    got = _run_json(runner, str(SAMPLES / "butterfly.nc"), "--log", str(trace))
-    for key in ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad", "samples"):
-        assert got[key] == pytest.approx(sim[key], rel=1e-8, abs=1e-12)
+    # trace's 12 significant digits: the noisy positions are not on the encoder's grid; noise off, they
+    # are, and the figures agree to 1e-9)
+    for sets, rel in (([], 1e-8), (["--set", "sim.noise.enabled=false"], 1e-9)):
+        trace = tmp_path / f"t{len(sets)}.csv"
+        sim = _run_json(runner, str(SAMPLES / "butterfly.nc"), *sets, "--trace", str(trace), "--quiet")
+        got = _run_json(runner, str(SAMPLES / "butterfly.nc"), *sets, "--log", str(trace))
+        for key in ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad", "samples"):
+            assert got[key] == pytest.approx(sim[key], rel=rel, abs=1e-12)
     bad = tmp_path / "bad.csv"
     bad.write_text("t_s,X_act_mm\n0,1\n0.002,1\n0.004,1\n0.006,1\n")
     res = runner.invoke(main, ["run", str(SAMPLES / "butterfly.nc"), "--log", str(bad)])
