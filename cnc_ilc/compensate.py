@@ -21,7 +21,7 @@ import numpy as np
 
 from . import __version__
 from .config import Config
-from .errors import CncIlcError
+from .errors import CncIlcError, LimitError
 from .feed import Reference, build_reference
 from .gcode import ContourText, Program, read_program, render_lines, render_program
 from .ilc import ContourState, contour_texts, update
@@ -32,6 +32,10 @@ from .parallel import trim_heap
 from .run import Metrics, RunResult
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
+
+#: with ``ilc.divergence: halve``, how often α is halved for a program that would break a limit
+#: before the refusal stands (α / 1024)
+LIMIT_HALVINGS = 10
 
 
 def learned_state(method: str, original: Reference, current: Reference) -> list[ContourState]:
@@ -371,15 +375,40 @@ class _Loop:
                          f"more than 10 % above the best, {self.best_rms:.4f} um at iteration "
                          f"{self.res.best_iter}")
 
-    def halve(self, ps: Pass, rec: Iteration) -> Pass:
+    def halve(self, ps: Pass, rec: Iteration, why: str = "") -> Pass:
         """Halve α and learn again from the best program so far (``ilc.divergence: halve``)."""
         self.alpha *= 0.5
         rec.alpha = self.alpha
-        self.halvings.append(f"{self.k} (to {self.alpha:g})")
+        self.halvings.append(f"{self.k} (to {self.alpha:g}{why})")
         best = self.res.best_program
         self.current = self.original if self.res.best_iter == 0 else self.read(best)
         ps.texts.close()
         return self.run()
+
+    def refused(self, ps: Pass, rec: Iteration) -> Pass:
+        """Program k+1 would break a limit: with ``halve``, halve α (from the best program) while
+        that brings it closer to the limit, at most :data:`LIMIT_HALVINGS` times; otherwise, or
+        when halving does not help, the refusal stands. Nothing beyond a limit is ever written.
+
+        A smaller step from the best program is closer to that program, which was within every
+        limit when it was written. It does not help where the best program read back is itself
+        beyond the limit: ``tracking-g94`` reads program K at the original times, and a G94
+        program is re-timed by the controller (on the butterfly, program 3 read back is 1016 µm
+        from the original at line 677: the correction asked for at α / 1024).
+        """
+        halvings = LIMIT_HALVINGS if self.cfg.ilc.divergence == "halve" else 0
+        excess = math.inf
+        while ps.error is not None and halvings and _excess(ps.error) < excess:
+            excess = _excess(ps.error)
+            halvings -= 1
+            ps = self.halve(ps, rec, ", the step broke a limit")
+        if ps.error is not None:
+            ps.texts.close()
+            if halvings == LIMIT_HALVINGS or not excess < math.inf:
+                raise ps.error
+            raise LimitError(f"{ps.error}; alpha halved to {self.alpha:g} from the best program "
+                             f"(iteration {self.res.best_iter}) brings it no closer", ps.error.excess)
+        return ps
 
     def write_next(self, ps: Pass, m: Metrics) -> Path:
         """Write program k+1 (line by line; a long program's text is never held whole)."""
@@ -418,7 +447,8 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     ------
     LimitError
         A program would exceed an axis travel or the total correction clamp;
-        that program is not written.
+        that program is not written. With ``halve``, α is halved from the best program first, up
+        to :data:`LIMIT_HALVINGS` times, and the refusal stands only if no smaller step fits.
     """
     method = method or cfg.ilc.method
     iters = cfg.ilc.iters if iters is None else iters
@@ -443,8 +473,8 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             ps = lp.halve(ps, rec)
             m = ps.run.metrics
         if ps.error is not None:              # the next program would break a limit: nothing written
-            ps.texts.close()
-            raise ps.error
+            ps = lp.refused(ps, rec)
+            m = ps.run.metrics
         out = lp.write_next(ps, m)
         del ps
         trim_heap()                 # the freed heap back to the system before the next peak
@@ -463,9 +493,14 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         lp.k += 1
         t0 = time.perf_counter()
     if lp.halvings:
-        res.stop += "; divergence: alpha halved at iteration " + ", ".join(lp.halvings)
+        res.stop += "; alpha halved at iteration " + ", ".join(lp.halvings)
     _remove_stale(lp.out_dir, src.stem, len(res.outputs))
     return res
+
+
+def _excess(err: CncIlcError) -> float:
+    """How far beyond its limit a refused program was (0 where the error does not say)."""
+    return getattr(err, "excess", 0.0)
 
 
 def _remove_stale(out_dir: Path, stem: str, n: int) -> None:

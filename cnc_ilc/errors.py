@@ -40,7 +40,20 @@ class KinematicsError(CncIlcError):
 
 
 class LimitError(CncIlcError):
-    """A motion or a correction would exceed a configured machine limit or clamp."""
+    """A motion or a correction would exceed a configured machine limit or clamp.
+
+    Parameters
+    ----------
+    message : str
+        The one-line refusal.
+    excess : float, optional
+        How far beyond the limit, in the limit's unit (mm, µm or rad); 0 where not measured.
+        The learning loop's ``halve`` mode reads it to see whether a smaller step helps.
+    """
+
+    def __init__(self, message: str, excess: float = 0.0):
+        self.excess = float(excess)
+        super().__init__(message)
 
 
 class TraceError(CncIlcError):

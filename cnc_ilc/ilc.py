@@ -239,7 +239,7 @@ def _check_correction(program, ref: ContourRef, P, O, cfg: Config, what: str):
             raise LimitError(
                 f"{program.path}:{_block_line(program, ref, ref.s[k])}: {what} needs a {name} "
                 f"correction of {d[k]:{fmt}} {unit}, beyond ilc.{key} = {limit:g} {unit}; "
-                f"nothing written")
+                f"nothing written", excess=float(d[k] - limit))
 
 
 def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: Config, what: str):
@@ -253,7 +253,7 @@ def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: C
             raise LimitError(
                 f"{program.path}:{_block_line(program, ref, s[k])}: {what} would move axis "
                 f"{ax.name} to {q[k, j] * sc:.4f} {u}, beyond its travel [{lo * sc:g}, {hi * sc:g}] "
-                f"{u}; nothing written")
+                f"{u}; nothing written", excess=float(max(lo - q[bad, j].min(), q[bad, j].max() - hi)))
 
 
 def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: Config,

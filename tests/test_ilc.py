@@ -185,6 +185,45 @@ def test_correction_beyond_clamp_is_refused(tmp_path, method):
     assert src.read_bytes() == before
 
 
+def test_halve_takes_a_smaller_step_where_the_whole_one_breaks_the_clamp(tmp_path):
+    """With ``ilc.divergence: halve`` a step beyond ilc.total_clamp_um is halved, not refused,
+    and no written program's correction exceeds the clamp; ``stop`` still refuses it."""
+    from cnc_ilc.compensate import learned_state_contour
+    from cnc_ilc.errors import LimitError
+    from cnc_ilc.feed import build_reference
+    from cnc_ilc.machine import Machine
+
+    cfg = load_config(None, ["ilc.total_clamp_um=1", "ilc.divergence=halve", "sim.noise.enabled=false"])
+    res = compensate(SADDLE, cfg, iters=2, out_dir=tmp_path / "h")
+    assert "to 0.25, the step broke a limit" in res.stop
+    assert len(res.outputs) == 3
+    assert res.iterations[2].metrics.eps_p_rms_um < res.iterations[0].metrics.eps_p_rms_um
+    machine = Machine(cfg.kinematics)
+    o = build_reference(read_program(SADDLE, cfg.kinematics.axes), cfg, machine).contours[0]
+    for out in res.outputs:
+        c = build_reference(read_program(out, cfg.kinematics.axes), cfg, machine).contours[0]
+        st = learned_state_contour("silc", o, c)
+        # the nearest point of each written program's path to the original's: within the clamp
+        # (and its 4-decimal rounding, 0.05 µm per axis)
+        assert np.linalg.norm(st.P - o.P, axis=1).max() * 1e3 <= 1.0 + 0.05 * 3 ** 0.5
+    stop = dataclasses.replace(cfg, ilc=dataclasses.replace(cfg.ilc, divergence="stop"))
+    with pytest.raises(LimitError, match=r"beyond ilc\.total_clamp_um = 1 µm"):
+        compensate(SADDLE, stop, iters=2, out_dir=tmp_path / "s")
+
+
+def test_halve_lets_a_refusal_stand_when_a_smaller_step_does_not_help(quiet, tmp_path):
+    # tracking-g94 reads a G94 program back at the original times; the controller re-timed it, so
+    # on the butterfly program 3 read back is itself beyond the clamp and halving cannot help
+    from cnc_ilc.errors import LimitError
+
+    cfg = dataclasses.replace(quiet, ilc=dataclasses.replace(quiet.ilc, divergence="halve"))
+    with pytest.raises(LimitError, match="brings it no closer") as e:
+        compensate(str(SAMPLES / "butterfly.nc"), cfg, method="tracking-g94", iters=6,
+                   out_dir=tmp_path)
+    assert "iteration" in str(e.value)
+    assert e.value.excess > 0
+
+
 def test_travel_limit_is_refused(tmp_path):
     """A correction that would push X past a travel the original just fits is refused."""
     cfgp = tmp_path / "short.yaml"
@@ -550,7 +589,7 @@ def test_the_model_based_law_learns_in_one_run(cfg, tmp_path):
     # P-type sILC halves the error per run; inverting the model takes it to the programs' resolution
     res = compensate(SADDLE, cfg, method="model-silc", iters=1, out_dir=tmp_path)
     m0, m1 = (it.metrics for it in res.iterations)
-    assert m1.eps_p_rms_um < 0.05 * m0.eps_p_rms_um          # measured −98 %
+    assert m1.eps_p_rms_um < 0.05 * m0.eps_p_rms_um          # measured −96.6 % (noise on)
     assert m1.eps_o_rms_rad < 0.05 * m0.eps_o_rms_rad
     assert m1.eps_p_rms_um < 0.755                            # [L]'s 7-iteration sILC row, after one run
 
@@ -564,11 +603,33 @@ def test_the_model_based_law_is_robust_to_a_30_percent_model_error(cfg, tmp_path
     assert cfg.sim.noise
     res = compensate(SADDLE, cfg, method="model-silc", iters=3, out_dir=tmp_path, model=model)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
-    assert r[1] < 0.05 * r[0]                    # measured −95.8 % (+30 %), −96.1 % (−30 %)
-    assert r[3] < r[2] < r[1]                    # falls every run: 0.170, 0.155, 0.147 / 0.160, 0.141, 0.137
-    assert r[3] < 0.05 * r[0]                    # measured −96.4 %, −96.6 %
+    assert r[1] < 0.05 * r[0]                    # measured −96.6 % (+30 %), −96.4 % (−30 %)
+    assert r[2] < r[1]                           # measured 0.140, 0.128 / 0.148, 0.130
+    assert r[3] < 0.05 * r[0]                    # measured −96.9 %, −96.8 %
+    # from iteration 2 the saddle is at the noise floor, and one run's RMS scatters by about 1 %
+    # (σ 0.0015 µm over 12 seeds); whether program 3 is better than program 2 is a question about
+    # the program, so each is run on 6 noise realisations and their mean ε_p RMS compared
+    # (measured −30 %: one run each 0.1300, 0.1315; means 0.1299, 0.1290; +30 %: 0.1285, 0.1278)
+    means = [_mean_rms(out, cfg, seeds=range(6)) for out in res.outputs[:3]]
+    assert means[2] < means[1] < means[0], means
     head = Path(res.outputs[0]).read_text()[:3000]
     assert "method model-silc" in head
+
+
+def _mean_rms(program: str, cfg, seeds) -> float:
+    """Mean ε_p RMS, µm, of runs of ``program`` (against the saddle) on noise realisations ``seeds``."""
+    from cnc_ilc.feed import build_reference
+    from cnc_ilc.machine import Machine
+    from cnc_ilc.run import run_program
+
+    machine = Machine(cfg.kinematics)
+    orig = build_reference(read_program(SADDLE, cfg.kinematics.axes), cfg, machine)
+    prog = read_program(program, cfg.kinematics.axes)
+    rms = []
+    for sd in seeds:
+        c = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, seed=sd))
+        rms.append(run_program(prog, c, machine, original=orig).metrics.eps_p_rms_um)
+    return float(np.mean(rms))
 
 
 def test_the_model_based_law_meets_the_seven_iteration_rows_in_two_with_noise(cfg, tmp_path):
@@ -576,12 +637,22 @@ def test_the_model_based_law_meets_the_seven_iteration_rows_in_two_with_noise(cf
     # start-up ε_o peak (the C table breaking away at t = 24 ms) down by 90 %
     res = compensate(SADDLE, cfg, method="model-silc", iters=4, out_dir=tmp_path)
     m = [it.metrics for it in res.iterations]
-    assert m[2].eps_p_rms_um <= 0.755                  # measured 0.142 µm
-    assert m[2].eps_o_rms_rad <= 6.845e-6              # measured 6.55e-6 rad
-    assert m[2].eps_o_max_rad < 0.15 * m[0].eps_o_max_rad    # measured −90.8 % at iteration 2
+    assert m[2].eps_p_rms_um <= 0.755                  # measured 0.127 µm
+    assert m[2].eps_o_rms_rad <= 6.845e-6              # measured 5.09e-6 rad
+    assert m[2].eps_o_max_rad < 0.15 * m[0].eps_o_max_rad    # measured −90.6 % at iteration 2
     peaks = [x.eps_o_max_rad for x in m[1:]]
-    assert min(peaks) <= 0.10 * m[0].eps_o_max_rad     # measured −88.5, −90.8, −90.2, −91.0 %
-    assert max(x.eps_p_max_um for x in m[3:]) <= 0.15 * m[0].eps_p_max_um   # −89.5 %, −91.5 %
+    assert min(peaks) <= 0.10 * m[0].eps_o_max_rad     # measured −89.0, −90.6, −90.1, −89.1 %
+    assert max(x.eps_p_max_um for x in m[3:]) <= 0.15 * m[0].eps_p_max_um   # −93.5 %, −93.0 %
+
+
+def test_the_model_based_law_takes_the_butterfly_down_99_percent_in_three(cfg, tmp_path):
+    # issue 11: ε_p RMS −99 % after 3 iterations, noise on; the phase lead (LEAD_S) is what reaches
+    # it at the body notches (without it: 0.371 µm, −98.7 %)
+    res = compensate(str(SAMPLES / "butterfly.nc"), cfg, method="model-silc", iters=3, out_dir=tmp_path)
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert r[3] <= 0.01 * r[0]                         # measured 0.237 µm of 29.66, −99.2 %
+    assert r[3] < r[2] < r[1]                          # 0.370, 0.262, 0.237 µm
+    assert res.iterations[3].metrics.eps_p_max_um <= 0.05 * res.iterations[0].metrics.eps_p_max_um
 
 
 def test_the_model_based_law_removes_the_butterfly_start_up_peak(cfg, tmp_path):
@@ -590,10 +661,10 @@ def test_the_model_based_law_removes_the_butterfly_start_up_peak(cfg, tmp_path):
     # filtered along s alone) down by 90 %: the update's time-domain band reaches it
     res = compensate(BUTTERFLY, cfg, method="model-silc", iters=3, out_dir=tmp_path)
     m = [it.metrics for it in res.iterations]
-    assert m[2].eps_p_rms_um <= 0.896                  # measured 0.415 µm
-    assert m[2].eps_o_rms_rad <= 1.285e-5              # measured 9.29e-6 rad
-    assert m[2].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −93.4 %
-    assert m[3].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −93.7 %
+    assert m[2].eps_p_rms_um <= 0.896                  # measured 0.262 µm
+    assert m[2].eps_o_rms_rad <= 1.285e-5              # measured 4.52e-6 rad
+    assert m[2].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −95.8 %
+    assert m[3].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −96.3 %
 
 
 def test_the_model_law_gain_is_the_running_mean():
@@ -613,7 +684,7 @@ def test_twenty_noisy_iterations_stay_bounded(cfg, tmp_path, method):
     res = compensate(SADDLE, c, method=method, iters=20, out_dir=tmp_path)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
     assert len(r) == 21
-    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.242 model-silc
+    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.277 model-silc
     assert min(r) < 0.05 * r[0]
 
 
@@ -632,9 +703,9 @@ def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_
     res = compensate(SADDLE, cfg, method="model-silc", iters=1, out_dir=tmp_path)
     m0, m1 = (it.metrics for it in res.iterations)
     assert m0.saturated_samples == 0
-    assert m1.eps_p_rms_um < 0.1                               # measured 0.076 µm (−98.1 %)
+    assert m1.eps_p_rms_um < 0.1                               # measured 0.078 µm (−98.1 %)
     assert m1.eps_p_max_um < 0.05 * m0.eps_p_max_um            # measured −96.3 %
-    assert m1.eps_o_rms_rad < 0.02 * m0.eps_o_rms_rad          # measured −98.9 %
+    assert m1.eps_o_rms_rad < 0.02 * m0.eps_o_rms_rad          # measured −99.1 %
 
 
 def test_learn_knows_the_iteration_of_a_renamed_program(cfg, tmp_path):

@@ -10,8 +10,9 @@ measured error,
 
 by a fixed number of inner P-type iterations *on the model* (each one simulation, with sILC's
 step clamp, and sILC's spatial Q-filter widened by a band in time, :func:`loop_cutoff_hz`, for the
-contours' slow starts). With an exact model the first machine run (γ_0 = 1 at α = 0.5)
-takes the repeating error to the floor of the program's resolution; with a wrong model the
+contours' slow starts; the spatial part is read :data:`LEAD_S` ahead, a phase lead). With an
+exact model the first machine run (γ_0 = 1 at α = 0.5) takes the repeating error to the floor of
+the program's resolution; with a wrong model the
 increments, not the absolute errors, must be right, which makes it robust (measured ±30 % in
 inertia, friction and Kv: see the README).
 
@@ -44,6 +45,14 @@ INNER_GAIN = 0.8
 #: at the saddle's start the tip covers 1 µm in 13 ms, 0.5 µm in 10 ms (saddle ε_o MAX, noise on,
 #: best of 4 runs: 1 µm knots −89.0 %, 0.5 µm −91.0 %, 0.3 µm −90.7 %; README "Start-up peaks")
 MIN_CHORD_MM = 0.0005
+#: phase lead of the inner iterations' update, s: the error LEAD_S later corrects the reference now
+#: (linear phase-lead ILC, Wang & Longman). A P-type step contracts only where the loop's phase lag
+#: is under 90°; at the butterfly's body notches, where B and C swing, it is not, and more inner
+#: iterations diverged (6 and 10 inner iterations: 1.18 and 2.50 µm at the second run, noise off).
+#: A lead of τ adds ωτ of phase there. Measured, bc5's noise on, ε_p RMS after 3 runs at 0, 4, 6, 8,
+#: 12 ms: butterfly 0.371, 0.246, 0.237, 0.274 µm, diverged (0.741 at run 2); saddle 0.140, 0.131,
+#: 0.126, 0.131, 0.202 µm. README "Phase lead"
+LEAD_S = 0.006
 
 
 def loop_cutoff_hz(cfg) -> float:
@@ -62,17 +71,32 @@ def loop_cutoff_hz(cfg) -> float:
     return min(a.kv for a in cfg.axes) / (2.0 * np.pi)
 
 
-def _union_lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float, Ts: float, cutoff_hz: float) -> np.ndarray:
+def _led(x: np.ndarray, n: int, start: int) -> np.ndarray:
+    """``x`` read ``n`` samples ahead from sample ``start`` on (the last sample held at the end)."""
+    if n <= 0:
+        return x
+    i = np.arange(len(x))
+    return x[np.minimum(np.where(i >= start, i + n, i), len(x) - 1)]
+
+
+def _union_lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float, Ts: float, cutoff_hz: float,
+                   lead_s: float = 0.0) -> np.ndarray:
     """What passes sILC's spatial Q-filter *or* a low-pass in time: Q = 1 − (1 − Q_s)(1 − Q_t).
 
     The spatial part keeps what a fast stretch of path needs (a wavelength of 0.5 mm is 50 Hz at
     25 mm/s); the time part keeps what the slow start of a contour needs, where the same wavelength
     is a few Hz. ``cutoff_hz`` 0: the spatial filter alone.
+
+    The spatial part is read ``lead_s`` ahead (:data:`LEAD_S`) from one period of ``cutoff_hz`` on:
+    the start-up part, the time band's, is not shifted.
     """
     xs = _lowpass(x, s, cutoff_mm)
+    n = round(lead_s / Ts)
+    start = round(1.0 / (cutoff_hz * Ts)) if cutoff_hz > 0 else 0
+    xl = _lowpass(_led(x, n, start), s, cutoff_mm) if n > 0 else xs
     if cutoff_hz <= 0:
-        return xs
-    return xs + _lowpass_time(x - xs, Ts, cutoff_hz)
+        return xl
+    return xl + _lowpass_time(x - xs, Ts, cutoff_hz)
 
 
 def _text(program, ref, st, cfg, machine, what):
@@ -115,9 +139,9 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
     fc = loop_cutoff_hz(cfg)
     Ts = cfg.feed.servo_period
     for j in range(INNER_ITERS):
-        dP = _union_lowpass(-INNER_GAIN * dp, s, il.q_cutoff_mm, Ts, fc)
+        dP = _union_lowpass(-INNER_GAIN * dp, s, il.q_cutoff_mm, Ts, fc, LEAD_S)
         dP = _clamp_rows(dP, il.step_clamp_um * 1e-3)
-        dO = _union_lowpass(-INNER_GAIN * do, s, il.q_cutoff_mm, Ts, fc)
+        dO = _union_lowpass(-INNER_GAIN * do, s, il.q_cutoff_mm, Ts, fc, LEAD_S)
         dO = _clamp_rows(dO, il.step_clamp_o_rad)
         O = cur.O + dO
         cur = ContourState(cur.P + dP, O / np.linalg.norm(O, axis=1)[:, None], cur.q)
