@@ -688,6 +688,18 @@ def test_twenty_noisy_iterations_stay_bounded(cfg, tmp_path, method):
     assert min(r) < 0.05 * r[0]
 
 
+@pytest.mark.parametrize("method", ["silc", "tracking", "model-silc"])
+def test_twenty_noisy_iterations_on_the_butterfly_stay_bounded_with_halve(tmp_path, method):
+    # bc5's own settings (no time-domain Q-filter) with the guard halving α; tracking-g94 is refused
+    # at iteration 3 instead (test_halve_lets_a_refusal_stand_when_a_smaller_step_does_not_help)
+    c = load_config(None, ["ilc.divergence=halve"])
+    res = compensate(BUTTERFLY, c, method=method, iters=20, out_dir=tmp_path)
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert len(r) == 21
+    assert r[-1] <= 1.5 * min(r)      # measured 1.01 silc, 1.005 tracking, 1.125 model-silc
+    assert min(r) < 0.05 * r[0]
+
+
 def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_path):
     # friction, periodic disturbances and linear-scale quantisation off: the loop is linear (up to
     # its current limit, not reached), the model exact, and one run takes the error to the floor of
