@@ -396,19 +396,21 @@ class _Loop:
         program is re-timed by the controller (on the butterfly, program 3 read back is 1016 µm
         from the original at line 677: the correction asked for at α / 1024).
         """
-        halvings = LIMIT_HALVINGS if self.cfg.ilc.divergence == "halve" else 0
-        excess = math.inf
-        while ps.error is not None and halvings and _excess(ps.error) < excess:
+        allowed = LIMIT_HALVINGS if self.cfg.ilc.divergence == "halve" else 0
+        tried, excess = 0, math.inf
+        while ps.error is not None and tried < allowed and _excess(ps.error) < excess:
             excess = _excess(ps.error)
-            halvings -= 1
+            tried += 1
             ps = self.halve(ps, rec, ", the step broke a limit")
-        if ps.error is not None:
-            ps.texts.close()
-            if halvings == LIMIT_HALVINGS or not excess < math.inf:
-                raise ps.error
-            raise LimitError(f"{ps.error}; alpha halved to {self.alpha:g} from the best program "
-                             f"(iteration {self.res.best_iter}) brings it no closer", ps.error.excess)
-        return ps
+        if ps.error is None:
+            return ps
+        ps.texts.close()
+        if not tried:
+            raise ps.error
+        why = ("brings it no closer" if _excess(ps.error) >= excess
+               else f"is still beyond it after {tried} halvings")
+        raise LimitError(f"{ps.error}; alpha halved to {self.alpha:g} from the best program "
+                         f"(iteration {self.res.best_iter}) {why}", _excess(ps.error))
 
     def write_next(self, ps: Pass, m: Metrics) -> Path:
         """Write program k+1 (line by line; a long program's text is never held whole)."""

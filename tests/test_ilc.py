@@ -211,6 +211,21 @@ def test_halve_takes_a_smaller_step_where_the_whole_one_breaks_the_clamp(tmp_pat
         compensate(SADDLE, stop, iters=2, out_dir=tmp_path / "s")
 
 
+def test_halve_gives_up_after_ten_halvings_with_one_line(tmp_path):
+    # a clamp of 1 nm: iteration 0's step would need α / 2**15, beyond the 10 halvings allowed
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["compensate", SADDLE, "--iters", "1", "--out-dir", str(out),
+                                    "--set", "ilc.total_clamp_um=0.001", "--set", "ilc.divergence=halve",
+                                    "--set", "sim.noise.enabled=false", "--quiet"])
+    assert res.exit_code == 2
+    err = res.stderr.strip()
+    assert "\n" not in err
+    assert "Traceback" not in err
+    assert err.endswith("alpha halved to 0.000488281 from the best program (iteration 0) is still beyond "
+                        "it after 10 halvings")
+    assert not out.exists() or not list(out.glob("*.nc"))
+
+
 def test_halve_lets_a_refusal_stand_when_a_smaller_step_does_not_help(quiet, tmp_path):
     # tracking-g94 reads a G94 program back at the original times; the controller re-timed it, so
     # on the butterfly program 3 read back is itself beyond the clamp and halving cannot help
