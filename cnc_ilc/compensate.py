@@ -391,10 +391,9 @@ class _Loop:
         when halving does not help, the refusal stands. Nothing beyond a limit is ever written.
 
         A smaller step from the best program is closer to that program, which was within every
-        limit when it was written. It does not help where the best program read back is itself
-        beyond the limit: ``tracking-g94`` reads program K at the original times, and a G94
-        program is re-timed by the controller (on the butterfly, program 3 read back is 1016 µm
-        from the original at line 677: the correction asked for at α / 1024).
+        limit when it was written. It does not help where the best program, as the law reads it
+        back, is itself beyond the limit; then each halving asks for about as much, and the
+        refusal stands at once.
         """
         allowed = LIMIT_HALVINGS if self.cfg.ilc.divergence == "halve" else 0
         tried, excess = 0, math.inf

@@ -228,9 +228,30 @@ def _block_line(program: Program, ref: ContourRef, s: float) -> int:
 
 def _check_correction(program, ref: ContourRef, P, O, cfg: Config, what: str):
     """Refuse a learned reference whose correction from the original exceeds ilc.total_clamp_*."""
-    il = cfg.ilc
     dP = np.linalg.norm(P - ref.P, axis=1) * 1e3
     dO = np.arccos(np.clip(np.einsum("ij,ij->i", O, ref.O), -1.0, 1.0))
+    _refuse_beyond(program, ref, dP, dO, cfg, what)
+
+
+def _check_path_distance(program, ref: ContourRef, P, O, cfg: Config, what: str):
+    """Refuse a G94 program whose path strays from the original's by more than ilc.total_clamp_*.
+
+    ``P``, ``O`` (K, 3): the program's tool tips (mm) and axes at its samples. A program that the
+    controller re-times carries no time base, so its correction is how far its path is from the
+    original path (each sample's nearest point on it, [L] §II), not where it is at a given time:
+    on the butterfly, ``tracking-g94``'s program 4 is 50 µm from the original path, but its learned
+    reference was 532 µm from the original's point at the same time (and program 3, read back at the
+    original times, 1016 µm): a time shift along the path that the G94 text does not hold.
+    """
+    from .contour import estimate
+
+    err = estimate(P, O, ref.P, ref.O)
+    _refuse_beyond(program, ref, err.eps_p * 1e3, err.eps_o, cfg, what)
+
+
+def _refuse_beyond(program, ref: ContourRef, dP, dO, cfg: Config, what: str):
+    """Raise LimitError where a correction (tip µm, axis rad, per original sample) exceeds the clamp."""
+    il = cfg.ilc
     for d, limit, key, name, unit, fmt in (
             (dP, il.total_clamp_um, "total_clamp_um", "tool-tip", "µm", ".3f"),
             (dO, il.total_clamp_o_rad, "total_clamp_o_rad", "tool-axis", "rad", ".3e")):
@@ -295,7 +316,7 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
     if idx[-1] != K - 1:
         idx = np.append(idx, K - 1)
     P, O = machine.fk(st.q)
-    _check_correction(program, ref, P, O, cfg, what)
+    (_check_correction if keep_time else _check_path_distance)(program, ref, P, O, cfg, what)
     idx = _spaced(P, idx)[1:]
     q = st.q[idx]
     _check_travel(program, ref, q, ref.s[idx], cfg, what)

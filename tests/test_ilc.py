@@ -226,17 +226,58 @@ def test_halve_gives_up_after_ten_halvings_with_one_line(tmp_path):
     assert not out.exists() or not list(out.glob("*.nc"))
 
 
-def test_halve_lets_a_refusal_stand_when_a_smaller_step_does_not_help(quiet, tmp_path):
-    # tracking-g94 reads a G94 program back at the original times; the controller re-timed it, so
-    # on the butterfly program 3 read back is itself beyond the clamp and halving cannot help
+def test_halve_lets_a_refusal_stand_when_a_smaller_step_does_not_help(tmp_path):
+    # where the best program, read back, is itself beyond the limit, a halved step asks for as
+    # much: one halving, then the refusal stands, saying so
+    from types import SimpleNamespace
+
+    from cnc_ilc.compensate import CompensateResult, _Loop
     from cnc_ilc.errors import LimitError
 
-    cfg = dataclasses.replace(quiet, ilc=dataclasses.replace(quiet.ilc, divergence="halve"))
-    with pytest.raises(LimitError, match="brings it no closer") as e:
-        compensate(str(SAMPLES / "butterfly.nc"), cfg, method="tracking-g94", iters=6,
-                   out_dir=tmp_path)
-    assert "iteration" in str(e.value)
-    assert e.value.excess > 0
+    cfg = load_config(None, ["ilc.divergence=halve"])
+    lp = _Loop(None, cfg, None, "silc", 1, None, tmp_path, Path(SADDLE), "",
+               CompensateResult(SADDLE, "silc", 0.5), 0.5)
+    texts = SimpleNamespace(close=lambda: None)
+    calls = []
+
+    def halve(ps, rec, why=""):
+        calls.append(why)
+        lp.alpha *= 0.5
+        return SimpleNamespace(error=LimitError("x: needs 510 µm; nothing written", excess=10.0), texts=texts)
+
+    lp.halve = halve
+    with pytest.raises(LimitError, match=r"alpha halved to 0\.25 from the best program \(iteration 0\) "
+                                         r"brings it no closer") as e:
+        lp.refused(SimpleNamespace(error=LimitError("x: needs 505 µm", excess=5.0), texts=texts), None)
+    assert calls == [", the step broke a limit"]
+    assert e.value.excess == 10.0
+    lp.cfg = load_config(None)                                   # stop: refused at once
+    with pytest.raises(LimitError, match=r"^x: needs 505 µm$"):
+        lp.refused(SimpleNamespace(error=LimitError("x: needs 505 µm", excess=5.0), texts=texts), None)
+    assert len(calls) == 1
+
+
+def test_a_g94_tracking_program_is_clamped_by_its_distance_from_the_path(machine):
+    # a G94 program carries no time base: a reference slid along the original path is no correction
+    # (the G93 law's time-indexed clamp would call it one); one moved off the path by 2 µm is
+    from cnc_ilc.errors import LimitError
+    from cnc_ilc.feed import build_reference
+    from cnc_ilc.ilc import ContourState, tracking_contour_text
+
+    cfg = load_config(None, ["ilc.total_clamp_um=1", "sim.noise.enabled=false"])
+    prog = read_program(SADDLE, cfg.kinematics.axes)
+    o = build_reference(prog, cfg, machine).contours[0]
+    slid = ContourState(o.P, o.O, np.vstack([o.q[5:], np.repeat(o.q[-1:], 5, axis=0)]))   # 10 ms
+    assert np.linalg.norm(machine.fk(slid.q)[0] - o.P, axis=1).max() * 1e3 > 50     # in time: > 50 µm
+    tracking_contour_text(prog, o, slid, cfg, machine, "g94", keep_time=False)       # accepted
+    with pytest.raises(LimitError, match="tool-tip correction of"):
+        tracking_contour_text(prog, o, slid, cfg, machine, "g93", keep_time=True)
+    P, O = machine.fk(o.q)
+    n = np.cross(np.gradient(P, axis=0), O)
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    off = ContourState(o.P, o.O, machine.ik(P + 0.002 * n, O, q_prev=o.q[0]))
+    with pytest.raises(LimitError, match=r"tool-tip correction of 2\.0"):
+        tracking_contour_text(prog, o, off, cfg, machine, "g94", keep_time=False)
 
 
 def test_travel_limit_is_refused(tmp_path):
@@ -327,7 +368,7 @@ def test_target_stops_early(cfg, tmp_path):
 def test_tracking_without_time_base_slides_back(quiet, machine, tmp_path):
     # seed-notes §2: written as G94, the time-domain correction is re-timed along the
     # path and slides back where the feed changes (the butterfly's wing tips); G93
-    # keeps the time base. Noise off: with bc5's noise the G94 run reaches the clamp at iteration 3
+    # keeps the time base. Noise off, the figures this test was written with
     cfg = quiet
     src = str(SAMPLES / "butterfly.nc")
     g94 = compensate(src, cfg, method="tracking-g94", iters=3, out_dir=tmp_path / "g94")
@@ -703,16 +744,17 @@ def test_twenty_noisy_iterations_stay_bounded(cfg, tmp_path, method):
     assert min(r) < 0.05 * r[0]
 
 
-@pytest.mark.parametrize("method", ["silc", "tracking", "model-silc"])
+@pytest.mark.parametrize("method", ["silc", "tracking", "tracking-g94", "model-silc"])
 def test_twenty_noisy_iterations_on_the_butterfly_stay_bounded_with_halve(tmp_path, method):
-    # bc5's own settings (no time-domain Q-filter) with the guard halving α; tracking-g94 is refused
-    # at iteration 3 instead (test_halve_lets_a_refusal_stand_when_a_smaller_step_does_not_help)
+    # bc5's own settings (no time-domain Q-filter) with the guard halving α
     c = load_config(None, ["ilc.divergence=halve"])
     res = compensate(BUTTERFLY, c, method=method, iters=20, out_dir=tmp_path)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
     assert len(r) == 21
-    assert r[-1] <= 1.5 * min(r)      # measured 1.01 silc, 1.005 tracking, 1.125 model-silc
-    assert min(r) < 0.05 * r[0]
+    assert r[-1] <= 1.5 * min(r)      # measured 1.01 silc, 1.005 tracking, 1.06 g94, 1.125 model-silc
+    # it learns: tracking-g94, the law that loses its time base, to −86.7 % (3.94 µm), the others
+    # below −97 %
+    assert min(r) < (0.15 if method == "tracking-g94" else 0.05) * r[0]
 
 
 def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_path):
