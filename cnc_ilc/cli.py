@@ -12,7 +12,7 @@ import sys
 import click
 
 from . import __version__
-from .errors import CncIlcError
+from .errors import CncIlcError, LimitError
 
 
 class _Group(click.Group):
@@ -348,8 +348,18 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
         res = run_compensate(program, cfg, method=method, iters=iters, alpha=alpha,
                              out_dir=out_dir, target_um=target_um, coords=coords, progress=bar,
                              jobs=jobs, model=_model(config, sets, model_config, model_sets))
+    except LimitError as err:                # refused: the iterations that ran, then the one-line error
+        bar.close()
+        if getattr(err, "partial", None) is not None:
+            _compensate_out(err.partial, program, plot, as_json)
+        raise
     finally:
         bar.close()
+    _compensate_out(res, program, plot, as_json)
+
+
+def _compensate_out(res, program: str, plot: str | None, as_json: bool) -> None:
+    """``compensate``'s plot (if asked for) and its table or JSON on stdout."""
     if plot:
         from .plot import plot_curves
 

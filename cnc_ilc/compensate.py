@@ -277,6 +277,7 @@ class CompensateResult:
     curves: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
     config_sha256: str = ""
+    error: str = ""                 # the refusal that ended the run, if one did
 
     @property
     def best_program(self) -> str:
@@ -290,7 +291,8 @@ class CompensateResult:
                                for it in self.iterations],
                 "outputs": self.outputs, "best_iter": self.best_iter,
                 "best_program": self.best_program, "stop": self.stop,
-                "warnings": self.warnings, "config_sha256": self.config_sha256}
+                "warnings": self.warnings, "config_sha256": self.config_sha256,
+                **({"error": self.error} if self.error else {})}
 
     def reductions(self, it: Iteration) -> dict:
         """% reduction of each metric from iteration 0."""
@@ -474,7 +476,12 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
             ps = lp.halve(ps, rec)
             m = ps.run.metrics
         if ps.error is not None:              # the next program would break a limit: nothing written
-            ps = lp.refused(ps, rec)
+            try:
+                ps = lp.refused(ps, rec)
+            except LimitError as err:
+                rec.seconds = time.perf_counter() - t0
+                _refusal(lp, err)
+                raise
             m = ps.run.metrics
         out = lp.write_next(ps, m)
         del ps
@@ -497,6 +504,19 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         res.stop += "; alpha halved at iteration " + ", ".join(lp.halvings)
     _remove_stale(lp.out_dir, src.stem, len(res.outputs))
     return res
+
+
+def _refusal(lp: _Loop, err: LimitError) -> None:
+    """Close a run that ends in a refusal: the result so far rides on the error (``err.partial``:
+    the CLI prints its table before the one-line error), and stale programs of a longer earlier run
+    are removed, as at a normal end."""
+    res = lp.res
+    res.stop = f"refused at iteration {lp.k}: program {lp.k + 1} not written"
+    res.error = str(err)
+    if lp.halvings:
+        res.stop += "; alpha halved at iteration " + ", ".join(lp.halvings)
+    err.partial = res
+    _remove_stale(lp.out_dir, lp.src.stem, len(res.outputs))
 
 
 def _excess(err: CncIlcError) -> float:

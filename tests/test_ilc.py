@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -286,19 +287,38 @@ def test_travel_limit_is_refused(tmp_path):
     cfgp.write_text((CONFIGS / "bc5.yaml").read_text().replace(
         "travel_mm: [-300, 300]", "travel_mm: [-300, 70.6600]"))       # the saddle reaches 70.65977
     out = tmp_path / "out"
+    out.mkdir()
+    stale = out / "saddle.iter9.nc"               # left by an earlier, longer run
+    stale.write_text("(cncilc 0.1.0: compensated program, iteration 9 after 9 learning updates)\nM30\n")
     res = CliRunner().invoke(main, ["compensate", SADDLE, "-c", str(cfgp), "--out-dir", str(out),
                                     "--quiet"])
     assert res.exit_code == 2
-    assert "would move axis X to" in res.stderr
-    assert "beyond its travel [-300, 70.66] mm" in res.stderr
+    err = res.stderr.strip()
+    assert "\n" not in err
+    assert "would move axis X to" in err
+    assert "beyond its travel [-300, 70.66] mm" in err
+    # the iterations that ran are printed before the error, and the stale program is gone
+    k = int(re.search(r"refused at iteration (\d+): program (\d+) not written", res.stdout).group(1))
+    assert f"iteration {k} (silc)" in err
+    assert re.search(rf"^\s+{k}\s+\d", res.stdout, re.M)
+    assert not stale.exists()
     # the iterations written before stay inside the travel; the refused one is not written
     from cnc_ilc.gcode import read_program
     from cnc_ilc.limits import travel_violations
     from cnc_ilc.machine import Machine
 
     cfg = load_config(cfgp)
-    for p in out.iterdir():
+    written = sorted(out.iterdir())
+    assert [p.name for p in written] == [f"saddle.iter{i}.nc" for i in range(1, k + 1)]
+    for p in written:
         assert not travel_violations(read_program(p, cfg.kinematics.axes), cfg, Machine(cfg.kinematics)), p
+    js = CliRunner().invoke(main, ["compensate", SADDLE, "-c", str(cfgp), "--out-dir", str(out),
+                                   "--quiet", "--json"])
+    assert js.exit_code == 2
+    d = json.loads(js.stdout)
+    assert d["error"] == err.removeprefix("cncilc: error: ")
+    assert not re.search(r"to 70\.6600* mm", err)        # the value shows its excess: 70.66000x
+    assert len(d["iterations"]) == k + 1
 
 
 def test_original_beyond_the_travel_is_refused_before_simulating(tmp_path):
