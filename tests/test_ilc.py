@@ -731,6 +731,19 @@ def test_the_model_based_law_takes_the_butterfly_down_99_percent_in_three(cfg, t
     assert res.iterations[3].metrics.eps_p_max_um <= 0.05 * res.iterations[0].metrics.eps_p_max_um
 
 
+def test_the_model_based_law_takes_the_saddle_down_99_percent_in_three_on_an_ideal_chain(tmp_path):
+    # what keeps the saddle from −99 % with bc5 is its measurement chain, not the law: with ideal
+    # encoders, no noise and 6-decimal programs it reaches it (README "Noise"; bc5's encoder counts
+    # alone leave −98.5 %, its noise −96.9 %)
+    sets = ["sim.noise.enabled=false", "decimals=6", "ilc.reduce_tol_um=0.005"]
+    sets += [f"axes.{a}.encoder_res_mm=0" for a in "XYZ"]
+    sets += [f"axes.{a}.encoder_counts_rev=1073741824" for a in "BC"]
+    res = compensate(SADDLE, load_config(None, sets), method="model-silc", iters=3, out_dir=tmp_path)
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert r[3] <= 0.01 * r[0]                         # measured 0.0207 µm of 4.07, −99.5 %
+    assert r[3] < r[2] < r[1]                          # 0.048, 0.027, 0.021
+
+
 def test_the_model_based_law_removes_the_butterfly_start_up_peak(cfg, tmp_path):
     # [L] Table II's 6-iteration sILC row after two runs (0.896 µm, 1.285e-5 rad), and the ε_p peak
     # of the B cradle's break-away (45.95 µm uncompensated; 6.7 µm while the tip's update was
