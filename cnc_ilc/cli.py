@@ -350,7 +350,7 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
                              jobs=jobs, model=_model(config, sets, model_config, model_sets))
     except LimitError as err:                # refused: the iterations that ran, then the one-line error
         bar.close()
-        if getattr(err, "partial", None) is not None:
+        if err.partial is not None:
             _compensate_out(err.partial, program, plot, as_json)
         raise
     finally:

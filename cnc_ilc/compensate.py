@@ -97,7 +97,7 @@ class Pass:
 
     run: RunResult
     texts: TextSpool
-    error: CncIlcError | None = None      # program K+1 would break a limit (the first contour's)
+    error: LimitError | None = None       # program K+1 would break a limit (the first contour's)
 
 
 def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
@@ -399,8 +399,8 @@ class _Loop:
         """
         allowed = LIMIT_HALVINGS if self.cfg.ilc.divergence == "halve" else 0
         tried, excess = 0, math.inf
-        while ps.error is not None and tried < allowed and _excess(ps.error) < excess:
-            excess = _excess(ps.error)
+        while ps.error is not None and tried < allowed and ps.error.excess < excess:
+            excess = ps.error.excess
             tried += 1
             ps = self.halve(ps, rec, ", the step broke a limit")
         if ps.error is None:
@@ -408,10 +408,14 @@ class _Loop:
         ps.texts.close()
         if not tried:
             raise ps.error
-        why = ("brings it no closer" if _excess(ps.error) >= excess
+        why = ("brings it no closer" if ps.error.excess >= excess
                else f"is still beyond it after {tried} halvings")
         raise LimitError(f"{ps.error}; alpha halved to {self.alpha:g} from the best program "
-                         f"(iteration {self.res.best_iter}) {why}", _excess(ps.error))
+                         f"(iteration {self.res.best_iter}) {why}", ps.error.excess)
+
+    def halving_note(self) -> str:
+        """The stop reason's tail naming every halving of α ('' if there was none)."""
+        return "; alpha halved at iteration " + ", ".join(self.halvings) if self.halvings else ""
 
     def write_next(self, ps: Pass, m: Metrics) -> Path:
         """Write program k+1 (line by line; a long program's text is never held whole)."""
@@ -500,8 +504,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         lp.current = lp.read(out)
         lp.k += 1
         t0 = time.perf_counter()
-    if lp.halvings:
-        res.stop += "; alpha halved at iteration " + ", ".join(lp.halvings)
+    res.stop += lp.halving_note()
     _remove_stale(lp.out_dir, src.stem, len(res.outputs))
     return res
 
@@ -513,15 +516,9 @@ def _refusal(lp: _Loop, err: LimitError) -> None:
     res = lp.res
     res.stop = f"refused at iteration {lp.k}: program {lp.k + 1} not written"
     res.error = str(err)
-    if lp.halvings:
-        res.stop += "; alpha halved at iteration " + ", ".join(lp.halvings)
+    res.stop += lp.halving_note()
     err.partial = res
     _remove_stale(lp.out_dir, lp.src.stem, len(res.outputs))
-
-
-def _excess(err: CncIlcError) -> float:
-    """How far beyond its limit a refused program was (0 where the error does not say)."""
-    return getattr(err, "excess", 0.0)
 
 
 def _remove_stale(out_dir: Path, stem: str, n: int) -> None:

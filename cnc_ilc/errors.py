@@ -49,10 +49,17 @@ class LimitError(CncIlcError):
     excess : float, optional
         How far beyond the limit, in the limit's unit (mm, µm or rad); 0 where not measured.
         The learning loop's ``halve`` mode reads it to see whether a smaller step helps.
+
+    Attributes
+    ----------
+    partial : CompensateResult or None
+        Set by ``compensate`` when the refusal ends a learning run: the iterations that ran,
+        which the CLI prints before the one-line error.
     """
 
     def __init__(self, message: str, excess: float = 0.0):
         self.excess = float(excess)
+        self.partial = None
         super().__init__(message)
 
 

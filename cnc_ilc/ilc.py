@@ -36,6 +36,7 @@ import numba
 import numpy as np
 
 from .config import Config
+from .contour import estimate
 from .errors import LimitError
 from .feed import ContourRef, Reference, pose_to_program
 from .gcode import ContourText, Program
@@ -243,8 +244,6 @@ def _check_path_distance(program, ref: ContourRef, P, O, cfg: Config, what: str)
     reference was 532 µm from the original's point at the same time (and program 3, read back at the
     original times, 1016 µm): a time shift along the path that the G94 text does not hold.
     """
-    from .contour import estimate
-
     err = estimate(P, O, ref.P, ref.O)
     _refuse_beyond(program, ref, err.eps_p * 1e3, err.eps_o, cfg, what)
 

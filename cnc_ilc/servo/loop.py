@@ -195,9 +195,9 @@ class NoiseSource:
         return meas, np.ascontiguousarray(f * self.fstd)
 
 
-def measurement_noise(cfg: Config, total: int, rng_offset: int, run_key: int | None = None) -> np.ndarray:
+def measurement_noise(cfg: Config, total: int, rng_offset: int) -> np.ndarray:
     """The encoder noise (total, n) of ``sim.noise``, mm or rad per axis (see :class:`NoiseSource`)."""
-    return NoiseSource(cfg, rng_offset, run_key).next(total)[0]
+    return NoiseSource(cfg, rng_offset).next(total)[0]
 
 
 def run_key(q_ref: np.ndarray) -> int:
