@@ -64,12 +64,18 @@ def _method_help() -> str:
     return "Learning law (default: ilc.method): " + "; ".join(f"{n}: {law.summary}" for n, law in REGISTRY.items())
 
 
+def _model_users() -> str:
+    from .laws import model_laws
+
+    return ", ".join(model_laws())
+
+
 _model_config_opt = click.option("--model-config", "model_config", type=click.Path(exists=True, dir_okay=False),
-                                 default=None, help="The config a model-based law simulates (default: the "
-                                                    "machine's own, -c with its --set).")
+                                 default=None, help=f"The config a model-based law ({_model_users()}) simulates "
+                                                    "(default: the machine's own, -c with its --set).")
 _model_set_opt = click.option("--model-set", "model_sets", multiple=True, metavar="KEY.PATH=VALUE",
-                              help="Override one value of the learning model only (repeatable), e.g. "
-                                   "--model-set axes.X.inertia=650.")
+                              help="Override one value of the learning model only (repeatable; "
+                                   f"{_model_users()}), e.g. --model-set axes.X.inertia=650.")
 
 
 def _model(config, sets, model_config, model_sets):

@@ -26,6 +26,7 @@ from .feed import Reference, build_reference
 from .gcode import ContourText, Program, read_program, render_lines, render_program
 from .ilc import ContourState, contour_texts, update
 from .io import write_atomic, write_lines_atomic
+from .laws import check_model
 from .logs import measure_log
 from .machine import Machine
 from .parallel import trim_heap
@@ -458,6 +459,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         to :data:`LIMIT_HALVINGS` times, and the refusal stands only if no smaller step fits.
     """
     method = method or cfg.ilc.method
+    check_model(method, model)
     iters = cfg.ilc.iters if iters is None else iters
     alpha = cfg.ilc.alpha if alpha is None else alpha
     src = Path(program_path)
@@ -556,6 +558,7 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
     from .limits import check_contour_pairs
 
     method = method or cfg.ilc.method
+    check_model(method, model)
     alpha = cfg.ilc.alpha if alpha is None else alpha
     machine = Machine(cfg.kinematics)
     co = coords or cfg.coords

@@ -90,6 +90,24 @@ def test_bad_config_exit_2(runner, tmp_path):
     assert "Traceback" not in res.stderr
 
 
+@pytest.mark.parametrize("model_opt", [["--model-set", "axes.X.inertia=650"],
+                                       ["--model-config", str(CONFIGS / "bc5.yaml")]])
+@pytest.mark.parametrize("cmd", ["compensate", "learn"])
+def test_model_options_refused_for_a_law_without_a_model(runner, tmp_path, cmd, model_opt):
+    # a learning model given to a law that simulates none would be ignored without a word
+    saddle = str(SAMPLES / "saddle.nc")
+    out = tmp_path / "out"
+    args = (["compensate", saddle, "--iters", "1", "--out-dir", str(out), "--quiet"] if cmd == "compensate"
+            else ["learn", saddle, "--current", saddle, "--log", saddle, "-o", str(out / "next.nc")])
+    res = runner.invoke(main, [*args, "--method", "silc", *model_opt])
+    assert res.exit_code == 2
+    err = res.stderr.strip()
+    assert "\n" not in err
+    assert "Traceback" not in err
+    assert "method silc uses no model of the machine; only model-silc does" in err
+    assert not out.exists()                     # nothing run, nothing written
+
+
 @pytest.mark.parametrize("cmd", ["sample", "inspect", "run", "compensate", "learn"])
 def test_help_has_example(runner, cmd):
     res = _ok(runner.invoke(main, [cmd, "--help"]))

@@ -26,6 +26,9 @@ class LearningLaw:
     text : callable(program, ref, state, cfg, machine, what) -> ContourText
         The blocks of program K+1 for the contour (``ref``: the original's reference), after the
         clamp and travel checks (raising :class:`~cnc_ilc.errors.LimitError`).
+    uses_model : bool
+        Whether ``update`` simulates a model of the machine (``LearnContext.model``); only such a
+        law takes ``--model-config`` / ``--model-set``.
     """
 
     name: str
@@ -33,6 +36,7 @@ class LearningLaw:
     state: Callable
     update: Callable
     text: Callable
+    uses_model: bool = False
 
 
 @dataclass(frozen=True)

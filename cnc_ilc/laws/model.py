@@ -155,5 +155,5 @@ MODEL_SILC = LearningLaw(
     name="model-silc",
     summary="sILC with the update found by inner iterations on the config's simulated loop (model "
             "inversion): learns in one or two machine runs",
-    state=_state, update=_update, text=_text,
+    state=_state, update=_update, text=_text, uses_model=True,
 )
