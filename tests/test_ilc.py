@@ -717,7 +717,7 @@ def test_the_model_based_law_meets_the_seven_iteration_rows_in_two_with_noise(cf
     assert m[2].eps_o_rms_rad <= 6.845e-6              # measured 5.09e-6 rad
     assert m[2].eps_o_max_rad < 0.15 * m[0].eps_o_max_rad    # measured −90.6 % at iteration 2
     peaks = [x.eps_o_max_rad for x in m[1:]]
-    assert min(peaks) <= 0.10 * m[0].eps_o_max_rad     # measured −89.0, −90.6, −90.1, −89.1 %
+    assert min(peaks) <= 0.10 * m[0].eps_o_max_rad     # measured −89.0, −90.6, −90.1, −91.3 %
     assert max(x.eps_p_max_um for x in m[3:]) <= 0.15 * m[0].eps_p_max_um   # −93.5 %, −93.0 %
 
 
@@ -756,11 +756,15 @@ def test_the_model_based_law_removes_the_butterfly_start_up_peak(cfg, tmp_path):
     assert m[3].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −96.3 %
 
 
-def test_the_model_law_gain_is_the_running_mean():
-    from cnc_ilc.laws.model import gain
+def test_the_model_law_gain_is_the_running_mean_then_holds():
+    from cnc_ilc.laws.model import GAIN_WINDOW, gain
 
-    assert [gain(0.5, k) for k in range(4)] == [1.0, 0.5, 1 / 3, 0.25]
+    # the running mean's 1/(K+1) for the first GAIN_WINDOW runs, then 1/GAIN_WINDOW for good
+    assert GAIN_WINDOW == 3
+    assert [gain(0.5, k) for k in range(6)] == [1.0, 0.5, 1 / 3, 1 / 3, 1 / 3, 1 / 3]
+    assert gain(0.5, 99) == 1 / 3
     assert gain(0.25, 0) == 0.5
+    assert gain(0.25, 7) == 0.5 / 3
     assert gain(2.0, 1) == 0.5
 
 
@@ -773,7 +777,9 @@ def test_twenty_noisy_iterations_stay_bounded(cfg, tmp_path, method):
     res = compensate(SADDLE, c, method=method, iters=20, out_dir=tmp_path)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
     assert len(r) == 21
-    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.277 model-silc
+    assert r[-1] <= 1.5 * min(r)      # measured 1.175 silc, 1.026 tracking, 1.068 g94, 1.077 model-silc
+    if method == "model-silc":        # the gain window: 1.277 while γ_K fell as 1/(K+1)
+        assert r[-1] <= 1.15 * min(r)
     assert min(r) < 0.05 * r[0]
 
 
@@ -784,7 +790,9 @@ def test_twenty_noisy_iterations_on_the_butterfly_stay_bounded_with_halve(tmp_pa
     res = compensate(BUTTERFLY, c, method=method, iters=20, out_dir=tmp_path)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
     assert len(r) == 21
-    assert r[-1] <= 1.5 * min(r)      # measured 1.01 silc, 1.005 tracking, 1.06 g94, 1.125 model-silc
+    assert r[-1] <= 1.5 * min(r)      # measured 1.01 silc, 1.005 tracking, 1.06 g94, 1.091 model-silc
+    if method == "model-silc":        # with the gain window it never needs the guard (1.125 before)
+        assert all(it.alpha == 0.5 for it in res.iterations)
     # it learns: tracking-g94, the law that loses its time base, to −86.7 % (3.94 µm), the others
     # below −97 %
     assert min(r) < (0.15 if method == "tracking-g94" else 0.05) * r[0]

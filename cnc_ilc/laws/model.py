@@ -6,7 +6,7 @@ carries, e_K the error measured on the machine, and F̂(r) the model's error for
 simulation of the config's servo loop), it looks for the r_K+1 whose predicted change cancels the
 measured error,
 
-    F̂(r_K+1) = F̂(r_K) − γ_K e_K,      γ_K = min(2α, 1) / (K + 1),
+    F̂(r_K+1) = F̂(r_K) − γ_K e_K,      γ_K = min(2α, 1) / min(K + 1, W),   W = 3,
 
 by a fixed number of inner P-type iterations *on the model* (each one simulation, with sILC's
 step clamp, and sILC's spatial Q-filter widened by a band in time, :func:`loop_cutoff_hz`, for the
@@ -16,13 +16,21 @@ the program's resolution; with a wrong model the
 increments, not the absolute errors, must be right, which makes it robust (measured ±30 % in
 inertia, friction and Kv: see the README).
 
-The gain γ_K = 1/(K+1) after the first run is that of the running mean: what a run measures is
+Up to K = W − 1 the gain, 1/(K+1), is that of the running mean: what a run measures is
 the repeating error plus the run's own noise, and a full inversion of every run would write each
 run's noise into the next program (the error's noise variance doubles, σ² → 2σ²). With
 γ_K = 1/(K+1) the program after K+1 runs carries the mean of their noise, and the error's noise
-variance falls as σ²(1 + 1/(K+1)); a residual repeating error from model error falls as
-1/(K+1) (stochastic approximation; the learning-gain choice of Butcher, Karimi & Longchamp for
-ILC with non-repeating disturbances). Departure from [L]: [L] has no model-based law.
+variance falls as σ²(1 + 1/(K+1)) (stochastic approximation; the learning-gain choice of Butcher,
+Karimi & Longchamp for ILC with non-repeating disturbances).
+
+From K = W − 1 on, the gain stays at 1/W (:data:`GAIN_WINDOW`; an exponential mean over about the
+last five runs) instead of falling to zero. Program K is read back as it was written, so what program
+K missed of its target (its 0.1 µm rounding, the inner iterations' residual) stays in the next
+target with weight 1 − γ_K: with γ_K → 0 those misses add up run after run, a random walk that
+made ε_p RMS creep up over 20 runs (last / best 1.28 on the saddle, 1.40 on the butterfly, noise
+on; 1.63 and 1.51 noise off). With the floor they decay as (2/3)^k, for 1/5 of one run's noise
+variance carried instead of 1/(K+1). Measured, README "Gain window". Departure from [L]: [L] has
+no model-based law.
 """
 
 from __future__ import annotations
@@ -53,6 +61,11 @@ MIN_CHORD_MM = 0.0005
 #: 12 ms: butterfly 0.371, 0.246, 0.237, 0.274 µm, diverged (0.741 at run 2); saddle 0.140, 0.131,
 #: 0.126, 0.131, 0.202 µm. README "Phase lead"
 LEAD_S = 0.006
+#: the model law's gain stops falling at min(2α, 1) / GAIN_WINDOW (module docstring). 3 keeps the
+#: first three runs as the running mean has them; measured over 20 noisy runs, seeds 1–3, mean
+#: ε_p RMS of runs 10–20 in µm for W = 3, 5, 8 and none: saddle 0.135, 0.141, 0.148, 0.152;
+#: butterfly 0.207, 0.223, 0.240, 0.263 (README "Gain window")
+GAIN_WINDOW = 3
 
 
 def loop_cutoff_hz(cfg) -> float:
@@ -119,7 +132,7 @@ def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
 
 def gain(alpha: float, iteration: int) -> float:
     """γ_K, the fraction of run K's measured error the update inverts (module docstring)."""
-    return min(2.0 * alpha, 1.0) / (iteration + 1)
+    return min(2.0 * alpha, 1.0) / min(iteration + 1, GAIN_WINDOW)
 
 
 def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
