@@ -17,7 +17,7 @@ from cnc_ilc.compensate import compensate
 from cnc_ilc.config import LuGre, load_config
 from cnc_ilc.gcode import read_program
 
-from .conftest import CONFIGS, SAMPLES, saddle_contours
+from .conftest import CONFIGS, SAMPLES, saddle_contours, wild
 
 SADDLE = str(SAMPLES / "saddle.nc")
 BUTTERFLY = str(SAMPLES / "butterfly.nc")
@@ -754,6 +754,19 @@ def test_the_model_based_law_removes_the_butterfly_start_up_peak(cfg, tmp_path):
     assert m[2].eps_o_rms_rad <= 1.285e-5              # measured 4.52e-6 rad
     assert m[2].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −95.8 %
     assert m[3].eps_p_max_um <= 0.10 * m[0].eps_p_max_um     # measured −96.3 %
+
+
+def test_the_model_based_law_on_the_boat_with_noise(tmp_path):
+    # issue 11: the same law on xyzbc-trt.yaml with boat-xyzbc.ngc (15 contours, TCP, a 50 mm tool),
+    # ε_p RMS −90 % after 2 iterations, with bc5's noise levels switched on (xyzbc-trt has none)
+    sets = ["sim.noise.enabled=true", "sim.noise.std_mm=2e-5", "sim.noise.std_rad=5e-7",
+            "sim.noise.force_std=2", "sim.noise.torque_std=0.3", "sim.noise.bandwidth_hz=50"]
+    cfg = load_config(CONFIGS / "xyzbc-trt.yaml", sets)
+    res = compensate(str(wild("boat-xyzbc.ngc")), cfg, method="model-silc", iters=2, out_dir=tmp_path)
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert r[2] <= 0.10 * r[0]                         # measured 0.217 µm of 3.227, −93.3 %
+    assert r[2] < r[1] < r[0]                          # 0.278 µm after one run
+    assert len(res.outputs) == 3                       # programs 1, 2 and the unrun 3
 
 
 def test_the_model_law_gain_is_the_running_mean_then_holds():
