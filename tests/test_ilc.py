@@ -718,7 +718,8 @@ def test_the_model_based_law_meets_the_seven_iteration_rows_in_two_with_noise(cf
     assert m[2].eps_o_max_rad < 0.15 * m[0].eps_o_max_rad    # measured −90.6 % at iteration 2
     peaks = [x.eps_o_max_rad for x in m[1:]]
     assert min(peaks) <= 0.10 * m[0].eps_o_max_rad     # measured −89.0, −90.6, −90.1, −91.3 %
-    assert max(x.eps_p_max_um for x in m[3:]) <= 0.15 * m[0].eps_p_max_um   # −93.5 %, −93.0 %
+    # ε_p MAX −90 % from the first run on: measured −92.4, −92.1, −93.5, −93.0 %
+    assert max(x.eps_p_max_um for x in m[1:]) <= 0.10 * m[0].eps_p_max_um
 
 
 def test_the_model_based_law_takes_the_butterfly_down_99_percent_in_three(cfg, tmp_path):
