@@ -10,6 +10,7 @@ of the simulation, so both commands write the same program from the same run.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tempfile
 import time
@@ -388,10 +389,14 @@ class _Loop:
         ps.texts.close()
         return self.run()
 
-    def refused(self, ps: Pass, rec: Iteration) -> Pass:
-        """Program k+1 would break a limit: with ``halve``, halve α (from the best program) while
-        that brings it closer to the limit, at most :data:`LIMIT_HALVINGS` times; otherwise, or
-        when halving does not help, the refusal stands. Nothing beyond a limit is ever written.
+    def settle(self, ps: Pass, rec: Iteration) -> tuple[Pass, Path, Program]:
+        """Write program k+1, or refuse it: (the pass written, its path, the program as written).
+
+        Program k+1 may break a limit, either as learned (``ps.error``: a clamp or a travel, checked
+        before rounding) or as written (its words, rounded, leave a travel: :meth:`write_next`).
+        With ``halve``, α is halved (from the best program) while that brings it closer to the
+        limit, at most :data:`LIMIT_HALVINGS` times; otherwise, or when halving does not help, the
+        refusal stands. Nothing beyond a limit is ever written.
 
         A smaller step from the best program is closer to that program, which was within every
         limit when it was written. It does not help where the best program, as the law reads it
@@ -400,12 +405,17 @@ class _Loop:
         """
         allowed = LIMIT_HALVINGS if self.cfg.ilc.divergence == "halve" else 0
         tried, excess = 0, math.inf
-        while ps.error is not None and tried < allowed and ps.error.excess < excess:
+        while True:
+            if ps.error is None:
+                try:
+                    return (ps, *self.write_next(ps))
+                except LimitError as err:
+                    ps.error = err
+            if tried >= allowed or ps.error.excess >= excess:
+                break
             excess = ps.error.excess
             tried += 1
             ps = self.halve(ps, rec, ", the step broke a limit")
-        if ps.error is None:
-            return ps
         ps.texts.close()
         if not tried:
             raise ps.error
@@ -418,22 +428,41 @@ class _Loop:
         """The stop reason's tail naming every halving of α ('' if there was none)."""
         return "; alpha halved at iteration " + ", ".join(self.halvings) if self.halvings else ""
 
-    def write_next(self, ps: Pass, m: Metrics) -> Path:
-        """Write program k+1 (line by line; a long program's text is never held whole)."""
-        head = header_lines(self.original.path, self.cfg, self.method, self.alpha, self.k, m,
-                            self.src_sha)
+    def write_next(self, ps: Pass) -> tuple[Path, Program]:
+        """Write program k+1 (line by line; a long program's text is never held whole) and return
+        it as read back from the file, which the next iteration runs.
+
+        Raises
+        ------
+        LimitError
+            The program as written (its words rounded to ``decimals``) leaves an axis's travel;
+            nothing is written (:func:`~cnc_ilc.limits.check_written_travel`).
+        """
+        from .limits import check_written_travel
+
+        head = header_lines(self.original.path, self.cfg, self.method, self.alpha, self.k,
+                            ps.run.metrics, self.src_sha)
         out = self.out_dir / f"{self.src.stem}.iter{self.k + 1}.nc"     # the program iteration k+1 runs
+        written = []
+
+        def verify(tmp):
+            prog = self.read(tmp, name=out)
+            check_written_travel(prog, self.cfg, self.machine, str(out))
+            written.append(prog)
+
         try:
             write_lines_atomic(out, render_lines(self.original, ps.texts, head, self.cfg.decimals),
-                               protect=(self.src,))
+                               protect=(self.src,), check=verify)
         finally:
             ps.texts.close()
-        return out
+        return out, written[0]
 
-    def read(self, path: str | Path) -> Program:
-        """A written program, read back as arrays, with the original's coordinate mode."""
-        return read_program(path, self.cfg.kinematics.axes, self.original.coords, compact=True,
+    def read(self, path: str | Path, name: str | Path | None = None) -> Program:
+        """A written program, read back as arrays, with the original's coordinate mode (``name``:
+        what messages call it, if not ``path``)."""
+        prog = read_program(path, self.cfg.kinematics.axes, self.original.coords, compact=True,
                             home=self.cfg.home)
+        return prog if name is None else dataclasses.replace(prog, path=str(name))
 
 
 def compensate(program_path: str, cfg: Config, *, method: str | None = None,
@@ -481,15 +510,13 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                 break
             ps = lp.halve(ps, rec)
             m = ps.run.metrics
-        if ps.error is not None:              # the next program would break a limit: nothing written
-            try:
-                ps = lp.refused(ps, rec)
-            except LimitError as err:
-                rec.seconds = time.perf_counter() - t0
-                _refusal(lp, err)
-                raise
-            m = ps.run.metrics
-        out = lp.write_next(ps, m)
+        try:                                  # program k+1, or its refusal: nothing beyond a limit is written
+            ps, out, nxt = lp.settle(ps, rec)
+        except LimitError as err:
+            rec.seconds = time.perf_counter() - t0
+            _refusal(lp, err)
+            raise
+        m = ps.run.metrics
         del ps
         trim_heap()                 # the freed heap back to the system before the next peak
         rec.output = str(out)
@@ -503,7 +530,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         if lp.k >= iters:
             res.stop = "iterations done"
             break
-        lp.current = lp.read(out)
+        lp.current = nxt                      # as read back from its file before it was renamed
         lp.k += 1
         t0 = time.perf_counter()
     res.stop += lp.halving_note()
@@ -555,7 +582,8 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
 
     Returns the text written to ``out_path`` and the measured run.
     """
-    from .limits import check_contour_pairs
+    from .gcode.reader import parse_text
+    from .limits import check_contour_pairs, check_written_travel
 
     method = method or cfg.ilc.method
     check_model(method, model)
@@ -570,6 +598,8 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
     run = measure_log(current, cur_ref, orig_ref, trace_path, cfg, machine)
     k = iteration if iteration is not None else _iteration_of(current_path)
     text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k, model)
+    written = parse_text(text, str(out_path), cfg.kinematics.axes, co, compact_blocks=True, home=cfg.home)
+    check_written_travel(written, cfg, machine, str(out_path))       # its words as rounded
     write_atomic(out_path, text, protect=(original_path, current_path, trace_path))
     return text, run
 

@@ -40,6 +40,7 @@ from .contour import estimate
 from .errors import LimitError
 from .feed import ContourRef, Reference, pose_to_program
 from .gcode import ContourText, Program
+from .limits import beyond_text
 from .machine import Machine
 from .run import RunResult
 from .units import display_unit
@@ -272,18 +273,9 @@ def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: C
             u, sc = display_unit(ax.name)
             raise LimitError(
                 f"{program.path}:{_block_line(program, ref, s[k])}: {what} would move axis "
-                f"{ax.name} to {_beyond(q[k, j] * sc, lo * sc, hi * sc)} {u}, beyond its travel "
+                f"{ax.name} to {beyond_text(q[k, j] * sc, lo * sc, hi * sc)} {u}, beyond its travel "
                 f"[{lo * sc:g}, {hi * sc:g}] {u}; nothing written",
                 excess=float(max(lo - q[bad, j].min(), q[bad, j].max() - hi)))
-
-
-def _beyond(v: float, lo: float, hi: float) -> str:
-    """``v`` to 4 decimals, or to as many (up to 9) as show it outside [lo, hi]."""
-    for d in range(4, 10):
-        t = f"{v:.{d}f}"
-        if not lo <= float(t) <= hi:
-            return t
-    return f"{v:.9f}"
 
 
 def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: Config,

@@ -61,12 +61,19 @@ def atomic_output(path: str | Path, protect: tuple[str | Path, ...] = (), suffix
             os.unlink(tmp)
 
 
-def write_lines_atomic(path: str | Path, lines, protect: tuple[str | Path, ...] = ()) -> Path:
-    """Write an iterable of lines (newlines added) atomically, as :func:`write_atomic` does a text."""
-    with atomic_output(path, protect) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-        for ln in lines:
-            fh.write(ln)
-            fh.write("\n")
+def write_lines_atomic(path: str | Path, lines, protect: tuple[str | Path, ...] = (), check=None) -> Path:
+    """Write an iterable of lines (newlines added) atomically, as :func:`write_atomic` does a text.
+
+    ``check(tmp)``, if given, reads the complete temporary file before the rename; if it raises,
+    nothing is written (the temporary file is removed) and the exception propagates.
+    """
+    with atomic_output(path, protect) as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            for ln in lines:
+                fh.write(ln)
+                fh.write("\n")
+        if check is not None:
+            check(tmp)
     return Path(path)
 
 

@@ -39,8 +39,23 @@ class TravelViolation:
     def message(self, path: str) -> str:
         deg = is_rotary(self.axis)
         sc, u = (180.0 / math.pi, "deg") if deg else (1.0, "mm")
-        return (f"{path}:{self.line_no}: axis {self.axis} to {self.value * sc:.4f} {u}, beyond its travel "
-                f"[{self.travel[0] * sc:g}, {self.travel[1] * sc:g}] {u}")
+        lo, hi = self.travel[0] * sc, self.travel[1] * sc
+        return (f"{path}:{self.line_no}: axis {self.axis} to {beyond_text(self.value * sc, lo, hi)} {u}, "
+                f"beyond its travel [{lo:g}, {hi:g}] {u}")
+
+    @property
+    def excess(self) -> float:
+        """How far beyond the travel, mm or rad."""
+        return max(self.travel[0] - self.value, self.value - self.travel[1])
+
+
+def beyond_text(v: float, lo: float, hi: float) -> str:
+    """``v`` to 4 decimals, or to as many (up to 9) as show it outside [lo, hi]."""
+    for d in range(4, 10):
+        t = f"{v:.{d}f}"
+        if not lo <= float(t) <= hi:
+            return t
+    return f"{v:.9f}"
 
 
 def block_joints(program, machine: Machine, cfg: Config | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -118,6 +133,25 @@ def check_travel(program, cfg: Config, machine: Machine) -> None:
     v = travel_violations(program, cfg, machine)
     if v:
         raise LimitError(v[0].message(program.path) + "; nothing was simulated")
+
+
+def check_written_travel(program, cfg: Config, machine: Machine, name: str) -> None:
+    """Refuse a program as written, read back from its words, whose blocks leave an axis's travel.
+
+    The learning laws check their programs before rounding; the words of a written program are
+    rounded to ``decimals`` in the program's unit, which in inches (2.54 µm a count at 4 decimals)
+    or against a travel given to more digits can carry a knot past the limit. ``name``: the file
+    it is going to (``program`` is its temporary copy).
+
+    Raises
+    ------
+    LimitError
+        Naming the block, the axis and the value as written; ``excess`` says by how much.
+    """
+    v = travel_violations(program, cfg, machine)
+    if v:
+        raise LimitError(f"{v[0].message(name)} as written (its words rounded to {cfg.decimals} decimals); "
+                         f"nothing written", excess=v[0].excess)
 
 
 def check_reference_travel(program, ref, cfg: Config) -> None:

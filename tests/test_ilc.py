@@ -249,13 +249,29 @@ def test_halve_lets_a_refusal_stand_when_a_smaller_step_does_not_help(tmp_path):
     lp.halve = halve
     with pytest.raises(LimitError, match=r"alpha halved to 0\.25 from the best program \(iteration 0\) "
                                          r"brings it no closer") as e:
-        lp.refused(SimpleNamespace(error=LimitError("x: needs 505 µm", excess=5.0), texts=texts), None)
+        lp.settle(SimpleNamespace(error=LimitError("x: needs 505 µm", excess=5.0), texts=texts), None)
     assert calls == [", the step broke a limit"]
     assert e.value.excess == 10.0
     lp.cfg = load_config(None)                                   # stop: refused at once
     with pytest.raises(LimitError, match=r"^x: needs 505 µm$"):
-        lp.refused(SimpleNamespace(error=LimitError("x: needs 505 µm", excess=5.0), texts=texts), None)
+        lp.settle(SimpleNamespace(error=LimitError("x: needs 505 µm", excess=5.0), texts=texts), None)
     assert len(calls) == 1
+    # a program that breaks a travel only as written (its rounded words) is halved the same way
+    lp.cfg = cfg
+    tries = []
+
+    def write_next(ps):
+        tries.append(ps.error)
+        if len(tries) == 1:
+            raise LimitError("x.iter1.nc:9: axis X to 70.6603 mm ... as written", excess=3e-4)
+        return Path("x.iter1.nc"), "program"
+
+    lp.write_next = write_next
+    lp.halve = lambda ps, rec, why="": (calls.append(why), SimpleNamespace(error=None, texts=texts))[1]
+    ps, out, nxt = lp.settle(SimpleNamespace(error=None, texts=texts), None)
+    assert (out, nxt, ps.error) == (Path("x.iter1.nc"), "program", None)
+    assert len(tries) == 2
+    assert calls == [", the step broke a limit"] * 2
 
 
 def test_a_g94_tracking_program_is_clamped_by_its_distance_from_the_path(machine):

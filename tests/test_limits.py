@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -122,3 +123,69 @@ def test_warnings_are_named_by_kind(tmp_path):
     assert pickle.loads(pickle.dumps(w)).kind == w.kind          # crosses to workers and back
     with pytest.raises(ValueError, match="unknown warning kind"):
         Notice("oops", "text")
+
+
+def _saddle_in_inches(tmp_path):
+    """The saddle sample as a G20 program (X Y Z to 5 decimals of an inch): its X reaches
+    70.65988 mm, and a learned knot there is written as X2.7819 (70.66026 mm) at 4 decimals."""
+    import re
+
+    out = []
+    for ln in (SAMPLES / "saddle.nc").read_text().splitlines():
+        if not ln.startswith("("):
+            ln = re.sub(r"([XYZF])(-?\d+\.?\d*)", lambda m: f"{m.group(1)}{float(m.group(2)) / 25.4:.5f}",
+                        ln.replace("G21", "G20"))
+        out.append(ln)
+    p = tmp_path / "saddle_in.nc"
+    p.write_text("\n".join(out) + "\n")
+    return p
+
+
+def test_a_program_whose_rounded_words_leave_the_travel_is_not_written(runner, tmp_path):
+    # the laws check their programs before rounding (X stays below 70.6601 mm); in inches at 4
+    # decimals (2.54 µm a count) the written word X2.7819 is 70.66026 mm: refused as written,
+    # nothing written, with compensate and with learn
+    p = _saddle_in_inches(tmp_path)
+    travel = ["--set", "axes.X.travel_mm=[-300, 70.6601]"]
+    out = tmp_path / "o"
+    res = runner.invoke(main, ["compensate", str(p), "--iters", "2", "--quiet", "--out-dir", str(out), *travel])
+    assert res.exit_code == 2
+    err = res.stderr.strip()
+    assert err.startswith(f"cncilc: error: {out / 'saddle_in.iter1.nc'}:")
+    assert "axis X to 70.6603 mm, beyond its travel [-300, 70.6601] mm as written (its words rounded to 4 " \
+           "decimals); nothing written" in err
+    assert "\n" not in err
+    assert not out.exists() or not list(out.iterdir())            # no program, no temporary file
+    # with the travel a little wider, the same programs are written, and stay inside it
+    res = _ok(runner.invoke(main, ["compensate", str(p), "--iters", "1", "--quiet", "--out-dir", str(out),
+                                   "--set", "axes.X.travel_mm=[-300, 70.6603]"]))
+    written = sorted(out.iterdir())
+    assert [w.name for w in written] == ["saddle_in.iter1.nc", "saddle_in.iter2.nc"]
+    cfg = load_config(None, ["axes.X.travel_mm=[-300, 70.6603]"])
+    x = [b.target[0] for w in written for b in read_program(w, cfg.kinematics.axes).blocks if b.motion]
+    assert 70.66 < max(x) <= 70.6603                               # X2.7819 in the program
+    # learn refuses it the same way (a log of the original's own run stands for the machine's)
+    log = tmp_path / "run.csv"
+    _ok(runner.invoke(main, ["run", str(p), "--quiet", "--trace", str(log), *travel]))
+    nxt = tmp_path / "next.nc"
+    res = runner.invoke(main, ["learn", str(p), "--current", str(p), "--log", str(log), "-o", str(nxt), *travel])
+    assert res.exit_code == 2
+    assert "as written (its words rounded to 4 decimals); nothing written" in res.stderr
+    assert not nxt.exists()
+
+
+def test_a_check_that_raises_leaves_nothing_behind(tmp_path):
+    from cnc_ilc.io import write_lines_atomic
+
+    seen = []
+
+    def refuse(tmp):
+        seen.append(Path(tmp).read_text())
+        raise ValueError("no")
+
+    with pytest.raises(ValueError, match="no"):
+        write_lines_atomic(tmp_path / "a.nc", ["G1 X1", "M30"], check=refuse)
+    assert seen == ["G1 X1\nM30\n"]              # the check read the whole file
+    assert list(tmp_path.iterdir()) == []
+    write_lines_atomic(tmp_path / "a.nc", ["G1 X1"], check=lambda tmp: None)
+    assert (tmp_path / "a.nc").read_text() == "G1 X1\n"
