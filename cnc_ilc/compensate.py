@@ -510,6 +510,8 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                 break
             ps = lp.halve(ps, rec)
             m = ps.run.metrics
+        lp.current = ps.run.program = None    # program k has run: freed before program k+1 is read back
+        trim_heap()
         try:                                  # program k+1, or its refusal: nothing beyond a limit is written
             ps, out, nxt = lp.settle(ps, rec)
         except LimitError as err:
