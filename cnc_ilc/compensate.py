@@ -103,16 +103,20 @@ class Pass:
 
 
 def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
-                  alpha: float, k: int, jobs: int = 1, model: Config | None = None) -> Pass:
+                  alpha: float, k: int, jobs: int = 1, model: Config | None = None,
+                  travel_checked: bool = False) -> Pass:
     """Run program K contour by contour, measuring against the original and learning as it goes.
 
     Memory is bounded by the contours in flight: each contour's references, run and learned
     state are reduced to its stats and its replacement blocks before the next one.
+    ``travel_checked``: program K's blocks were checked against the travel when it was written
+    (:func:`~cnc_ilc.limits.check_written_travel`), so the check is not made again.
     """
     from .limits import check_contour_pairs, check_travel
     from .stream import StreamedRun, job_of, learn_job, ordered_map
 
-    check_travel(current, cfg, machine)
+    if not travel_checked:
+        check_travel(current, cfg, machine)
     check_contour_pairs(current.path, len(current.contours), original.path, len(original.contours))
     what = f"iteration {k} ({method})"
     tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what, model, k)
@@ -347,8 +351,10 @@ class _Loop:
 
     def run(self) -> Pass:
         """Run program k and learn program k+1 from it."""
+        # every program but the original was read back and checked as it was written (write_next)
         return learning_pass(self.method, self.original, self.current, self.cfg, self.machine,
-                             self.alpha, self.k, self.jobs, self.model)
+                             self.alpha, self.k, self.jobs, self.model,
+                             travel_checked=self.current is not self.original)
 
     def record(self, ps: Pass) -> Iteration:
         """Iteration k's row, warnings and curve; the best iteration so far."""
@@ -447,7 +453,7 @@ class _Loop:
 
         def verify(tmp):
             prog = self.read(tmp, name=out)
-            check_written_travel(prog, self.cfg, self.machine, str(out))
+            check_written_travel(prog, self.cfg, self.machine)
             written.append(prog)
 
         try:
@@ -601,7 +607,7 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
     k = iteration if iteration is not None else _iteration_of(current_path)
     text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k, model)
     written = parse_text(text, str(out_path), cfg.kinematics.axes, co, compact_blocks=True, home=cfg.home)
-    check_written_travel(written, cfg, machine, str(out_path))       # its words as rounded
+    check_written_travel(written, cfg, machine)       # its words as rounded
     write_atomic(out_path, text, protect=(original_path, current_path, trace_path))
     return text, run
 

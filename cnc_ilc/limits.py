@@ -135,13 +135,13 @@ def check_travel(program, cfg: Config, machine: Machine) -> None:
         raise LimitError(v[0].message(program.path) + "; nothing was simulated")
 
 
-def check_written_travel(program, cfg: Config, machine: Machine, name: str) -> None:
+def check_written_travel(program, cfg: Config, machine: Machine) -> None:
     """Refuse a program as written, read back from its words, whose blocks leave an axis's travel.
 
     The learning laws check their programs before rounding; the words of a written program are
     rounded to ``decimals`` in the program's unit, which in inches (2.54 µm a count at 4 decimals)
-    or against a travel given to more digits can carry a knot past the limit. ``name``: the file
-    it is going to (``program`` is its temporary copy).
+    or against a travel given to more digits can carry a knot past the limit. ``program.path``
+    names the file it is going to (what is read may be its temporary copy).
 
     Raises
     ------
@@ -150,7 +150,7 @@ def check_written_travel(program, cfg: Config, machine: Machine, name: str) -> N
     """
     v = travel_violations(program, cfg, machine)
     if v:
-        raise LimitError(f"{v[0].message(name)} as written (its words rounded to {cfg.decimals} decimals); "
+        raise LimitError(f"{v[0].message(program.path)} as written (its words rounded to {cfg.decimals} decimals); "
                          f"nothing written", excess=v[0].excess)
 
 
