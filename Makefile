@@ -17,8 +17,12 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/cncilc compensate gcode_samples/saddle.nc --iters 7
 
+# the whole suite; then the learning tests twice more, as issue 20's machine-independence check:
+# every axis word moved by a seeded 1e-9 mm, and numba's code for a generic CPU (its own cache)
 test: $(STAMP)
 	$(BIN)/pytest
+	$(BIN)/pytest -q tests/test_ilc.py tests/test_noise.py --perturb-mm 1e-9 --perturb-seed 1
+	NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(VENV)/numba-generic $(BIN)/pytest -q tests/test_ilc.py tests/test_noise.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check cnc_ilc tests benchmarks

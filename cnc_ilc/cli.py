@@ -231,8 +231,9 @@ class _Progress:
               help="Write one CSV row per servo sample (columns in the README).")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
               help="Write a PNG of the contour errors against arc length.")
-@click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="Measure a real machine's log of this program instead of simulating.")
+@click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), multiple=True,
+              help="Measure a real machine's log of this program instead of simulating; given twice "
+                   "(two runs of the program), also the noise floor they measure.")
 @click.option("--original", "original", type=click.Path(exists=True, dir_okay=False), default=None,
               help="The part program to measure against (default: a compensated program's source, "
                    "named in its header; a plain program: itself).")
@@ -249,6 +250,7 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
     Example:
       cncilc run gcode_samples/saddle.nc --trace saddle.csv --plot saddle.png
       cncilc run saddle.nc --log machine-run.csv --json
+      cncilc run saddle.nc --log run-a.csv --log run-b.csv
     """
     from .compensate import original_of
     from .gcode import read_program
@@ -259,7 +261,7 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
     if feed_override != 100.0:
         prog = prog.with_feed_scale(feed_override / 100.0)
     if log:
-        _run_log(prog, orig, log, cfg, program, trace, plot, as_json)
+        _run_log(prog, orig, _two_logs(log), cfg, program, trace, plot, as_json)
         return
     from .stream import stream_program
 
@@ -279,8 +281,17 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
     _report_run(res, program, None, plot, as_json)
 
 
-def _run_log(prog, orig, log, cfg, program, trace, plot, as_json) -> None:
-    """``run --log``: measure a real machine's log of ``prog`` against ``orig`` (or itself)."""
+def _two_logs(logs: tuple[str, ...]) -> tuple[str, ...]:
+    """One log, or two of the same program (the noise floor); more are refused."""
+    if len(logs) > 2:
+        raise CncIlcError(f"--log was given {len(logs)} times: give one log, or two logs of the same "
+                          f"program (their difference measures the noise floor)")
+    return logs
+
+
+def _run_log(prog, orig, logs, cfg, program, trace, plot, as_json) -> None:
+    """``run --log``: measure a real machine's log of ``prog`` against ``orig`` (or itself); with a
+    second log, the noise floor the two measure."""
     from .errors import GcodeError
     from .feed import build_reference
     from .limits import check_contour_pairs
@@ -294,7 +305,11 @@ def _run_log(prog, orig, log, cfg, program, trace, plot, as_json) -> None:
     desired = ref if orig is None else build_reference(orig, cfg, machine)
     if orig is not None:
         check_contour_pairs(program, len(ref.contours), orig.path, len(desired.contours))
-    res = measure_log(prog, ref, desired, log, cfg, machine)
+    res = measure_log(prog, ref, desired, logs[0], cfg, machine)
+    if len(logs) == 2:
+        from .compensate import logs_floor
+
+        res.floor = logs_floor(res, measure_log(prog, ref, desired, logs[1], cfg, machine), *logs)
     res.measured_against = orig.path if orig is not None else None
     _report_run(res, program, trace, plot, as_json)
 
@@ -378,8 +393,10 @@ def _compensate_out(res, program: str, plot: str | None, as_json: bool) -> None:
 @click.argument("original", type=click.Path(exists=True, dir_okay=False))
 @click.option("--current", "current", type=click.Path(exists=True, dir_okay=False), required=True,
               help="The program that was run on the machine (iteration K).")
-@click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="The controller's log of that run (CSV or halsampler text), as for run --log.")
+@click.option("--log", "log", type=click.Path(exists=True, dir_okay=False), multiple=True,
+              help="The controller's log of that run (CSV or halsampler text), as for run --log; given "
+                   "twice (two runs of --current), the step learns from the first and reports the "
+                   "noise floor the two measure.")
 @click.option("--trace", "old_trace", type=click.Path(), default=None, hidden=True,
               help="Former name of --log.")
 @_config_opt
@@ -411,11 +428,13 @@ def learn(original, current, log, old_trace, config, sets, coords, method, alpha
     if old_trace is not None:
         raise CncIlcError("learn reads the measured log with --log (as run --log does); "
                           "--trace is the CSV that run writes")
-    if log is None:
+    if not log:
         raise CncIlcError("learn needs --log MEASURED.csv, the controller's log of the run of --current")
+    logs = _two_logs(log)
     cfg = _config(config, sets)
-    _, run = run_learn(original, current, log, cfg, output, method=method, alpha=alpha,
-                       coords=coords, iteration=iteration, model=_model(config, sets, model_config, model_sets))
+    _, run = run_learn(original, current, logs[0], cfg, output, method=method, alpha=alpha,
+                       coords=coords, iteration=iteration, model=_model(config, sets, model_config, model_sets),
+                       second_log=logs[1] if len(logs) == 2 else None)
     if as_json:
         _echo_json({**run.to_dict(), "output": output})
     else:

@@ -24,7 +24,9 @@ from . import __version__
 from .config import Config
 from .errors import CncIlcError, LimitError
 from .feed import Reference, build_reference
+from .floor import AT_FLOOR_SE, NoiseFloor
 from .gcode import ContourText, Program, read_program, render_lines, render_program
+from .gcode.reader import HEADER_LINES
 from .ilc import ContourState, contour_texts, update
 from .io import write_atomic, write_lines_atomic
 from .laws import check_model
@@ -104,13 +106,15 @@ class Pass:
 
 def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
                   alpha: float, k: int, jobs: int = 1, model: Config | None = None,
-                  travel_checked: bool = False) -> Pass:
+                  travel_checked: bool = False, floor: bool = False) -> Pass:
     """Run program K contour by contour, measuring against the original and learning as it goes.
 
     Memory is bounded by the contours in flight: each contour's references, run and learned
     state are reduced to its stats and its replacement blocks before the next one.
     ``travel_checked``: program K's blocks were checked against the travel when it was written
-    (:func:`~cnc_ilc.limits.check_written_travel`), so the check is not made again.
+    (:func:`~cnc_ilc.limits.check_written_travel`), so the check is not made again. ``floor``: run
+    every contour a second time with another noise realisation, for the noise floor
+    (:mod:`~cnc_ilc.floor`; the stats carry it).
     """
     from .limits import check_contour_pairs, check_travel
     from .stream import StreamedRun, job_of, learn_job, ordered_map
@@ -119,7 +123,7 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
         check_travel(current, cfg, machine)
     check_contour_pairs(current.path, len(current.contours), original.path, len(original.contours))
     what = f"iteration {k} ({method})"
-    tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what, model, k)
+    tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what, model, k, floor)
              for i in range(len(original.contours)))
     acc = StreamedRun(current, cfg)
     texts = TextSpool()
@@ -170,15 +174,13 @@ def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
     ]
 
 
-#: how many leading lines of a program are searched for cncilc's header
-_HEADER_LINES = 12
 
 
 def _header(path: str | Path) -> list[str]:
     """The leading lines of a program where cncilc writes its header ([] if it cannot be read)."""
     try:
         with open(path, encoding="utf-8", errors="replace") as fh:
-            return [fh.readline() for _ in range(_HEADER_LINES)]
+            return [fh.readline() for _ in range(HEADER_LINES)]
     except OSError:
         return []
 
@@ -284,6 +286,14 @@ class CompensateResult:
     warnings: list = field(default_factory=list)
     config_sha256: str = ""
     error: str = ""                 # the refusal that ended the run, if one did
+    floor: NoiseFloor | None = None  # the non-repeating floor (noise on: a second run of iteration 0)
+
+    def floor_row(self, it: Iteration) -> dict:
+        """An iteration's floor figures: the floor, and the repeatable part of its RMS (µm, rad)."""
+        f = self.floor or NoiseFloor(0.0, 0.0, 0.0, 0.0, 0)
+        rp, ro = f.repeatable(it.metrics.eps_p_rms_um, it.metrics.eps_o_rms_rad)
+        return {"eps_p_floor_um": f.eps_p_um, "eps_p_repeatable_um": rp,
+                "eps_o_floor_rad": f.eps_o_rad, "eps_o_repeatable_rad": ro}
 
     @property
     def best_program(self) -> str:
@@ -293,8 +303,9 @@ class CompensateResult:
 
     def to_dict(self) -> dict:
         return {"method": self.method, "alpha": self.alpha,
-                "iterations": [{**it.row(), "reduction_pct": self.reductions(it)}
+                "iterations": [{**it.row(), **self.floor_row(it), "reduction_pct": self.reductions(it)}
                                for it in self.iterations],
+            "noise_floor": self.floor.to_dict() if self.floor is not None else None,
                 "outputs": self.outputs, "best_iter": self.best_iter,
                 "best_program": self.best_program, "stop": self.stop,
                 "warnings": self.warnings, "config_sha256": self.config_sha256,
@@ -308,15 +319,21 @@ class CompensateResult:
     def to_text(self) -> str:
         lines = [f"{self.program}: {self.method}, alpha {self.alpha:g}", "",
                  "iter   eps_p MAX um (-%)    eps_p RMS um (-%)    eps_o MAX rad (-%)     "
-                 "eps_o RMS rad (-%)     time s"]
+                 "eps_o RMS rad (-%)     time s   repeatable: eps_p um  eps_o rad"]
         for it in self.iterations:
             m = it.metrics
             r = self.reductions(it)
+            fr = self.floor_row(it)
             lines.append(
                 f"{it.iter:4d}  {m.eps_p_max_um:9.4f} ({r['eps_p_max_um']:5.1f})  "
                 f"{m.eps_p_rms_um:9.4f} ({r['eps_p_rms_um']:5.1f})  "
                 f"{m.eps_o_max_rad:10.4e} ({r['eps_o_max_rad']:5.1f})  "
-                f"{m.eps_o_rms_rad:10.4e} ({r['eps_o_rms_rad']:5.1f})  {it.seconds:7.2f}")
+                f"{m.eps_o_rms_rad:10.4e} ({r['eps_o_rms_rad']:5.1f})  {it.seconds:7.2f}"
+                f"   {fr['eps_p_repeatable_um']:19.4f}  {fr['eps_o_repeatable_rad']:9.3e}")
+        if self.floor is not None:
+            f = self.floor
+            lines += ["", f"noise floor ({f.source}): eps_p {f.eps_p_um:.4f} ± {f.eps_p_se_um:.4f} um, "
+                          f"eps_o {f.eps_o_rad:.3e} ± {f.eps_o_se_rad:.1e} rad (± one standard error)"]
         lines += ["", f"stopped: {self.stop}", f"best iteration: {self.best_iter} "
                   f"(program {self.best_program})"]
         lines += [f"wrote {o}" for o in self.outputs]
@@ -352,9 +369,11 @@ class _Loop:
     def run(self) -> Pass:
         """Run program k and learn program k+1 from it."""
         # every program but the original was read back and checked as it was written (write_next)
+        first = self.k == 0 and self.current is self.original and self.res.floor is None
         return learning_pass(self.method, self.original, self.current, self.cfg, self.machine,
                              self.alpha, self.k, self.jobs, self.model,
-                             travel_checked=self.current is not self.original)
+                             travel_checked=self.current is not self.original,
+                             floor=first and self.cfg.sim.noise)
 
     def record(self, ps: Pass) -> Iteration:
         """Iteration k's row, warnings and curve; the best iteration so far."""
@@ -364,6 +383,9 @@ class _Loop:
         self.res.curves.append((f"iter {self.k}", *_curve(ps.run)))
         rec = Iteration(self.k, m, 0.0, self.alpha)
         self.res.iterations.append(rec)
+        parts = [st.floor for st in ps.run.stats or [] if st.floor is not None]
+        if parts and self.res.floor is None:
+            self.res.floor = NoiseFloor.from_parts(parts, "a second run of iteration 0, another noise realisation")
         if m.eps_p_rms_um < self.best_rms:
             self.best_rms = m.eps_p_rms_um
             self.res.best_iter = self.k
@@ -429,6 +451,12 @@ class _Loop:
                else f"is still beyond it after {tried} halvings")
         raise LimitError(f"{ps.error}; alpha halved to {self.alpha:g} from the best program "
                          f"(iteration {self.res.best_iter}) {why}", ps.error.excess)
+
+    def at_floor(self, m: Metrics) -> bool:
+        """Run k is at the noise floor (``ilc.floor_stop``; iteration 0 never is)."""
+        f = self.res.floor
+        return (self.cfg.ilc.floor_stop and self.k > 0 and f is not None
+                and f.at_floor(m.eps_p_rms_um, m.eps_o_rms_rad))
 
     def halving_note(self) -> str:
         """The stop reason's tail naming every halving of α ('' if there was none)."""
@@ -535,6 +563,12 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         if target_um is not None and m.eps_p_max_um <= target_um:
             res.stop = f"target met: eps_p MAX {m.eps_p_max_um:.4f} <= {target_um:g} um"
             break
+        if lp.at_floor(m):
+            f = res.floor
+            res.stop = (f"at the noise floor: eps_p RMS {m.eps_p_rms_um:.4f} um against its floor "
+                        f"{f.eps_p_um:.4f} um, eps_o RMS {m.eps_o_rms_rad:.4e} against {f.eps_o_rad:.4e} rad, "
+                        f"each within {AT_FLOOR_SE:g} standard errors of the floor")
+            break
         if lp.k >= iters:
             res.stop = "iterations done"
             break
@@ -585,8 +619,12 @@ def _curve(run: RunResult):
 
 def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, out_path: str,
           method: str | None = None, alpha: float | None = None, coords: str | None = None,
-          iteration: int | None = None, model: Config | None = None) -> tuple[str, RunResult]:
+          iteration: int | None = None, model: Config | None = None,
+          second_log: str | None = None) -> tuple[str, RunResult]:
     """One learning step from a measured log of ``current`` run on a real machine.
+
+    ``second_log``: a log of another run of the same program; the step still learns from
+    ``trace_path``, and the run carries the noise floor the two logs measure (``run.floor``).
 
     Returns the text written to ``out_path`` and the measured run.
     """
@@ -604,12 +642,23 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
     cur_ref = build_reference(current, cfg, machine)
     check_contour_pairs(current_path, len(cur_ref.contours), original_path, len(orig_ref.contours))
     run = measure_log(current, cur_ref, orig_ref, trace_path, cfg, machine)
+    if second_log is not None:
+        run.floor = logs_floor(run, measure_log(current, cur_ref, orig_ref, second_log, cfg, machine),
+                               trace_path, second_log)
     k = iteration if iteration is not None else _iteration_of(current_path)
     text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k, model)
     written = parse_text(text, str(out_path), cfg.kinematics.axes, co, compact_blocks=True, home=cfg.home)
     check_written_travel(written, cfg, machine)       # its words as rounded
-    write_atomic(out_path, text, protect=(original_path, current_path, trace_path))
+    logs = (trace_path, *([second_log] if second_log else []))
+    write_atomic(out_path, text, protect=(original_path, current_path, *logs))
     return text, run
+
+
+def logs_floor(a: RunResult, b: RunResult, path_a: str, path_b: str) -> NoiseFloor:
+    """The noise floor two logs of one program measure (:func:`~cnc_ilc.floor.floor_of_runs`)."""
+    from .floor import floor_of_runs
+
+    return floor_of_runs(a.contours, b.contours, f"logs {path_a} and {path_b}")
 
 
 def _iteration_of(path: str) -> int:

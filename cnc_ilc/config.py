@@ -312,6 +312,7 @@ class IlcCfg:
     divergence: str           # stop | halve | continue
     reduce_tol_um: float
     reduce_tol_o_rad: float
+    floor_stop: bool = True   # stop once a run is at the noise floor (:mod:`cnc_ilc.floor`)
 
 
 @dataclass(frozen=True)
@@ -584,6 +585,7 @@ def _ilc(il: _Section) -> IlcCfg:
         divergence=il.choice("divergence", ("stop", "halve", "continue"), "stop"),
         reduce_tol_um=il.num("reduce_tol_um", 0.05, lo=0, hi=100),
         reduce_tol_o_rad=il.num("reduce_tol_o_rad", 5e-7, lo=0, hi=0.01),
+        floor_stop=il.flag("floor_stop", True),
     )
     il.done()
     return ilc

@@ -35,7 +35,7 @@ import numba
 import numpy as np
 import scipy.linalg
 from scipy.interpolate import CubicSpline, PchipInterpolator
-from scipy.ndimage import convolve1d, minimum_filter1d
+from scipy.ndimage import convolve1d, minimum_filter1d, uniform_filter1d
 from scipy.signal import savgol_coeffs
 
 from .config import Config
@@ -76,6 +76,15 @@ class FeedPlan:
 #: path's geometry at the scale the servo sees, and µm-level rounding of the
 #: knots (a compensated program) does not slow the feed down
 DERIV_WINDOW_MM = 1.0
+#: and the third derivative, behind the jerk limit, is averaged (signed, per axis) over this arc
+#: length, mm: a 1 mm cubic fit still passes the third derivative of µm-level knot rounding and of a
+#: learned correction, which put the jerk limit just under the feed over more and more of the path,
+#: and the limit's erosion spread each dip over the jerk filter's reach. The butterfly at F3000, the
+#: original and the model law's programs 1, 7 and 20: 13.72, 14.02, 14.14, 14.43 s before (the model
+#: law, which predicts each candidate's plan, crept to 1.9 × its best over 20 runs); 13.437, 13.457,
+#: 13.443, 13.439 s averaged over 1.5 mm (1.0 mm: 13.507–13.529 s). The original butterfly at F1500
+#: plans 15.819 s instead of 15.975 (its own 4-decimal words had slowed it); the saddle is unchanged
+DERIV3_WINDOW_MM = 1.5
 
 
 def _edge_fit(x: np.ndarray) -> np.ndarray:
@@ -137,6 +146,9 @@ def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: floa
     # the fit must not hide a real peak of |q'|: keep the larger of fit and difference
     g = np.gradient(q, h, axis=0)
     d1 = np.where(np.abs(d1) >= np.abs(g), d1, g)
+    w3 = int(np.ceil(DERIV3_WINDOW_MM / h)) | 1
+    if w3 <= len(sg):
+        d3 = uniform_filter1d(d3, w3, axis=0, mode="nearest")
     return sg, q, d1, d2, d3
 
 
@@ -162,8 +174,12 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     jmax = np.array([a.jmax for a in axes])
     warnings = []
     if np.all(inverse_time):
-        plan = _plan_inverse_time(spline, feed_block, Ts, machine, q0, vmax, amax)
-        if plan is not None:
+        law = _plan_inverse_time(spline, feed_block, Ts, machine, q0, vmax, amax)
+        if law is not None:
+            plan, stretched = law
+            if stretched:
+                plan.warnings.append(Notice("feed", "inverse-time (G93) blocks stretched to honour the "
+                                                    "axis limits"))
             return plan
         warnings.append(Notice("feed", "inverse-time (G93) feeds slowed to honour the axis limits"))
     ds = min(0.05, spline.length / 64.0)
@@ -191,7 +207,7 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     A = A_cap
     for _ in range(2):
         Vmax = float(np.minimum(v_lim, row_min(jmax / (9.0 * np.abs(d2) * A + 1e-300))).max())
-        n_f = max(int(np.ceil(2.0 * A / (J * Ts))), 1)
+        n_f = fir_samples(A, J, Ts)
         T_f = n_f * Ts
         w = int(np.ceil(Vmax * T_f / h)) + 1
         A_e = minimum_filter1d(A_loc, size=2 * w + 1, mode="nearest")
@@ -225,6 +241,19 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     return FeedPlan(t, s_f, A, J, v_lim, sg, warnings)
 
 
+#: relative slack of the FIR length's rounding up: where A is capped at J·FIR_MAX_S/2 the ratio
+#: 2A/(J·Ts) is an integer in exact arithmetic, and a last-bit difference took ceil() one sample up
+#: or not (butterfly: 100.0 or 100.00000000000001, a 12 ms longer plan); the jerk this slack can
+#: add is J·1e-9, nothing a drive sees
+FIR_SLACK = 1e-9
+
+
+def fir_samples(A: float, J: float, Ts: float) -> int:
+    """Samples of the moving-average (jerk) filter, n_f = ⌈2A/(J·Ts)⌉ ≥ 1, so that its jerk 2A/(n_f·Ts)
+    stays within J; rounded up with :data:`FIR_SLACK` so that a ratio at an integer does not flip."""
+    return max(int(np.ceil(2.0 * A / (J * Ts) * (1.0 - FIR_SLACK))), 1)
+
+
 @numba.njit(cache=True)
 def _fb_pass(v2, c):  # pragma: no cover - compiled
     """Forward then backward pass: v2[i] <= v2[i±1] + c[i] (c per grid point)."""
@@ -240,9 +269,25 @@ def _fb_pass(v2, c):  # pragma: no cover - compiled
     return out
 
 
-def _plan_inverse_time(spline, inv_feed, Ts, machine, q0, vmax, amax):
-    """The programmed G93 time law, or None where it breaks a velocity or acceleration limit."""
-    dur = 1.0 / inv_feed                       # s per block
+#: a G93 law may ask an axis for up to this factor of its velocity limit (and its square of the
+#: acceleration limit) before its blocks are stretched: the 1 % the check has always allowed
+G93_TOL = 1.01
+#: stretch rounds of a G93 law that breaks a limit (then it is planned as G94)
+G93_STRETCH_ROUNDS = 8
+#: a G93 law that asks more than this factor of a limit is planned as G94 at its blocks' mean speeds
+#: (jerk-limited), not stretched: a stretch by so much changes the speed from block to block where the
+#: law breaks the limit, without a jerk limit (boat-xyzbc.ngc's contours at 2.3 and 3.2 × a limit,
+#: stretched: ε_p MAX 199 µm; planned as G94: 44.0 µm, as before). The knife edge this leaves is at 1.5 ×,
+#: where no program of the tests or samples sits (the boat's contours: 0.05–1.12, 2.33, 3.18 ×); the
+#: tracking programs learning writes keep near 1 ×
+G93_STRETCH_MAX = 1.5
+#: a stretch is spread over this many blocks either side, s of the law, so that it does not make an
+#: acceleration of its own where stretched blocks meet unstretched ones
+G93_STRETCH_SPREAD_S = 0.05
+
+
+def _g93_law(spline, dur, Ts, machine, q0):
+    """The clamped-spline time law of block durations ``dur`` (s), sampled: (t, s, q, T)."""
     T = np.concatenate([[0.0], np.cumsum(dur)])
     sk = spline.s_knots
     law = CubicSpline(T, sk, bc_type="clamped")
@@ -255,12 +300,52 @@ def _plan_inverse_time(spline, inv_feed, Ts, machine, q0, vmax, amax):
     s = np.maximum.accumulate(s)
     s[-1] = spline.length
     P, O = spline.at(s)
-    q = machine.ik(P, O, q_prev=q0)
-    v = np.abs(np.diff(q, axis=0)).max(axis=0) / Ts if len(q) > 1 else np.zeros(q.shape[1])
-    a = np.abs(np.diff(q, 2, axis=0)).max(axis=0) / Ts**2 if len(q) > 2 else np.zeros(q.shape[1])
-    if np.any(v > vmax * 1.01) or np.any(a > amax * 1.01):
-        return None
-    return FeedPlan(t, s, float("nan"), float("nan"), None, None)
+    return t, s, machine.ik(P, O, q_prev=q0), T
+
+
+def _limit_ratio(q, Ts, vmax, amax):
+    """Per sample (K,): the largest over the axes of |v|/vmax and sqrt(|a|/amax) (finite differences)."""
+    r = np.zeros(len(q))
+    if len(q) > 1:
+        v = np.abs(np.diff(q, axis=0)) / Ts / vmax
+        r[1:] = np.maximum(r[1:], v.max(axis=1))
+        r[:-1] = np.maximum(r[:-1], v.max(axis=1))
+    if len(q) > 2:
+        a = np.sqrt(np.abs(np.diff(q, 2, axis=0)) / Ts**2 / amax)
+        r[1:-1] = np.maximum(r[1:-1], a.max(axis=1))
+    return r
+
+
+def _plan_inverse_time(spline, inv_feed, Ts, machine, q0, vmax, amax):
+    """The programmed G93 time law, its blocks stretched where it breaks a velocity or acceleration
+    limit: (plan, stretched), or None (then it is planned as G94) where it asks more than
+    :data:`G93_STRETCH_MAX` of a limit, or the stretching does not bring it within them.
+
+    The stretch is continuous in the program: a block's duration grows by the factor its samples
+    exceed :data:`G93_TOL` (spread over :data:`G93_STRETCH_SPREAD_S` either side), so a law just
+    over the limit is slowed just a little. Departure from the earlier all-or-nothing rule (the whole
+    contour planned as G94 once the law broke a limit by 1 %): a last-bit difference at that threshold
+    changed the whole time law, and with it a tracking-ILC run's outcome (issue 20). A controller
+    slows the blocks that need it, not the whole contour.
+    """
+    dur = 1.0 / inv_feed                       # s per block
+    stretched = False
+    for rnd in range(G93_STRETCH_ROUNDS):
+        t, s, q, T = _g93_law(spline, dur, Ts, machine, q0)
+        r = _limit_ratio(q, Ts, vmax, amax)
+        if r.max() <= G93_TOL:
+            return FeedPlan(t, s, float("nan"), float("nan"), None, None), stretched
+        if rnd == 0 and r.max() > G93_STRETCH_MAX:
+            return None
+        blk = np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(dur) - 1)
+        f = np.ones(len(dur))
+        np.maximum.at(f, blk, r / G93_TOL)
+        w = max(int(np.ceil(G93_STRETCH_SPREAD_S / max(float(np.median(dur)), 1e-12))), 1)
+        f = minimum_filter1d(-f, size=2 * w + 1, mode="nearest") * -1.0        # a moving maximum
+        f = convolve1d(f, np.full(2 * w + 1, 1.0 / (2 * w + 1)), mode="nearest")
+        dur = dur * np.maximum(f, 1.0)
+        stretched = True
+    return None
 
 
 # --------------------------------------------------------------------------- reference
@@ -375,6 +460,25 @@ def _spline_and_plan(program, k: int, cfg: Config, machine: Machine):
     plan = plan_feed(spline, fb, ib, cfg, machine, qj[0])
     plan.warnings = [w.prefixed(f"contour at line {line0}: ") for w in plan.warnings]
     return spline, plan, qj, keep, blocks, feed, inv
+
+
+def g93_peak_ratio(program, k: int, cfg: Config, machine: Machine) -> float:
+    """How far contour k's programmed G93 law, as written, asks an axis beyond its limits: the largest
+    over its samples and axes of |v|/vmax and sqrt(|a|/amax) (0 for a contour with a G94 block, or
+    whose tool tip does not move). Above :data:`G93_TOL` the planner stretches its blocks."""
+    qk, feed, inv, _blocks = program.contour_knot_data(k)
+    if not np.all(inv):
+        return 0.0
+    P, O, qj = program_to_pose(program, machine, qk)
+    keep = _moving_knots(P)
+    if len(keep) < 2 or len(keep) != len(P):
+        return 0.0
+    line0 = program.blocks[program.contours[k].blocks[0]].line_no
+    spline = PathSpline.through(P, O, program.path, line0)
+    _t, _s, q, _T = _g93_law(spline, 1.0 / np.asarray(feed, float), cfg.feed.servo_period, machine, qj[0])
+    vmax = np.array([a.vmax for a in cfg.axes])
+    amax = np.array([a.amax for a in cfg.axes])
+    return float(_limit_ratio(q, cfg.feed.servo_period, vmax, amax).max())
 
 
 def contour_plan(program, k: int, cfg: Config, machine: Machine) -> FeedPlan | None:

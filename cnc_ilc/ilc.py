@@ -30,6 +30,7 @@ a program that would need more is not written (:class:`LimitError`).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numba
@@ -165,60 +166,142 @@ def tracking_update(state: ContourState, run_c, alpha: float, cutoff_hz: float =
 
 
 # --------------------------------------------------------------------------- knots
-@numba.njit(cache=True)
-def reduce_knots(P, O, tol_mm, tol_rad, max_span):  # pragma: no cover - compiled
-    """Indices of knots such that the polyline through them stays within tol of every sample.
+#: knots are placed for a chord deviation of this fraction of the tolerance; the rest is for what the
+#: density's smoothing does not see (a span still beyond the tolerance is split). On the saddle's
+#: sILC programs 1–4: 0.5 wrote 3463–4413 blocks, 0.7 writes 2961–4248 (the greedy reduction this
+#: replaced: 2595 and 2873 for programs 1 and 2)
+KNOT_MARGIN = 0.7
+#: samples over which the second differences are averaged, and the density's moving maximum taken
+KNOT_SMOOTH = 7
+#: samples per window of the knot placement (see place_knots)
+KNOT_WINDOW = 64
+#: rounds of splitting a span whose samples still leave the tolerance (rare: see place_knots)
+KNOT_SPLIT_ROUNDS = 4
 
-    P : (K, 3) mm; O : (K, 3) unit axes. A sample between two knots must lie
-    within ``tol_mm`` of their chord and its axis within ``tol_rad`` of the
-    normalised linear interpolation of theirs. Greedy, at most ``max_span``
-    samples per span.
+
+def knot_density(P: np.ndarray, O: np.ndarray, tol_mm: float, tol_rad: float, max_span: int) -> np.ndarray:
+    """Knots per sample interval (K-1,) for a polyline through samples P (K, 3) mm, O (K, 3) to stay
+    within ``KNOT_MARGIN`` × tol of them.
+
+    A span of m samples on a path whose second difference per sample is d deviates from its chord by
+    d·m²/8, so the span may be m = sqrt(8·margin·tol/d) samples long: the density is 1/m, the larger
+    of the tool-tip and tool-axis terms, at least 1/``max_span``. The second differences are averaged
+    over :data:`KNOT_SMOOTH` samples first (as vectors: a sample's jitter of a tenth of an encoder
+    count cancels, a bend does not), and the density is the moving maximum over as many.
     """
-    K = P.shape[0]
-    keep = np.zeros(K, np.bool_)
-    keep[0] = True
-    keep[K - 1] = True
-    i = 0
-    while i < K - 1:
-        j = i + 1
-        while j + 1 < K and j + 1 - i <= max_span:
-            jj = j + 1
-            ux = P[jj, 0] - P[i, 0]
-            uy = P[jj, 1] - P[i, 1]
-            uz = P[jj, 2] - P[i, 2]
-            L2 = ux * ux + uy * uy + uz * uz
-            ok = True
-            for m in range(i + 1, jj):
-                wx = P[m, 0] - P[i, 0]
-                wy = P[m, 1] - P[i, 1]
-                wz = P[m, 2] - P[i, 2]
-                t = (wx * ux + wy * uy + wz * uz) / L2 if L2 > 0 else 0.0
-                if t < 0.0:
-                    t = 0.0
-                elif t > 1.0:
-                    t = 1.0
-                dx = wx - t * ux
-                dy = wy - t * uy
-                dz = wz - t * uz
-                if dx * dx + dy * dy + dz * dz > tol_mm * tol_mm:
-                    ok = False
-                    break
-                ox = O[i, 0] + t * (O[jj, 0] - O[i, 0])
-                oy = O[i, 1] + t * (O[jj, 1] - O[i, 1])
-                oz = O[i, 2] + t * (O[jj, 2] - O[i, 2])
-                on = np.sqrt(ox * ox + oy * oy + oz * oz)
-                cx = (oy * O[m, 2] - oz * O[m, 1]) / on
-                cy = (oz * O[m, 0] - ox * O[m, 2]) / on
-                cz = (ox * O[m, 1] - oy * O[m, 0]) / on
-                if cx * cx + cy * cy + cz * cz > tol_rad * tol_rad:
-                    ok = False
-                    break
-            if not ok:
-                break
-            j = jj
-        keep[j] = True
-        i = j
-    return np.nonzero(keep)[0]
+    K = len(P)
+    if K < 3:
+        return np.ones(max(K - 1, 0))
+    if tol_mm <= 0 or tol_rad <= 0:
+        return np.ones(K - 1)                      # no tolerance: every sample is a knot
+    from scipy.ndimage import maximum_filter1d, uniform_filter1d
+
+    n = np.full(K, 1.0 / max_span)
+    for X, tol in ((P, tol_mm), (O, tol_rad)):
+        d2 = np.zeros((K, 3))
+        d2[1:-1] = X[2:] - 2.0 * X[1:-1] + X[:-2]
+        d2[0], d2[-1] = d2[1], d2[-2]
+        d2 = np.sqrt(np.sum(uniform_filter1d(d2, KNOT_SMOOTH, axis=0, mode="nearest") ** 2, axis=1))
+        n = np.maximum(n, np.sqrt(d2 / (8.0 * KNOT_MARGIN * tol)))
+    n = np.minimum(maximum_filter1d(n, size=KNOT_SMOOTH, mode="nearest"), 1.0)
+    return 0.5 * (n[1:] + n[:-1])
+
+
+def _knots_in_windows(dens: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Knots (fractional sample indices) from a density per sample interval (K-1,): each window
+    [ends[w], ends[w+1]] cut into a whole number of equal parts of its knot measure, so that a knot
+    moves with the density of its own window alone, not with the sum over the path."""
+    K = len(dens) + 1
+    N = np.concatenate([[0.0], np.cumsum(dens)])
+    parts = []
+    for a, b in itertools.pairwise(ends):
+        n = max(int(np.ceil(N[b] - N[a] - 1e-9)), 1)
+        parts.append(np.interp(N[a] + (N[b] - N[a]) * np.arange(1, n + 1) / n, N[a:b + 1],
+                               np.arange(a, b + 1, dtype=float)))
+    return np.unique(np.concatenate([[0.0], *parts, [K - 1.0]]))
+
+
+def place_knots(P: np.ndarray, O: np.ndarray, tol_mm: float, tol_rad: float, max_span: int,
+                like: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Knots (fractional sample indices, increasing, from 0 to K-1) such that the polyline through the
+    samples P (K, 3) mm, O (K, 3) interpolated there stays within tol of every sample.
+
+    The knots follow a density (:func:`knot_density`) in windows of :data:`KNOT_WINDOW` samples, each
+    cut into a whole number of equal parts (:func:`_knots_in_windows`), so they move continuously
+    with the samples: a last-bit change of the path moves them by a last bit, where the greedy
+    reduction this replaces (each span as long as the tolerance allows, from the end of the last)
+    could answer a last-bit change with another knot, and every knot after it shifted (issue 20:
+    168 of 2 580 lines of the saddle's program 1 changed under a 1e-9 mm perturbation).
+
+    ``like``: the samples (P, O) whose density places the knots first (default: P, O themselves).
+    The learning laws pass the original's desired path: its samples are smooth and the same in every
+    iteration, where a learned path carries its run's encoder counts (a count that flips in one run
+    moves a learned sample by 0.01 µm, and the density beside it). Where the learned path bends more
+    than the original (a start-up correction), a window's density is then raised by the square root
+    of how far its spans leave ``KNOT_MARGIN`` × tol (a deviation grows with a span's square), a
+    continuous function of the path too; a span still beyond tol after that is split at its middle.
+    """
+    K = len(P)
+    if K < 2:
+        return np.zeros(K)
+    dens = knot_density(P, O, tol_mm, tol_rad, max_span)
+    if like is not None:
+        dens = np.maximum(dens, knot_density(*like, tol_mm, tol_rad, max_span))
+    ends = np.unique(np.concatenate([np.arange(0, K - 1, KNOT_WINDOW), [K - 1]]))
+    x = _knots_in_windows(dens, ends)
+    if tol_mm <= 0 or tol_rad <= 0:
+        return x
+    for _ in range(KNOT_SPLIT_ROUNDS):
+        dp, do = _span_deviation(P, O, x)
+        bad = (dp > tol_mm) | (do > tol_rad)
+        if not bad.any():
+            break
+        x = np.sort(np.concatenate([x, 0.5 * (x[:-1][bad] + x[1:][bad])]))
+    return x
+
+
+def at_fraction(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Rows of A (K, d) linearly interpolated at fractional indices x (M,)."""
+    i = np.clip(np.floor(x).astype(np.int64), 0, len(A) - 2)
+    f = (x - i)[:, None]
+    return A[i] * (1.0 - f) + A[i + 1] * f
+
+
+def _span_deviation(P, O, x) -> tuple[np.ndarray, np.ndarray]:
+    """Per span between knots x (M,): the largest distance (mm) of a sample inside it from the chord,
+    and the largest angle (rad) of its tool axis from the interpolated one."""
+    return _span_dev(P, O, x, at_fraction(P, x), at_fraction(O, x))
+
+
+@numba.njit(cache=True)
+def _span_dev(P, O, x, Pk, Ok):  # pragma: no cover - compiled
+    M = len(x)
+    dp = np.zeros(M - 1)
+    do = np.zeros(M - 1)
+    for k in range(M - 1):
+        ux = Pk[k + 1, 0] - Pk[k, 0]
+        uy = Pk[k + 1, 1] - Pk[k, 1]
+        uz = Pk[k + 1, 2] - Pk[k, 2]
+        L2 = ux * ux + uy * uy + uz * uz
+        for m in range(int(np.floor(x[k])) + 1, int(np.ceil(x[k + 1]))):
+            wx = P[m, 0] - Pk[k, 0]
+            wy = P[m, 1] - Pk[k, 1]
+            wz = P[m, 2] - Pk[k, 2]
+            t = (wx * ux + wy * uy + wz * uz) / L2 if L2 > 0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            dx = wx - t * ux
+            dy = wy - t * uy
+            dz = wz - t * uz
+            dp[k] = max(dp[k], np.sqrt(dx * dx + dy * dy + dz * dz))
+            ox = Ok[k, 0] + t * (Ok[k + 1, 0] - Ok[k, 0])
+            oy = Ok[k, 1] + t * (Ok[k + 1, 1] - Ok[k, 1])
+            oz = Ok[k, 2] + t * (Ok[k + 1, 2] - Ok[k, 2])
+            on = np.sqrt(ox * ox + oy * oy + oz * oz)
+            cx = (oy * O[m, 2] - oz * O[m, 1]) / on
+            cy = (oz * O[m, 0] - ox * O[m, 2]) / on
+            cz = (ox * O[m, 1] - oy * O[m, 0]) / on
+            do[k] = max(do[k], np.sqrt(cx * cx + cy * cy + cz * cz))
+    return dp, do
 
 
 def _block_line(program: Program, ref: ContourRef, s: float) -> int:
@@ -287,13 +370,15 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     original block it falls in (a G93 original block gives its mean speed).
     """
     _check_correction(program, ref, st.P, st.O, cfg, what)
-    idx = reduce_knots(st.P, st.O, cfg.ilc.reduce_tol_um * 1e-3, cfg.ilc.reduce_tol_o_rad, 400)
-    idx = _spaced(st.P, idx, min_chord)[1:]   # the contour start stays where the rapid put it
-    q = machine.ik(st.P[idx], st.O[idx], q_prev=ref.knots_q[0])
-    _check_travel(program, ref, q, ref.s[idx], cfg, what)
+    x = place_knots(st.P, st.O, cfg.ilc.reduce_tol_um * 1e-3, cfg.ilc.reduce_tol_o_rad, 400, like=(ref.P, ref.O))
+    Pk, Ok, sk = at_fraction(st.P, x), at_fraction(st.O, x), at_fraction(ref.s[:, None], x)[:, 0]
+    idx = _spaced(Pk, np.arange(len(x)), min_chord)[1:]   # the contour start stays where the rapid put it
+    Ok = Ok[idx] / np.linalg.norm(Ok[idx], axis=1)[:, None]
+    q = machine.ik(Pk[idx], Ok, q_prev=ref.knots_q[0])
+    _check_travel(program, ref, q, sk[idx], cfg, what)
     qprog = pose_to_program(program, machine, q)
     # feed of the original block each new block ends in
-    return ContourText(qprog, _original_speed(ref, ref.s[idx]), False)
+    return ContourText(qprog, _original_speed(ref, sk[idx]), False)
 
 
 def _original_speed(ref: ContourRef, s: np.ndarray) -> np.ndarray:

@@ -85,6 +85,7 @@ class ContourStats:
     saturated: int
     frame_cost_max: float | None
     curve: tuple[np.ndarray, np.ndarray, np.ndarray]      # s mm, ε_p µm, ε_o rad (decimated)
+    floor: object | None = None      # a FloorPart (:mod:`.floor`): this run against a second run of it
 
 
 def _moments(x: np.ndarray) -> tuple[int, float, float]:
@@ -220,6 +221,7 @@ class RunResult:
     warnings: list[Notice] = field(default_factory=list)
     stats: list[ContourStats] | None = None
     measured_against: str | None = None     # the program whose path ε is measured from (None: its own)
+    floor: object | None = None              # a NoiseFloor (:mod:`.floor`), from a second log of the program
 
     # ---------------------------------------------------------------- metrics
     def contour_stats(self) -> list[ContourStats]:
@@ -255,6 +257,11 @@ class RunResult:
              "tracking_units": {a: display_unit(a)[0] for a in self.cfg.axis_names},
              "config": self.cfg.source, "config_sha256": self.cfg.sha256,
              "warnings": self.warnings}
+        if self.floor is not None:
+            m = self.metrics
+            rp, ro = self.floor.repeatable(m.eps_p_rms_um, m.eps_o_rms_rad)
+            d.update({"noise_floor": self.floor.to_dict(), "eps_p_repeatable_um": rp,
+                      "eps_o_repeatable_rad": ro})
         return d
 
     def to_text(self) -> str:
@@ -277,6 +284,12 @@ class RunResult:
                 f"{a} {v:.4f} {'deg' if a in 'ABC' else 'mm'}" for a, v in m["tracking_max"].items()),
             f"cycle time {m['cycle_time_s']:.3f} s",
         ]
+        if self.floor is not None:
+            f = self.floor
+            rp, ro = f.repeatable(m.eps_p_rms_um, m.eps_o_rms_rad)
+            lines += [f"noise floor ({f.source}): eps_p {f.eps_p_um:.4f} ± {f.eps_p_se_um:.4f} um, "
+                      f"eps_o {f.eps_o_rad:.3e} ± {f.eps_o_se_rad:.1e} rad",
+                      f"repeatable RMS (what learning can remove): eps_p {rp:.4f} um, eps_o {ro:.3e} rad"]
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
@@ -413,7 +426,8 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     steps = 0
     warnings = list(ref.warnings)
     for c, d in zip(ref.contours, desired.contours, strict=False):
-        run, n_steps, settled = simulate_contour(c, d, cfg, machine, c.index, progress)
+        run, n_steps, settled = simulate_contour(c, d, cfg, machine, c.index, progress,
+                                                 (program.iteration, 0))
         steps += n_steps
         if not settled:
             warnings.append(not_settled(c.index, cfg.sim.settle_max))
@@ -422,13 +436,14 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
 
 
 def simulate_contour(c: ContourRef, d: ContourRef, cfg: Config, machine: Machine, k: int,
-                     progress=None) -> tuple[ContourRun, int, bool]:
-    """Simulate contour ``c`` (noise stream ``k``, its index in the program, and the key of its reference:
-    a program run's noise is its own, see :func:`~cnc_ilc.servo.loop.run_key`) and measure it against ``d``:
-    (run, sub-steps, settled). One contour of every path: in-process, streamed, or on a worker."""
+                     progress=None, run: tuple[int, int] = (0, 0)) -> tuple[ContourRun, int, bool]:
+    """Simulate contour ``c`` (noise stream ``k``, its index in the program, of the run ``run``: the
+    program's iteration and which run of it, see :func:`~cnc_ilc.servo.loop.run_key`) and measure it
+    against ``d``: (run, sub-steps, settled). One contour of every path: in-process, streamed, or on a
+    worker."""
     from .servo.loop import run_key
 
-    key = run_key(c.q) if cfg.sim.noise else None       # every program run its own noise
+    key = run_key(*run) if cfg.sim.noise else None       # every program run its own noise
     arrive = c.approach_dir if cfg.sim.start == "approach" else None
     sim = simulate(c.q, cfg, progress=progress, rng_offset=k, frames=contour_frames(c, cfg), run_key=key,
                    arrive=arrive)

@@ -12,6 +12,7 @@ travel between processes.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -55,6 +56,8 @@ class ContourJob:
     knot_blocks: np.ndarray | None = None
     tool: int = 0                        # the length-offset tool of the contour (G43 H)
     approach_from: tuple | None = None   # where the contour's approach move started (program coordinates)
+    iteration: int = 0                   # the program's learning iteration (its noise run, with ``repeat``)
+    repeat: int = 0                      # which run of that program (1: the noise floor's second run)
 
     # the parts of the Program interface contour_reference and the limit checks use
     def contour_knots(self, k: int):
@@ -83,7 +86,7 @@ def job_of(program: Program, k: int) -> ContourJob:
     idx = tuple(int(i) for i in program.contours[k].blocks)
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
                       {i: program.blocks[i].line_no for i in idx}, kb, program.contour_tool(k),
-                      program.contour_approach(k))
+                      program.contour_approach(k), program.iteration)
 
 
 def text_job(oj: ContourJob, text) -> ContourJob:
@@ -100,14 +103,17 @@ def learn_job(task):
     """One contour of a learning pass (see :func:`cnc_ilc.compensate.learning_pass`), in any process."""
     from .parallel import machine_for
 
-    oj, cj, cfg, method, alpha, what, model, iteration = task
-    return learn_contour(oj, cj, cfg, machine_for(cfg.kinematics), method, alpha, what, model, iteration)
+    oj, cj, cfg, method, alpha, what, model, iteration, floor = task
+    return learn_contour(oj, cj, cfg, machine_for(cfg.kinematics), method, alpha, what, model, iteration,
+                         floor)
 
 
 def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine, method: str, alpha: float,
-                  what: str, model: Config | None = None, iteration: int = 0):
+                  what: str, model: Config | None = None, iteration: int = 0, floor: bool = False):
     """Run program K's contour (K = ``iteration``), measure it against the original's, learn program
-    K+1's blocks.
+    K+1's blocks. With ``floor`` (and noise on) the contour is run a second time, with the noise of
+    another run of the same program (``repeat`` 1), and its stats carry the two runs' difference
+    (:func:`~cnc_ilc.floor.floor_part`).
 
     Returns (k, stats, ContourText, steps, warnings, duration); stats and text are None for a
     contour whose feed moves do not move the tool tip; text is the LimitError when the learned
@@ -122,6 +128,15 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
         line = oj.lines[oj.block_idx[0]]
         return oj.k, None, None, 0, [skipped(line)], 0.0
     run, steps, warn = _run_contour(cj, c, o, cfg, machine)
+    part = None
+    if floor and cfg.sim.noise:
+        from .floor import floor_part
+
+        again, more, _ = _run_contour(dataclasses.replace(cj, repeat=1), c, o, cfg, machine)
+        steps += more
+        K = min(run.n_des, again.n_des)
+        part = floor_part(run.err.eps_p[:K] * 1e3, again.err.eps_p[:K] * 1e3, run.err.eps_o[:K],
+                          again.err.eps_o[:K])
     from .errors import LimitError
 
     try:
@@ -134,7 +149,10 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
         # program K+1 would break a limit: reported after the pass, once the divergence guard has
         # seen program K's run (a diverging run is stopped by the guard, not by the limit)
         text = exc
-    return oj.k, contour_stats(run, cfg), text, steps, warn, float(c.t[-1])
+    st = contour_stats(run, cfg)
+    if part is not None:
+        st.floor = part
+    return oj.k, st, text, steps, warn, float(c.t[-1])
 
 
 def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
@@ -142,7 +160,7 @@ def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
     from .limits import check_reference_travel
 
     check_reference_travel(job, c, cfg)
-    run, steps, settled = simulate_contour(c, desired, cfg, machine, job.k)
+    run, steps, settled = simulate_contour(c, desired, cfg, machine, job.k, run=(job.iteration, job.repeat))
     warn = list(c.plan.warnings)
     if not settled:
         warn.append(not_settled(job.k, cfg.sim.settle_max))

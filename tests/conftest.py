@@ -59,3 +59,64 @@ def saddle_contours(path: Path, n: int) -> Path:
     i1 = next(i for i, ln in enumerate(lines) if ln.startswith("M5"))
     path.write_text("\n".join(lines[:i0] + lines[i0:i1] * n + lines[i1:]) + "\n")
     return path
+
+
+# --------------------------------------------------------------------------- perturbation
+# Issue 20's machine-independence proof: with ``--perturb-mm A`` every coordinate the reader
+# takes from an axis word moves by a uniform amount in [-A, A] (mm; the same number in degrees on
+# a rotary axis). The amount is a seeded hash of the word's value and axis, not a draw from a
+# stream, so the same text read twice is perturbed the same way (tests that compare two readings
+# byte for byte still compare like with like).
+_MASK = (1 << 64) - 1
+
+
+def _splitmix64(x: int) -> int:
+    x = (x + 0x9E3779B97F4A7C15) & _MASK
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK
+    return x ^ (x >> 31)
+
+
+def perturbation(value: float, axis: int, seed: int) -> float:
+    """A uniform number in [-1, 1), a function of (value, axis, seed) alone."""
+    import struct
+
+    bits = struct.unpack("<Q", struct.pack("<d", float(value)))[0]
+    h = _splitmix64(bits ^ _splitmix64(axis + 1) ^ _splitmix64(seed + 0x51ED))
+    return (h >> 11) / float(1 << 52) - 1.0
+
+
+def pytest_addoption(parser):
+    parser.addoption("--perturb-mm", type=float, default=0.0,
+                     help="perturb every axis word the reader takes by a seeded uniform amount in "
+                          "[-A, A] mm (issue 20's machine-independence check)")
+    parser.addoption("--perturb-seed", type=int, default=1, help="seed of --perturb-mm")
+
+
+def pytest_report_header(config):
+    a = config.getoption("--perturb-mm")
+    return f"cncilc: axis words perturbed by up to {a:g} mm (seed {config.getoption('--perturb-seed')})" if a else None
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _perturbed_reader(request):
+    amp = request.config.getoption("--perturb-mm")
+    if not amp:
+        yield
+        return
+    from cnc_ilc.gcode import reader
+
+    seed = request.config.getoption("--perturb-seed")
+    plain = reader._axis_target
+
+    def perturbed(st, ln, ctx):
+        new = list(plain(st, ln, ctx))
+        for letter in ln.words.axes:
+            i = ctx.axes.index(letter)
+            unit = reader.DEG if reader.is_rotary(letter) else 1.0      # rad per degree, or mm per mm
+            new[i] += amp * unit * perturbation(new[i], i, seed)
+        return tuple(new)
+
+    reader._axis_target = perturbed
+    yield
+    reader._axis_target = plain

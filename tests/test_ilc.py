@@ -297,22 +297,48 @@ def test_a_g94_tracking_program_is_clamped_by_its_distance_from_the_path(machine
         tracking_contour_text(prog, o, off, cfg, machine, "g94", keep_time=False)
 
 
+def _b_extremes(path, cfg):
+    """B's lowest value, degrees, on a program's sampled reference and among its words."""
+    from cnc_ilc.feed import build_reference
+    from cnc_ilc.gcode import read_program
+    from cnc_ilc.machine import Machine
+
+    prog = read_program(path, cfg.kinematics.axes)
+    ref = build_reference(prog, cfg, Machine(cfg.kinematics), check=False)
+    q = np.vstack([c.q for c in ref.contours])
+    words = [b.target[3] for b in prog.blocks if b.motion == "feed"]
+    return float(np.degrees(q[:, 3].min())), float(np.degrees(min(words)))
+
+
 def test_travel_limit_is_refused(tmp_path):
-    """A correction that would push X past a travel the original just fits is refused."""
+    """A correction that would push B past a travel the original and program 1 fit is refused.
+
+    The butterfly's learning lowers B's minimum a little each iteration (6.65595°, 6.65349°, 6.6528°
+    as words of program 2). The travel is set from a first run, half-way between program 1's lowest
+    reference sample and program 2's lowest word: 3.4e-4° either side, far beyond the words' 5e-5°
+    rounding and any last bit. (The saddle's X, tried before, moved 0.15 µm at its extreme, and a
+    travel 0.23 µm beyond the original sat on a knife edge: exit 2 on one machine, 0 on another.)
+    """
+    cfg0 = load_config(None)
+    first = compensate(BUTTERFLY, cfg0, method="silc", iters=1, out_dir=tmp_path / "first")
+    ref1, _ = _b_extremes(first.outputs[0], cfg0)
+    _, words2 = _b_extremes(first.outputs[1], cfg0)
+    assert ref1 - words2 > 2e-4, (ref1, words2)             # room for a travel between them
+    lo = round(0.5 * (ref1 + words2), 5)
     cfgp = tmp_path / "short.yaml"
     cfgp.write_text((CONFIGS / "bc5.yaml").read_text().replace(
-        "travel_mm: [-300, 300]", "travel_mm: [-300, 70.6600]"))       # the saddle reaches 70.65977
+        "travel_deg: [-110, 110]", f"travel_deg: [{lo}, 110]"))
     out = tmp_path / "out"
     out.mkdir()
-    stale = out / "saddle.iter9.nc"               # left by an earlier, longer run
+    stale = out / "butterfly.iter9.nc"            # left by an earlier, longer run
     stale.write_text("(cncilc 0.1.0: compensated program, iteration 9 after 9 learning updates)\nM30\n")
-    res = CliRunner().invoke(main, ["compensate", SADDLE, "-c", str(cfgp), "--out-dir", str(out),
+    res = CliRunner().invoke(main, ["compensate", BUTTERFLY, "-c", str(cfgp), "--out-dir", str(out),
                                     "--quiet"])
     assert res.exit_code == 2
     err = res.stderr.strip()
     assert "\n" not in err
-    assert "would move axis X to" in err
-    assert "beyond its travel [-300, 70.66] mm" in err
+    assert "would move axis B to" in err
+    assert f"beyond its travel [{lo:g}, 110] deg" in err
     # the iterations that ran are printed before the error, and the stale program is gone
     k = int(re.search(r"refused at iteration (\d+): program (\d+) not written", res.stdout).group(1))
     assert f"iteration {k} (silc)" in err
@@ -325,15 +351,16 @@ def test_travel_limit_is_refused(tmp_path):
 
     cfg = load_config(cfgp)
     written = sorted(out.iterdir())
-    assert [p.name for p in written] == [f"saddle.iter{i}.nc" for i in range(1, k + 1)]
+    assert k == 1
+    assert [p.name for p in written] == [f"butterfly.iter{i}.nc" for i in range(1, k + 1)]
     for p in written:
         assert not travel_violations(read_program(p, cfg.kinematics.axes), cfg, Machine(cfg.kinematics)), p
-    js = CliRunner().invoke(main, ["compensate", SADDLE, "-c", str(cfgp), "--out-dir", str(out),
+    js = CliRunner().invoke(main, ["compensate", BUTTERFLY, "-c", str(cfgp), "--out-dir", str(out),
                                    "--quiet", "--json"])
     assert js.exit_code == 2
     d = json.loads(js.stdout)
     assert d["error"] == err.removeprefix("cncilc: error: ")
-    assert not re.search(r"to 70\.6600* mm", err)        # the value shows its excess: 70.66000x
+    assert f"to {lo:g} deg" not in err                 # the value shows its excess, not the limit
     assert len(d["iterations"]) == k + 1
 
 
@@ -455,10 +482,11 @@ def test_incremental_multi_contour_program(cfg, tmp_path):
         prog = read_program(out, cfg.kinematics.axes)
         assert len(prog.contours) == 2
         got = [b.target for b in prog.blocks if b.motion == "rapid"]
-        # every original rapid target is still reached (plus the full-target fix-ups)
+        # every original rapid target is still reached (plus the full-target fix-ups); to 1e-6 mm:
+        # the words are written to 4 decimals, so a target within 1e-6 mm is the same word
         for t in rapids:
-            assert any(np.allclose(t, g, atol=1e-9) for g in got)
-        np.testing.assert_allclose(prog.blocks[-3].target, orig.blocks[-3].target, atol=1e-9)
+            assert any(np.allclose(t, g, atol=1e-6) for g in got)
+        np.testing.assert_allclose(prog.blocks[-3].target, orig.blocks[-3].target, atol=1e-6)
     assert res.iterations[1].metrics["eps_p_rms_um"] < res.iterations[0].metrics["eps_p_rms_um"]
 
 
@@ -625,18 +653,35 @@ def test_a_headerless_log_with_sample_numbers_runs_at_the_servo_period(tmp_path)
 
 
 def test_the_divergence_guard_stops_before_a_limit_of_the_next_program(cfg, tmp_path, monkeypatch):
-    # butterfly, tracking ILC without its time-base check: iteration 6's run diverges (its G93 feeds
-    # are slowed) and the program it would learn needs a 70 mm correction; the guard stops on the
-    # run, the clamp is never reached
-    import cnc_ilc.laws.tracking as tracking
+    # the saddle's sILC at α = 2 (the law's error factor 1 − α = −1, which the servo's lag tips over):
+    # ε_p RMS 4.071, 4.092, 4.104, 4.142, 4.272, 4.766 µm, so run 5 is the first more than 10 % above
+    # the best (4.478; runs 4 and 5 are 5 % and 6 % from it). The program learned from run 5 is made to
+    # need a correction beyond the clamp: the guard stops on the run, and the clamp is never reached.
+    # (Before issue 20 this was tracking ILC on the butterfly, whose G93 program lost its time base at
+    # iteration 6 all at once; the planner now stretches such blocks continuously and it no longer
+    # diverges.)
+    import cnc_ilc.ilc as ilc
+    from cnc_ilc.errors import LimitError
 
-    monkeypatch.setattr(tracking, "_slowed", lambda st, ctx, cfg: False)
-    src = str(SAMPLES / "butterfly.nc")
-    res = compensate(src, cfg, method="tracking", iters=6, out_dir=tmp_path)
-    assert res.stop.startswith("divergence: eps_p RMS rose")
-    assert res.best_iter == 5
-    assert len(res.outputs) == 6                          # iter1 … iter6; nothing learned from run 6
-    assert not (tmp_path / "butterfly.iter7.nc").exists()
+    plain = ilc._check_correction
+
+    def clamp_at_5(program, ref, P, O, cfg_, what):
+        if what.startswith("iteration 5 "):
+            raise LimitError(f"{what} needs a tool-tip correction beyond ilc.total_clamp_um", excess=1.0)
+        return plain(program, ref, P, O, cfg_, what)
+
+    monkeypatch.setattr(ilc, "_check_correction", clamp_at_5)
+    res = compensate(SADDLE, cfg, method="silc", iters=8, alpha=2.0, out_dir=tmp_path)
+    assert res.stop.startswith("divergence: eps_p RMS rose"), res.stop
+    assert len(res.iterations) == 6
+    assert res.best_iter == 0
+    assert len(res.outputs) == 5                          # iter1 … iter5; nothing learned from run 5
+    assert not (tmp_path / "saddle.iter6.nc").exists()
+    # with the guard off, the same run reaches the clamp and is refused at iteration 5
+    monkeypatch.setattr(ilc, "_check_correction", clamp_at_5)
+    go_on = load_config(None, ["ilc.divergence=continue"])
+    with pytest.raises(LimitError, match="iteration 5 "):
+        compensate(SADDLE, go_on, method="silc", iters=8, alpha=2.0, out_dir=tmp_path / "on")
 
 
 def test_tracking_keeps_its_time_base_at_the_axis_limits(cfg, tmp_path):
@@ -647,8 +692,10 @@ def test_tracking_keeps_its_time_base_at_the_axis_limits(cfg, tmp_path):
     res = compensate(BUTTERFLY, c, method="tracking", iters=8, out_dir=tmp_path)
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
     assert not [w for w in res.warnings if w.kind == "feed"]
-    assert r[6] < r[5]                                   # measured 0.844 < 1.040 µm
-    assert max(r[6:]) <= 1.1 * min(r)                    # 0.844, 0.848, 0.848
+    # no jump: from iteration 5 the step fits only in part (λ 0.078 at 5, under 0.01 after), and the
+    # error stays where it is (measured 1.055 µm at 5, then within 0.5 % of it)
+    assert r[6] <= 1.02 * r[5]
+    assert max(r[6:]) <= 1.1 * min(r)
 
 
 def test_learning_laws_are_listed_from_one_registry(runner):
@@ -823,9 +870,10 @@ def test_twenty_noisy_iterations_on_the_butterfly_stay_bounded_with_halve(tmp_pa
     assert r[-1] <= 1.5 * min(r)      # measured 1.01 silc, 1.005 tracking, 1.06 g94, 1.091 model-silc
     if method == "model-silc":        # with the gain window it never needs the guard (1.125 before)
         assert all(it.alpha == 0.5 for it in res.iterations)
-    # it learns: tracking-g94, the law that loses its time base, to −86.7 % (3.94 µm), the others
-    # below −97 %
-    assert min(r) < (0.15 if method == "tracking-g94" else 0.05) * r[0]
+    # it learns: tracking-g94, the law that loses its time base, to −78.3 % (6.51 µm; −86.7 %, 3.94 µm,
+    # before issue 20's planner, which no longer lets the words' rounding lower the jerk limit and so
+    # re-times a G94 program differently), the others below −97 %
+    assert min(r) < (0.25 if method == "tracking-g94" else 0.05) * r[0]
 
 
 def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_path):
@@ -864,3 +912,22 @@ def test_learn_knows_the_iteration_of_a_renamed_program(cfg, tmp_path):
     assert _iteration_of(plain) == 5
     out = CliRunner().invoke(main, ["learn", "--help"])
     assert "--iteration" in out.stdout
+
+
+@pytest.mark.slow
+def test_the_model_law_at_f3000_stays_near_its_best_over_twenty_runs(tmp_path):
+    # issue 20: Table III's butterfly at F3000 with the model law and no guard. Before, its programs'
+    # own rounding slowed their plans by 2–5 % (the jerk limit, see feed.DERIV3_WINDOW_MM) and it rose
+    # to 3.9 × its best; measured now: best 0.210 µm at run 9, last 0.221 (1.05 ×), at most 1.11 × after
+    # the best
+    from cnc_ilc.samples import sample_program
+
+    c = load_config(None, ["ilc.divergence=continue"])
+    src = tmp_path / "butterfly3000.nc"
+    src.write_text(sample_program("butterfly", c, 3000.0))
+    res = compensate(str(src), c, method="model-silc", iters=20, out_dir=tmp_path / "o")
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert len(r) == 21
+    best = min(r[1:])
+    assert max(r[r.index(best):]) <= 1.5 * best
+    assert r[-1] <= 1.5 * best

@@ -141,29 +141,35 @@ def _saddle_in_inches(tmp_path):
     return p
 
 
-def test_a_program_whose_rounded_words_leave_the_travel_is_not_written(runner, tmp_path):
-    # the laws check their programs before rounding (X stays below 70.6601 mm); in inches at 4
-    # decimals (2.54 µm a count) the written word X2.7819 is 70.66026 mm: refused as written,
-    # nothing written, with compensate and with learn
+def _max_x_word_mm(path) -> float:
+    cfg = load_config(None)
+    return max(b.target[0] for b in read_program(path, cfg.kinematics.axes).blocks if b.motion == "feed")
+
+
+def test_a_program_whose_rounded_words_leave_the_travel_is_not_written(runner, tmp_path, monkeypatch):
+    # the laws check their programs before rounding; in inches at 4 decimals a count is 2.54 µm, so a
+    # word can be written up to 1.27 µm beyond the knot it rounds. The travel is set from the words
+    # themselves (0.5 µm inside program 1's largest X as written), with the laws' own check (before
+    # rounding) off, so that only the check as written can refuse: the outcome does not hang on
+    # which way one knot rounds (issue 20; the test once pinned the knot X2.7819)
+    import cnc_ilc.ilc as ilc
+
     p = _saddle_in_inches(tmp_path)
-    travel = ["--set", "axes.X.travel_mm=[-300, 70.6601]"]
+    wide = tmp_path / "wide"
+    _ok(runner.invoke(main, ["compensate", str(p), "--iters", "1", "--quiet", "--out-dir", str(wide)]))
+    w1 = _max_x_word_mm(wide / "saddle_in.iter1.nc")
+    w12 = max(w1, _max_x_word_mm(wide / "saddle_in.iter2.nc"))
+    monkeypatch.setattr(ilc, "_check_travel", lambda *a, **k: None)
+    t = w1 - 0.0005
+    travel = ["--set", f"axes.X.travel_mm=[-300, {t:.6f}]"]
     out = tmp_path / "o"
     res = runner.invoke(main, ["compensate", str(p), "--iters", "2", "--quiet", "--out-dir", str(out), *travel])
     assert res.exit_code == 2
     err = res.stderr.strip()
     assert err.startswith(f"cncilc: error: {out / 'saddle_in.iter1.nc'}:")
-    assert "axis X to 70.6603 mm, beyond its travel [-300, 70.6601] mm as written (its words rounded to 4 " \
-           "decimals); nothing written" in err
+    assert f"beyond its travel [-300, {t:g}] mm as written (its words rounded to 4 decimals); nothing written" in err
     assert "\n" not in err
     assert not out.exists() or not list(out.iterdir())            # no program, no temporary file
-    # with the travel a little wider, the same programs are written, and stay inside it
-    res = _ok(runner.invoke(main, ["compensate", str(p), "--iters", "1", "--quiet", "--out-dir", str(out),
-                                   "--set", "axes.X.travel_mm=[-300, 70.6603]"]))
-    written = sorted(out.iterdir())
-    assert [w.name for w in written] == ["saddle_in.iter1.nc", "saddle_in.iter2.nc"]
-    cfg = load_config(None, ["axes.X.travel_mm=[-300, 70.6603]"])
-    x = [b.target[0] for w in written for b in read_program(w, cfg.kinematics.axes).blocks if b.motion]
-    assert 70.66 < max(x) <= 70.6603                               # X2.7819 in the program
     # learn refuses it the same way (a log of the original's own run stands for the machine's)
     log = tmp_path / "run.csv"
     _ok(runner.invoke(main, ["run", str(p), "--quiet", "--trace", str(log), *travel]))
@@ -172,6 +178,19 @@ def test_a_program_whose_rounded_words_leave_the_travel_is_not_written(runner, t
     assert res.exit_code == 2
     assert "as written (its words rounded to 4 decimals); nothing written" in res.stderr
     assert not nxt.exists()
+    # with the laws' check back and the travel more than half a count beyond every word, the same
+    # programs are written, and stay inside it
+    monkeypatch.undo()
+    t = w12 + 0.0013
+    res = _ok(runner.invoke(main, ["compensate", str(p), "--iters", "1", "--quiet", "--out-dir", str(out),
+                                   "--set", f"axes.X.travel_mm=[-300, {t:.6f}]"]))
+    written = sorted(out.iterdir())
+    assert [w.name for w in written] == ["saddle_in.iter1.nc", "saddle_in.iter2.nc"]
+    def body(f):                                  # the blocks, without the header (which names the travel)
+        return [ln for ln in f.read_text().splitlines() if not ln.startswith("(")]
+
+    assert all(body(w) == body(wide / w.name) for w in written)
+    assert max(_max_x_word_mm(w) for w in written) <= t
 
 
 def test_a_check_that_raises_leaves_nothing_behind(tmp_path):

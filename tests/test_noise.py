@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cnc_ilc.cli import main
 from cnc_ilc.compensate import compensate
@@ -33,18 +35,29 @@ def test_bc5_turns_noise_on_at_its_documented_levels(cfg):
 
 
 def test_noise_off_gives_the_noise_free_figures_exactly(runner):
-    # the saddle's and butterfly's initial rows as printed by the code before sim.noise had a
-    # disturbance (commit 0c60b40, bc5 with noise off), to the last bit
-    want = {"saddle": (6.415413160562664, 4.070019453065362, 0.00043414026084797697, 0.00030139370685889)}
-    for name, (pmax, prms, omax, orms) in want.items():
-        res = _ok(runner.invoke(main, ["run", str(SAMPLES / f"{name}.nc"), "--json", "--quiet",
-                                       "--set", "sim.noise.enabled=false"]))
-        d = json.loads(res.stdout)
-        assert (d["eps_p_max_um"], d["eps_p_rms_um"], d["eps_o_max_rad"], d["eps_o_rms_rad"]) == (
-            pmax, prms, omax, orms)
-        noisy = json.loads(_ok(runner.invoke(main, ["run", str(SAMPLES / f"{name}.nc"), "--json",
-                                                    "--quiet"])).stdout)
-        assert noisy["eps_p_rms_um"] != prms
+    # exact by construction: noise switched off and noise switched on at zero amplitude add the same
+    # zeros to the same loop, so every figure has the same bits on any machine
+    def run(*sets):
+        args = ["run", SADDLE, "--json", "--quiet"]
+        for s in sets:
+            args += ["--set", s]
+        return json.loads(_ok(runner.invoke(main, args)).stdout)
+
+    keys = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad", "cycle_time_s")
+    off = run("sim.noise.enabled=false")
+    zero = run("sim.noise.std_mm=0", "sim.noise.std_rad=0", "sim.noise.force_std=0", "sim.noise.torque_std=0")
+    assert [off[k] for k in keys] == [zero[k] for k in keys]
+    # the saddle's noise-free row as printed by commit 0c60b40 (before sim.noise had a disturbance):
+    # to 3e-5 relative, not to the bit. The figures come out of 8 108 servo periods of a closed loop
+    # whose kernels (numba for the host CPU, OpenBLAS by core type) differ in their last bits from one
+    # machine to another (measured: 45.784619090 against 45.784618934 on the butterfly, 3.4e-9
+    # relative), and a 1e-9 mm perturbation of every coordinate (the suite's --perturb-mm) moves the
+    # RMS by 2.9e-6 relative; 3e-5 covers both and is 7 times below what bc5's noise does (2.1e-4)
+    want = (6.415413160562664, 4.070019453065362, 0.00043414026084797697, 0.00030139370685889)
+    assert [off[k] for k in keys[:4]] == pytest.approx(want, rel=3e-5)
+    noisy = run()
+    # bc5's noise is on by default: it moves the RMS by about 1e-3 um, far beyond the 4e-6 allowed above
+    assert abs(noisy["eps_p_rms_um"] - off["eps_p_rms_um"]) > 1e-4
 
 
 def test_noise_source_chunks_concatenate_and_the_identification_stream_is_kept(cfg):
@@ -74,15 +87,33 @@ def test_disturbance_has_its_rms_and_bandwidth(cfg):
 
 
 def test_every_program_run_draws_its_own_realisation(cfg):
-    q = np.zeros((50, 5))
-    q2 = q.copy()
-    q2[10, 0] = 1e-9
-    assert run_key(q) == run_key(q.copy())
-    assert run_key(q) != run_key(q2)
-    a = NoiseSource(cfg, 0, run_key(q)).next(100)
-    b = NoiseSource(cfg, 0, run_key(q2)).next(100)
-    assert not np.array_equal(a[0], b[0])
-    assert not np.array_equal(a[1], b[1])
+    # a run's key names the run (iteration, repeat), not its samples: one key, one realisation
+    assert run_key(3) == run_key(3, 0)
+    keys = [run_key(0), run_key(1), run_key(0, 1), run_key(1, 1)]
+    draws = [NoiseSource(cfg, 0, key).next(100) for key in keys]
+    for i in range(len(keys)):
+        for j in range(i):
+            assert not np.array_equal(draws[i][0], draws[j][0]), (keys[i], keys[j])
+            assert not np.array_equal(draws[i][1], draws[j][1]), (keys[i], keys[j])
+    again = NoiseSource(cfg, 0, run_key(1)).next(100)
+    assert np.array_equal(again[0], draws[1][0])
+    assert np.array_equal(again[1], draws[1][1])
+
+
+def test_a_last_bit_change_of_the_program_keeps_its_noise(runner, tmp_path):
+    # the noise of a run does not hang on the reference's bits: 1e-9 mm on one coordinate moves the
+    # noisy run's ε_p RMS by what the physics does (≪ one run's noise σ, 0.0015 µm on the saddle),
+    # where the earlier content-hash key drew another realisation
+    lines = Path(SADDLE).read_text().splitlines()
+    i = next(i for i, ln in enumerate(lines) if ln.startswith("X"))
+    x = float(lines[i].split()[0][1:])
+    lines[i] = lines[i].replace(lines[i].split()[0], f"X{x + 1e-9:.10f}", 1)
+    moved = tmp_path / "saddle_moved.nc"
+    moved.write_text("\n".join(lines) + "\n")
+    a, b = (json.loads(_ok(runner.invoke(main, ["run", str(p), "--json", "--quiet"])).stdout)
+            for p in (SADDLE, moved))
+    assert a["eps_p_rms_um"] == pytest.approx(b["eps_p_rms_um"], abs=1e-4)
+    assert a["eps_o_rms_rad"] == pytest.approx(b["eps_o_rms_rad"], rel=1e-4)
 
 
 def test_a_noisy_run_is_deterministic_and_a_compensated_program_reruns_its_iteration(runner, tmp_path):
@@ -117,8 +148,9 @@ def test_contours_know_where_their_approach_started(tmp_path):
     p = tmp_path / "two.nc"
     p.write_text("G21 G90 G94\nG0 X10 Y0 Z5 B0 C0\nG1 X11 F600\nG0 Z10\nG0 X20 Y3\nG1 X21 F600\n")
     prog = read_program(p, ("X", "Y", "Z", "B", "C"))
-    assert prog.contour_approach(0) == (0.0, 0.0, 0.0, 0.0, 0.0)       # from the start position
-    assert prog.contour_approach(1) == (11.0, 0.0, 10.0, 0.0, 0.0)     # the second rapid's start
+    # coordinates as read: to 1e-6 mm, far above a reading's rounding (and the suite's --perturb-mm)
+    assert prog.contour_approach(0) == pytest.approx((0.0, 0.0, 0.0, 0.0, 0.0), abs=1e-6)  # the start position
+    assert prog.contour_approach(1) == pytest.approx((11.0, 0.0, 10.0, 0.0, 0.0), abs=1e-6)  # second rapid's start
 
 
 def test_an_axis_arriving_loaded_holds_still_and_breaks_away_sooner(quiet):

@@ -190,6 +190,9 @@ class Program:
     contours : tuple of Contour
     state : dict
         Recorded non-geometric state (work offset, tool, length offset, spindle, path control).
+    iteration : int
+        The learning iteration whose program this is, as cncilc's header names it (0: a part
+        program): which noise realisation a simulated run of it gets (:func:`~cnc_ilc.servo.loop.run_key`).
     """
 
     path: str
@@ -198,6 +201,7 @@ class Program:
     blocks: tuple[Block, ...]
     contours: tuple[Contour, ...]
     state: dict = field(default_factory=dict, compare=False)
+    iteration: int = 0
 
     @property
     def motion_blocks(self) -> int:

@@ -582,11 +582,20 @@ def parse_text(text, path: str, axes: tuple[str, ...], coords: str = "axis",
     st = ModalState([0.0] * len(axes))
     blocks = CompactBlocks(len(axes)) if compact_blocks else []
     lines = text.splitlines() if isinstance(text, str) else text
+    iteration = 0
     for no, raw in enumerate(lines, start=1):
+        if no <= HEADER_LINES and "compensated program" in raw:
+            m = _ITERATION.search(raw)
+            iteration = int(m.group(1)) if m else iteration
         blocks.append(read_line(st, no, raw, ctx))
     contours = split_contours(blocks, len(axes), compact_blocks)
     return Program(path, tuple(axes), coords, blocks if compact_blocks else tuple(blocks), contours,
-                   st.record())
+                   st.record(), iteration)
+
+
+#: how many leading lines of a program hold cncilc's header
+HEADER_LINES = 12
+_ITERATION = re.compile(r"cncilc [^:]*: compensated program, iteration (\d+)")
 
 
 def read_line(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:

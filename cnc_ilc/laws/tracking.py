@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..feed import G93_TOL
 from ..ilc import ContourState, tracking_contour_text, tracking_update
 from .base import LearningLaw
 
@@ -15,9 +16,9 @@ def _state(o, c) -> ContourState:
     return ContourState(o.P.copy(), o.O.copy(), q.copy())
 
 
-#: halvings of a tracking step that would make its G93 program too fast for the axes (then the
-#: program is kept as it is)
-TIME_BASE_HALVINGS = 6
+#: bisections of a tracking step that would make its G93 program too fast for the axes: the step
+#: kept is within 1/2**10 of the largest that needs no stretching (none: the program is kept as it is)
+TIME_BASE_BISECTIONS = 10
 
 
 def _update(state, run_c, cfg, alpha, ctx=None):
@@ -30,36 +31,53 @@ def _update_g93(state, run_c, cfg, alpha, ctx=None):
     A G93 program whose blocks ask an axis for more than its velocity or acceleration limit is
     slowed by the controller (and by cncilc's planner, with a notice), which loses the time base
     the law learns on: on the butterfly, iteration 6's program asked C for 1.10 × its acceleration
-    at a body notch and its run jumped from 1.04 to 6.57 µm RMS. The step is halved until the
-    program keeps its feeds, up to :data:`TIME_BASE_HALVINGS` times; if none does, the program is
-    kept unchanged. A program K that was slowed already has no time base to keep, and its step is
+    at a body notch and its run jumped from 1.04 to 6.57 µm RMS. The step is scaled to the largest
+    fraction (found by :data:`TIME_BASE_BISECTIONS` bisections) whose program asks no axis for more
+    than :data:`LAW_RATIO` of its limits, or than program K does where that is more; if none does,
+    the program is kept unchanged. A bisection, not halvings: the step kept then moves
+    little when the program moves little (halving jumped from a whole step to half of it at the
+    limit, issue 20). A program K that was slowed already has no time base to keep, and its step is
     taken whole. Departure from [L]: [L] does not say how its tracking ILC met the axis limits.
     """
     new = _update(state, run_c, cfg, alpha, ctx)
-    if ctx is None or not _slowed(new, ctx, cfg):
+    if ctx is None:
         return new
-    if _slowed(state, ctx, cfg):        # program K was slowed already: no time base to keep
+    now = _ratio(state, ctx, cfg)
+    if now > G93_TOL:                   # program K was stretched already: no time base to keep
+        return new
+    limit = max(LAW_RATIO, now)         # no worse than program K, where that is above LAW_RATIO
+    if _ratio(new, ctx, cfg) <= limit:
         return new
     dq = new.q - state.q
-    for j in range(1, TIME_BASE_HALVINGS + 1):
-        new = ContourState(state.P, state.O, state.q + 0.5**j * dq)
-        if not _slowed(new, ctx, cfg):
-            return new
-    return state
+    lo, hi = 0.0, 1.0                   # the fraction lo keeps the feeds (0: program K), hi does not
+    for _ in range(TIME_BASE_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        if _ratio(ContourState(state.P, state.O, state.q + mid * dq), ctx, cfg) > limit:
+            hi = mid
+        else:
+            lo = mid
+    return state if lo == 0.0 else ContourState(state.P, state.O, state.q + lo * dq)
 
 
-def _slowed(st: ContourState, ctx, cfg) -> bool:
-    """Would the G93 program of ``st`` be slowed to honour the axis limits? (A program that breaks a
-    travel or clamp limit is not: the law's text refuses it, naming the iteration.)"""
+#: the law keeps its G93 programs within this factor of the axis limits: half-way to the planner's
+#: G93_TOL (1.01), so that the rounding of the words as written (a few 1e-4 of the ratio) never
+#: brings a program to be stretched, which would shift every later sample of its time base (1.0
+#: left the butterfly's step no room at its body notch from iteration 5 on: 1.055 µm for good)
+LAW_RATIO = 1.005
+
+
+def _ratio(st: ContourState, ctx, cfg) -> float:
+    """How far the G93 program of ``st`` asks an axis beyond its velocity or acceleration limit
+    (:func:`~cnc_ilc.feed.g93_peak_ratio`; 0 for a program that breaks a travel or clamp limit,
+    which the law's text refuses, naming the iteration)."""
     from ..errors import LimitError
-    from ..feed import contour_plan
+    from ..feed import g93_peak_ratio
 
     try:
         text = tracking_contour_text(ctx.job, ctx.original, st, cfg, ctx.machine, "tracking", keep_time=True)
     except LimitError:
-        return False
-    plan = contour_plan(ctx.job_with(text), ctx.k, cfg, ctx.machine)      # the plan alone: no sampling
-    return plan is not None and any(w.kind == "feed" for w in plan.warnings)
+        return 0.0
+    return g93_peak_ratio(ctx.job_with(text), ctx.k, cfg, ctx.machine)
 
 
 def _text_g93(program, ref, st, cfg, machine, what):

@@ -165,14 +165,14 @@ class NoiseSource:
     values do not depend on the chunk sizes. Zeros when ``sim.noise.enabled`` is false.
     """
 
-    def __init__(self, cfg: Config, rng_offset: int = 0, run_key: int | None = None):
+    def __init__(self, cfg: Config, rng_offset: int = 0, run_key: int | tuple[int, ...] | None = None):
         sm = cfg.sim
         self.n = len(cfg.axes)
         self.on = sm.noise
         self.std = np.array([sm.noise_std_rad if a.rotary else sm.noise_std_mm for a in cfg.axes])
         self.fstd = np.array([sm.noise_torque_std if a.rotary else sm.noise_force_std for a in cfg.axes])
         self.a = float(np.exp(-2.0 * np.pi * sm.noise_bandwidth_hz * cfg.feed.servo_period))
-        key = [sm.seed, rng_offset] if run_key is None else [sm.seed, rng_offset, run_key]
+        key = [sm.seed, rng_offset] if run_key is None else [sm.seed, rng_offset, *np.atleast_1d(run_key).tolist()]
         self.rng = (np.random.default_rng(sm.seed + rng_offset) if run_key is None
                     else np.random.default_rng(key))
         self.frng = np.random.default_rng([*key, 1])
@@ -200,21 +200,23 @@ def measurement_noise(cfg: Config, total: int, rng_offset: int) -> np.ndarray:
     return NoiseSource(cfg, rng_offset).next(total)[0]
 
 
-def run_key(q_ref: np.ndarray) -> int:
-    """A 63-bit key of a sampled reference (K, n): the noise stream of a run of it.
+def run_key(iteration: int, repeat: int = 0) -> tuple[int, int]:
+    """The noise stream of one run of a program: the learning iteration the program belongs to
+    (:attr:`~cnc_ilc.gcode.model.Program.iteration`, 0 for a part program) and which run of it this is
+    (``repeat``: 0, or 1 for the second run the noise floor is measured from).
 
     Every program a learning loop writes is a new run with its own noise (non-repeating);
-    rerunning the same program gives the same figures (determinism).
+    rerunning the same program gives the same figures (determinism). The key names the run, not
+    its samples: an earlier key hashed the reference's bytes, so a last-bit difference between two
+    machines (or a 1e-9 mm change of one coordinate) drew a wholly different realisation and could
+    flip a learning run's outcome (issue 20).
     """
-    import hashlib
-
-    h = hashlib.blake2b(np.ascontiguousarray(q_ref, dtype=np.float64).tobytes(), digest_size=8)
-    return int.from_bytes(h.digest(), "little") >> 1
+    return int(iteration), int(repeat)
 
 
 def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
              rng_offset: int = 0, frames: np.ndarray | None = None,
-             run_key: int | None = None, arrive: np.ndarray | None = None) -> ServoResult:
+             run_key: tuple[int, ...] | None = None, arrive: np.ndarray | None = None) -> ServoResult:
     """Simulate the configured controller and plant following a sampled joint reference.
 
     Parameters
@@ -229,8 +231,8 @@ def simulate(q_ref: np.ndarray, cfg: Config, progress=None, chunk: int = 2000,
         Servo periods per kernel call (granularity of ``progress``).
     rng_offset : int
         Added to the config's noise seed (one stream per contour).
-    run_key : int, optional
-        Makes the noise streams those of one run (see :class:`NoiseSource`).
+    run_key : tuple of int, optional
+        Makes the noise streams those of one run (see :func:`run_key`).
     arrive : ndarray (n,), optional
         Signs of the axes' last motion before the reference starts (``sim.start: approach``):
         the plant starts loaded by it (:func:`~.plant.initial_plant_state`); velocity drives only
