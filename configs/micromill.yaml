@@ -104,6 +104,10 @@ controller:
     q_1_s: [200, 400]
     eta: [0, 3]
     switch_cutoff_hz: 100     # "first order low pass filter": cutoff not given, chosen
+    # one-step-delayed disturbance estimate (Su, Drakunov, Ozguner 2000; not in [Z]), low-passed
+    # at this cutoff (0: off, [Z]'s law). Measured, case C std / PID's at 0, 20, 50, 100 Hz:
+    # 0.95, 0.19, 0.17, 0.16; case A max / PID's: 0.14, 0.15, 0.12, 0.10
+    disturbance_cutoff_hz: 100
     # eq 81-83 bounds on the disturbance, V along t and n: not reported in
     # [Z]; chosen to cover the friction a0 + a1 = 0.35 V of Table 3, rounded
     # up (make reproduce-zhao also runs circle case C with a bound widened to

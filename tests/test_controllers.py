@@ -75,9 +75,10 @@ def test_pid_proportional_step_matches_the_continuous_pole():
 def test_dsmcc_error_decays_with_the_surface_pole():
     # on s = 0 the error obeys φ_h(k+1) = C1p φ_h(k) ([Z] eq 76): an initial offset normal to a
     # straight path decays by c22 = 0.6 per period once the state reaches the surface
-    # a near-deadbeat reaching law (q·Ts = 0.999) puts the state on the surface in one period
+    # a near-deadbeat reaching law (q·Ts = 0.999) puts the state on the surface in one period; [Z]'s
+    # law, without the disturbance estimate (which adds a state of its own)
     cfg = _linear(load_config(MM, ("controller.type=dsmcc", "controller.dsmcc.eta=[0, 0]",
-                                   "controller.dsmcc.q_1_s=[999, 999]",
+                                   "controller.dsmcc.q_1_s=[999, 999]", "controller.dsmcc.disturbance_cutoff_hz=0",
                                    "controller.dsmcc.d_lower=[0, 0]", "controller.dsmcc.d_upper=[0, 0]")))
     cfg = dataclasses.replace(cfg, axes=tuple(dataclasses.replace(a, viscous=0.0) for a in cfg.axes))
     q = _hold(cfg, np.array([0.0, 0.002, 0.0]), 0.05)     # 2 µm off in y; the path runs along x

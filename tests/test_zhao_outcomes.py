@@ -25,6 +25,21 @@ def test_planar_tables(sample, paper, feed):
     assert ds["eps_p_max_um"] <= 0.3 * pid["eps_p_max_um"]
 
 
+def test_dsmcc_rejects_the_step_at_the_config_defaults():
+    # issue 20 §3: with the one-step-delayed disturbance estimate (controller.dsmcc.disturbance_cutoff_hz,
+    # 100 Hz in micromill.yaml) and the default ±0.4 V bound, [Z]'s DSMCC "unaffected by the 3 V step
+    # apart from transients": measured std 0.48 against PID's 3.01 µm (0.16; 0.95 without the estimate)
+    pid = run_case("circle", None, (STEP_X, "controller.type=pid")).metrics
+    ds = run_case("circle", None, (STEP_X, "controller.type=dsmcc")).metrics
+    assert ds["eps_p_std_um"] <= 0.3 * pid["eps_p_std_um"]
+    off = run_case("circle", None, (STEP_X, "controller.type=dsmcc", "controller.dsmcc.disturbance_cutoff_hz=0"))
+    assert off.metrics["eps_p_std_um"] > 0.3 * pid["eps_p_std_um"]        # [Z]'s law alone: 0.95
+    # case A (nominal): max 0.68 against PID's 6.51 µm (0.10)
+    pid_a = run_case("circle", None, ("controller.type=pid",)).metrics
+    ds_a = run_case("circle", None, ("controller.type=dsmcc",)).metrics
+    assert ds_a["eps_p_max_um"] <= 0.3 * pid_a["eps_p_max_um"]
+
+
 def test_circle_case_c_with_the_widened_bound():
     pid = run_case("circle", None, (STEP_X, "controller.type=pid")).metrics
     ds = run_case("circle", None, (STEP_X, "controller.type=dsmcc", *WIDE_BOUND)).metrics

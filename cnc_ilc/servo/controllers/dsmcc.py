@@ -26,6 +26,18 @@ B = [bσ²/2; bσ] (zhao-spec §5 item 1: the printed B lacks a factor σ).
   T(k+1)ᵀ [(D_u + D_l)/2 + sgn_f(s) (D_u − D_l)/2] to the command.
 
 The velocity comes from :func:`.common.zoh_velocity` (exact on the nominal model).
+
+- Disturbance estimate (not in [Z]; one-step-delayed disturbance compensation of discrete
+  sliding-mode control, Su, Drakunov and Özgüner 2000): under a zero-order hold with an input
+  disturbance d (V), x(k) − 2x(k−1) + x(k−2) = bσ²/2 (u(k−1) + u(k−2) + 2d), so
+
+      d̂ = (x(k) − 2x(k−1) + x(k−2)) / (bσ²) − (u(k−1) + u(k−2)) / 2
+
+  per axis, from the encoder and the commands applied. It is low-passed at
+  ``disturbance_cutoff_hz`` (the encoder's counts make the raw estimate noisy: 2 counts of
+  0.02 µm over bσ² = 2e-4 mm/V is 0.2 V) and subtracted from the command. It removes what the
+  reaching law cannot: a disturbance far beyond the eq 81–83 bound (case C's 3 V step against the
+  0.4 V bound: the switching term moves s by σ η per period). 0: off, [Z]'s law.
 """
 
 from __future__ import annotations
@@ -42,9 +54,10 @@ from .pid import AxisPid, pid_axis
 
 #: parameter layout
 (Q_BX, Q_BY, Q_C1T, Q_C1N, Q_QT, Q_QN, Q_ET, Q_EN, Q_LP, Q_DLT, Q_DLN, Q_DUT, Q_DUN, Q_UX, Q_UY,
- Q_ZKP, Q_ZKD, Q_ZKI, Q_UZ) = range(19)
-#: state layout: filtered switching (2), previous encoder (2), previous command (2), Z PID (2)
-(S_SWT, S_SWN, S_PX, S_PY, S_UPX, S_UPY, S_ZE, S_ZI) = range(8)
+ Q_ZKP, Q_ZKD, Q_ZKI, Q_UZ, Q_DA) = range(20)
+#: state layout: filtered switching (2), previous encoder (2), previous command (2), Z PID (2), the
+#: encoder and command two periods back (2, 2), the disturbance estimate (2)
+(S_SWT, S_SWN, S_PX, S_PY, S_UPX, S_UPY, S_ZE, S_ZI, S_PPX, S_PPY, S_UPPX, S_UPPY, S_DX, S_DY) = range(14)
 
 
 @dataclass(frozen=True)
@@ -56,6 +69,7 @@ class DsmccSettings:
     q: tuple[float, float]               # reaching-law rates, 1/s
     eta: tuple[float, float]             # switching gains, mm/s²
     switch_cutoff_hz: float              # low-pass of the switching term (0: off)
+    disturbance_cutoff_hz: float         # low-pass of the one-step-delayed disturbance estimate (0: off)
     d_lower: tuple[float, float]         # disturbance bound along t, n, force unit
     d_upper: tuple[float, float]
     z: AxisPid | None                    # PID of the Z axis, if any
@@ -93,6 +107,12 @@ def step(k, Ts, ref, geo, enc, par, st, cmd):  # pragma: no cover - compiled
     # measured state and errors, global frame
     vx = zoh_velocity(enc[0], st[S_PX], st[S_UPX], bx, Ts) if k > 0 else 0.0
     vy = zoh_velocity(enc[1], st[S_PY], st[S_UPY], by, Ts) if k > 0 else 0.0
+    ad = par[Q_DA]
+    if ad > 0.0 and k > 1:               # one-step-delayed disturbance estimate (module docstring)
+        dxh = (enc[0] - 2.0 * st[S_PX] + st[S_PPX]) / (bx * Ts * Ts) - 0.5 * (st[S_UPX] + st[S_UPPX])
+        dyh = (enc[1] - 2.0 * st[S_PY] + st[S_PPY]) / (by * Ts * Ts) - 0.5 * (st[S_UPY] + st[S_UPPY])
+        st[S_DX] += ad * (dxh - st[S_DX])
+        st[S_DY] += ad * (dyh - st[S_DY])
     epx = ref[k, 0, 0] - enc[0]
     epy = ref[k, 1, 0] - enc[1]
     evx = ref[k, 0, 1] - vx
@@ -136,10 +156,14 @@ def step(k, Ts, ref, geo, enc, par, st, cmd):  # pragma: no cover - compiled
     dt = 0.5 * (par[Q_DUT] + par[Q_DLT]) + 0.5 * (par[Q_DUT] - par[Q_DLT]) * st[S_SWT]
     dn = 0.5 * (par[Q_DUN] + par[Q_DLN]) + 0.5 * (par[Q_DUN] - par[Q_DLN]) * st[S_SWN]
     rx, ry = _rot_t(t1x, t1y, dt, dn)
-    ux = clip(ref[k, 0, 2] / bx + gx / bx + rx, par[Q_UX])
-    uy = clip(ref[k, 1, 2] / by + gy / by + ry, par[Q_UY])
+    ux = clip(ref[k, 0, 2] / bx + gx / bx + rx - st[S_DX], par[Q_UX])
+    uy = clip(ref[k, 1, 2] / by + gy / by + ry - st[S_DY], par[Q_UY])
     cmd[0] = ux
     cmd[1] = uy
+    st[S_PPX] = st[S_PX]
+    st[S_PPY] = st[S_PY]
+    st[S_UPPX] = st[S_UPX]
+    st[S_UPPY] = st[S_UPY]
     st[S_PX] = enc[0]
     st[S_PY] = enc[1]
     st[S_UPX] = ux
@@ -163,6 +187,7 @@ def _parse(sec, axes):
         b=_pair(sec, "b", 0.0, 1e9, lo_open=True), c1p=c1p,
         q=_pair(sec, "q_1_s", 0.0, 1e6), eta=_pair(sec, "eta", 0.0, 1e9),
         switch_cutoff_hz=sec.num("switch_cutoff_hz", 0.0, lo=0, hi=1e6),
+        disturbance_cutoff_hz=sec.num("disturbance_cutoff_hz", 0.0, lo=0, hi=1e6),
         d_lower=_pair(sec, "d_lower", -1e9, 0.0, default=(0.0, 0.0)),
         d_upper=_pair(sec, "d_upper", 0.0, 1e9, default=(0.0, 0.0)),
         z=None)
@@ -190,15 +215,17 @@ def _params(s: DsmccSettings, cfg):
     return np.array([s.b[0], s.b[1], s.c1p[0], s.c1p[1], s.q[0], s.q[1], s.eta[0], s.eta[1],
                      lowpass_coef(s.switch_cutoff_hz, cfg.feed.servo_period),
                      s.d_lower[0], s.d_lower[1], s.d_upper[0], s.d_upper[1],
-                     cfg.axis("X").force_max, cfg.axis("Y").force_max, z.kp, z.kd, z.ki, uz])
+                     cfg.axis("X").force_max, cfg.axis("Y").force_max, z.kp, z.kd, z.ki, uz,
+                     0.0 if s.disturbance_cutoff_hz <= 0 else
+                     lowpass_coef(s.disturbance_cutoff_hz, cfg.feed.servo_period)])
 
 
 def _initial_state(s, cfg, q0):
-    """The controller's 8 states (integrals and previous values), zero but the previous X and Y
-    positions, which start at q0."""
-    st = np.zeros(8)
-    st[S_PX] = q0[0]
-    st[S_PY] = q0[1]
+    """The controller's 14 states (integrals and previous values), zero but the previous X and Y
+    positions (one and two periods back), which start at q0."""
+    st = np.zeros(14)
+    st[S_PX] = st[S_PPX] = q0[0]
+    st[S_PY] = st[S_PPY] = q0[1]
     return st
 
 
