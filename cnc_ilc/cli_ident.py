@@ -63,7 +63,8 @@ def excite(procedure, config, sets, axis, output, gcode_out, model):
 @_set_opt
 @_axis_opt
 @click.option("--json", "as_json", is_flag=True,
-              help='Print one JSON object: {"procedure", "axis", "params", "fit", "config_sha256"}.')
+              help='Print one JSON object: {"procedure", "axis", "params", "fit", "config_sha256", '
+                   '"warnings"}.')
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
               help="Write the complete config with the identified values (never over the input).")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
@@ -99,5 +100,7 @@ def identify(procedure, logs, config, sets, axis, as_json, output, plot):
         click.echo(json.dumps(res.to_json(), indent=2, allow_nan=False))
     else:
         click.echo(res.summary())
+    for w in res.se_warnings():
+        click.echo(f"warning: {w}", err=True)
     if output:
         click.echo(f"wrote {output}", err=True)

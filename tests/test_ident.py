@@ -180,7 +180,7 @@ def test_excite_identify_cli_round_trip_writes_a_complete_config(runner, tmp_pat
     res = _ok(runner.invoke(main, ["identify", "rigid-body", str(log), "-c", str(MM), "--axis", "X", "--json",
                                    "-o", str(out)]))
     d = json.loads(res.stdout)
-    assert list(d) == ["procedure", "axis", "params", "fit", "config_sha256"]
+    assert list(d) == ["procedure", "axis", "params", "fit", "config_sha256", "warnings"]
     assert set(d["params"]) == {"inertia", "viscous", "lugre"}
     assert set(d["params"]["lugre"]) == {"fc"}
     assert {"rms_residual", "r2", "n_samples", "se", "p_d", "b"} <= set(d["fit"])
@@ -354,3 +354,23 @@ def test_read_axis_log_uneven_sampling_is_refused(tmp_path):
     p.write_text("t_s,X_act_mm,X_cmd\n" + "".join(f"{a},{0.0},{0.0}\n" for a in t))
     with pytest.raises(TraceError, match="uneven sampling"):
         read_axis_log(p, load_config(MM), "X")
+
+
+@pytest.mark.slow
+def test_identify_warns_when_a_standard_error_exceeds_its_tolerance(runner, tmp_path):
+    # issue 20 §4: at 0.05 µm rms encoder noise, friction-static's a3 (0.0066 V on micromill X) has a
+    # standard error of 0.0025 V, beyond its 5 % tolerance: one line on stderr, and in the JSON
+    log = tmp_path / "fs.csv"
+    noisy = ["--set", "sim.noise.enabled=true", "--set", "sim.noise.std_mm=0.00005", "--set", "sim.noise.seed=7"]
+    _ok(runner.invoke(main, ["excite", "friction-static", "-c", str(MM), "--axis", "X", *noisy, "-o", str(log)]))
+    res = _ok(runner.invoke(main, ["identify", "friction-static", str(log), "-c", str(MM), "--axis", "X", "--json"]))
+    d = json.loads(res.stdout)
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("warning: ")]
+    assert len(lines) == len(d["warnings"]) >= 1
+    assert any("lugre.a3" in ln and "standard error" in ln for ln in lines)
+    se = d["fit"]["se"]["lugre"]["a3"]
+    assert se > 0.05 * d["params"]["lugre"]["a3"]
+    for w in d["warnings"]:                                   # each names a value beyond its tolerance
+        key = w.split(": ")[1].split(" = ")[0]
+        assert key in ("inertia", "viscous", "lugre.fc", "lugre.fs", "lugre.a3", "lugre.vs", "lugre.sigma0",
+                       "lugre.sigma1", "ripple.pitch_mm")

@@ -169,7 +169,23 @@ class IdentResult:
 
     def to_json(self) -> dict:
         return {"procedure": self.procedure, "axis": self.axis, "params": _clean(self.params),
-                "fit": _clean(self.fit), "config_sha256": self.config_sha256}
+                "fit": _clean(self.fit), "config_sha256": self.config_sha256, "warnings": self.se_warnings()}
+
+    def se_warnings(self) -> list[str]:
+        """One line per identified value whose standard error exceeds its tolerance
+        (:data:`TOLERANCES`): the logs' noise alone could then carry it beyond the tolerance."""
+        se = dict(flatten(self.fit.get("se", {})))
+        out = []
+        for key, val in flatten(self.params):
+            s, tol = se.get(key), TOLERANCES.get(key)
+            if tol is None or not isinstance(s, (float, np.floating)) or not math.isfinite(float(s)):
+                continue
+            bound = tol * abs(float(val))
+            if float(s) > bound:
+                out.append(f"{self.procedure}: {key} = {float(val):.4g} ± {float(s):.2g} (standard error), more "
+                           f"than its tolerance ±{bound:.2g} ({100 * tol:g} %): the logs are too noisy for this "
+                           f"excitation; log the experiment again and identify from every log")
+        return out
 
     def summary(self) -> str:
         """Human-readable lines: each parameter with its standard error, then the fit figures."""
@@ -222,6 +238,12 @@ def _clean(obj):
 def r_squared(y: np.ndarray, resid: np.ndarray) -> float:
     ss = float(np.sum((y - np.mean(y)) ** 2))
     return 1.0 - float(np.sum(resid**2)) / ss if ss > 0 else float("nan")
+
+
+#: the tolerance each identified value is held to (issue 8; ``make identify-demo`` checks them
+#: against the truth), relative to the value, by its key under ``axes.<AXIS>``
+TOLERANCES = {"inertia": 0.01, "viscous": 0.05, "lugre.fc": 0.05, "lugre.fs": 0.05, "lugre.a3": 0.05,
+              "lugre.vs": 0.10, "lugre.sigma0": 0.25, "lugre.sigma1": 0.30, "ripple.pitch_mm": 0.005}
 
 
 @dataclass(frozen=True)

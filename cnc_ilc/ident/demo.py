@@ -108,9 +108,12 @@ def _row(plant, name, true, ident, tol_key=None):
 
 
 def round_trip(plant: str, true_sets: tuple[str, ...], nominal_sets: tuple[str, ...], work: Path,
-               guitar: bool = True) -> RoundTrip:
-    """Excite the true machine, identify from the nominal config in [Z]'s order; rows per parameter."""
-    true_cfg = load_config(MICROMILL, NOISE + true_sets)
+               guitar: bool = True, noise_mm: float | None = None) -> RoundTrip:
+    """Excite the true machine, identify from the nominal config in [Z]'s order; rows per parameter.
+
+    ``noise_mm``: the encoder noise, mm rms (default: :data:`NOISE`'s 0.02 µm)."""
+    noise = NOISE if noise_mm is None else (*NOISE, f"sim.noise.std_mm={noise_mm:g}")
+    true_cfg = load_config(MICROMILL, noise + true_sets)
     text = apply_overrides(MICROMILL.read_text(encoding="utf-8"), nominal_sets, str(MICROMILL))
     out = RoundTrip(plant)
     logs = {}
@@ -180,17 +183,20 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cnc_ilc.ident.demo", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None, help="keep the logs and configs here (default: a temporary directory)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--noise-um", type=float, default=None, help="encoder noise, um rms (default 0.02)")
     args = ap.parse_args(argv)
+    nz = None if args.noise_um is None else args.noise_um * 1e-3
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(args.out or tmp)
         work.mkdir(parents=True, exist_ok=True)
-        trips = [round_trip("A", (), NOMINAL_A, work), round_trip("B", PLANT_B, (), work)]
+        trips = [round_trip("A", (), NOMINAL_A, work, noise_mm=nz), round_trip("B", PLANT_B, (), work, noise_mm=nz)]
     rows = [r for t in trips for r in t.rows]
     if args.json:
         print(json.dumps([{**r.__dict__, "error": r.error, "bound": r.bound, "ok": r.ok} for r in rows], indent=1))
     else:
         print("A: micromill X (configs/micromill.yaml); B: every model value of X changed by 20-50 %")
-        print("identified from a nominal config 20-50 % off, encoder 0.02 um, noise 0.02 um rms\n")
+        nu = 0.02 if args.noise_um is None else args.noise_um
+        print(f"identified from a nominal config 20-50 % off, encoder 0.02 um, noise {nu:g} um rms\n")
         print(f"{'':3} {'parameter':<16} {'procedure':<17} {'true':>12} {'identified':>12} {'error':>10}  bound")
         for r in rows:
             print(r.line())
