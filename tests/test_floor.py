@@ -136,7 +136,7 @@ def test_learning_stops_at_the_noise_floor(tmp_path, monkeypatch):
 @pytest.mark.parametrize(("method", "iters", "share"), [("model-silc", 3, 0.01), ("silc", 7, 0.05)])
 def test_the_butterfly_learns_to_its_floor(tmp_path, method, iters, share):
     # issue 20: repeatable ε_p RMS ≤ 1 % of the initial RMS after 3 model-silc runs, ≤ 5 % after 7 sILC
-    # runs, bc5's noise on (measured 0.197 µm = 0.67 % and 0.500 µm = 1.7 % of 29.66)
+    # runs, bc5's noise on (measured 0.191 µm = 0.64 % and 0.545 µm = 1.8 % of 29.99)
     res = compensate(BUTTERFLY, load_config(None), method=method, iters=iters, out_dir=tmp_path)
     assert len(res.iterations) == iters + 1
     rows = res.to_dict()["iterations"]
@@ -145,7 +145,7 @@ def test_the_butterfly_learns_to_its_floor(tmp_path, method, iters, share):
 
 @pytest.mark.slow
 def test_the_saddle_learns_to_five_percent_of_its_start_in_seven_silc_runs(tmp_path):
-    # measured 0.126 µm repeatable of 4.071 (3.1 %). The 1 % after 3 model-silc runs is not reached on the
+    # measured 0.118 µm repeatable of 4.071 (2.9 %). The 1 % after 3 model-silc runs is not reached on the
     # saddle (0.0997 µm, 2.4 %): README "Learning to the noise floor" says why
     res = compensate(SADDLE, load_config(None), method="silc", iters=7, out_dir=tmp_path)
     rows = res.to_dict()["iterations"]
