@@ -353,7 +353,9 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
     Iteration K simulates DIR/<stem>.iter<K>.nc, the program with K learning
     updates (iteration 0: the original), measures it against the original path
     and writes DIR/<stem>.iter<K+1>.nc; the last program written has not been
-    run. The input file is never touched.
+    run. The input file is never touched. With noise on, the original is run
+    twice: the table gives each iteration's repeatable error beside the noise
+    floor, and the run stops once it is at the floor (ilc.floor_stop).
 
     \b
     Example:
