@@ -34,6 +34,10 @@ class GcodeError(CncIlcError):
         self.message = message
         super().__init__(f"{path}:{line_no}: {message}" if line_no else f"{path}: {message}")
 
+    def __reduce__(self):
+        # picklable with its own arguments: a worker process of a parallel pass raises it intact
+        return (type(self), (self.path, self.line_no, self.message))
+
 
 class KinematicsError(CncIlcError):
     """A pose cannot be reached by the machine's kinematic chain."""
@@ -61,6 +65,9 @@ class LimitError(CncIlcError):
         self.excess = float(excess)
         self.partial = None
         super().__init__(message)
+
+    def __reduce__(self):
+        return (type(self), (str(self), self.excess))
 
 
 class TraceError(CncIlcError):

@@ -194,6 +194,12 @@ class PathSpline:
         seg = (b - a) / 2 * (speed @ _GL_W)
         st = np.concatenate([[0.0], np.cumsum(seg)])
         sp_t = row_norm(bern(dpos, ut))
+        if not np.all(sp_t > 1e-9 * max(float(u[-1]), 1.0)):
+            # the spline stops dead where the path turns back on itself (Z up 2 mm, then down): its
+            # arc length cannot be inverted there; a one-line refusal, not a traceback
+            raise GcodeError(path, line_no, "the tool-tip path turns back on itself in this contour (a cusp); "
+                                            "cncilc's path spline cannot follow it: end the contour there "
+                                            "(a G04 dwell or a rapid) or round the turn")
         u_of_s = CubicHermiteSpline(st, ut, 1.0 / sp_t)
         s_knots = st[np.concatenate([first, [len(st) - 1]])]
         return cls(pos, ori, u, s_knots, u_of_s, float(st[-1]))

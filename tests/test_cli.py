@@ -161,3 +161,35 @@ def test_outputs_follow_the_umask(runner, tmp_path):
         assert (tmp_path / "u.csv").stat().st_mode & 0o777 == 0o600
     finally:
         os.umask(old)
+
+
+@pytest.mark.parametrize(("name", "moves", "ok"), [
+    ("one move", ["G1 F1000 X20"], True),
+    ("two moves that reverse", ["G1 F1000 Z2", "G1 Z0"], False),
+    ("a move that reverses in X", ["G1 F1000 X20", "X10"], False),
+    ("zero-length moves", ["G1 F1000 X10", "G1 X20", "G1 X20"], True),
+    ("a move back to its start", ["G1 F1000 X20", "Y10", "X10", "Y0"], True)])
+def test_no_contour_shape_ends_in_a_traceback(runner, tmp_path, name, moves, ok):
+    # issue 21's item of no traceback on any contour shape: exit 0, or one line and exit 2
+    p = tmp_path / "shape.nc"
+    p.write_text("\n".join(["G21 G90 G94", "G0 X10 Y0 Z0", *moves, "M2"]) + "\n")
+    for cmd in (["run", str(p), "--quiet"], ["inspect", str(p)]):
+        res = runner.invoke(main, [*cmd, "-c", str(CONFIGS / "micromill.yaml")])
+        assert res.exit_code in ((0,) if ok else (2,)), (name, cmd[0], res.stdout, res.stderr, res.exception)
+        assert "Traceback" not in res.stderr
+        if not ok:
+            err = res.stderr.strip()
+            assert "\n" not in err
+            assert err.startswith(f"cncilc: error: {p}:")
+            assert "turns back on itself" in err
+
+
+def test_user_errors_cross_a_process_pool_intact():
+    import pickle
+
+    from cnc_ilc.errors import GcodeError, LimitError
+
+    g = pickle.loads(pickle.dumps(GcodeError("a.nc", 3, "bad")))
+    assert (str(g), g.path, g.line_no, g.message) == ("a.nc:3: bad", "a.nc", 3, "bad")
+    lim = pickle.loads(pickle.dumps(LimitError("beyond", 2.5)))
+    assert (str(lim), lim.excess) == ("beyond", 2.5)
