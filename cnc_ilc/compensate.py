@@ -24,9 +24,9 @@ from . import __version__
 from .config import Config
 from .errors import CncIlcError, LimitError
 from .feed import Reference, build_reference
-from .floor import AT_FLOOR_SE, NoiseFloor
+from .floor import AT_FLOOR_SE, NO_FLOOR, NoiseFloor
 from .gcode import ContourText, Program, read_program, render_lines, render_program
-from .gcode.reader import HEADER_LINES
+from .gcode.reader import HEADER_LINES, header_iteration
 from .ilc import ContourState, contour_texts, update
 from .io import write_atomic, write_lines_atomic
 from .laws import check_model
@@ -290,7 +290,7 @@ class CompensateResult:
 
     def floor_row(self, it: Iteration) -> dict:
         """An iteration's floor figures: the floor, and the repeatable part of its RMS (µm, rad)."""
-        f = self.floor or NoiseFloor(0.0, 0.0, 0.0, 0.0, 0)
+        f = self.floor or NO_FLOOR
         rp, ro = f.repeatable(it.metrics.eps_p_rms_um, it.metrics.eps_o_rms_rad)
         return {"eps_p_floor_um": f.eps_p_um, "eps_p_repeatable_um": rp,
                 "eps_o_floor_rad": f.eps_o_rad, "eps_o_repeatable_rad": ro}
@@ -305,7 +305,7 @@ class CompensateResult:
         return {"method": self.method, "alpha": self.alpha,
                 "iterations": [{**it.row(), **self.floor_row(it), "reduction_pct": self.reductions(it)}
                                for it in self.iterations],
-            "noise_floor": self.floor.to_dict() if self.floor is not None else None,
+                "noise_floor": self.floor.to_dict() if self.floor is not None else None,
                 "outputs": self.outputs, "best_iter": self.best_iter,
                 "best_program": self.best_program, "stop": self.stop,
                 "warnings": self.warnings, "config_sha256": self.config_sha256,
@@ -331,9 +331,7 @@ class CompensateResult:
                 f"{m.eps_o_rms_rad:10.4e} ({r['eps_o_rms_rad']:5.1f})  {it.seconds:7.2f}"
                 f"   {fr['eps_p_repeatable_um']:19.4f}  {fr['eps_o_repeatable_rad']:9.3e}")
         if self.floor is not None:
-            f = self.floor
-            lines += ["", f"noise floor ({f.source}): eps_p {f.eps_p_um:.4f} ± {f.eps_p_se_um:.4f} um, "
-                          f"eps_o {f.eps_o_rad:.3e} ± {f.eps_o_se_rad:.1e} rad (± one standard error)"]
+            lines += ["", self.floor.text()]
         lines += ["", f"stopped: {self.stop}", f"best iteration: {self.best_iter} "
                   f"(program {self.best_program})"]
         lines += [f"wrote {o}" for o in self.outputs]
@@ -667,8 +665,8 @@ def _iteration_of(path: str) -> int:
     import re
 
     for ln in _header(path):
-        m = re.search(r"cncilc .*compensated program, iteration (\d+)", ln)
-        if m:
-            return int(m.group(1))
+        k = header_iteration(ln)
+        if k is not None:
+            return k
     m = re.search(r"\.iter(\d+)\.nc$", str(path))
     return int(m.group(1)) if m else 0

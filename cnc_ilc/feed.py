@@ -431,9 +431,11 @@ def pose_to_program(program, machine: Machine, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def _spline_and_plan(program, k: int, cfg: Config, machine: Machine):
-    """Contour k's path spline and feed plan, with what the reference is sampled from:
-    (spline, plan, qj, keep, blocks, feed, inv), or None if the tool tip does not move."""
+def _contour_spline(program, k: int, machine: Machine):
+    """Contour k's path spline and per-span feeds, from its moving knots:
+    (spline, fb, ib, qj, keep, blocks, feed, inv, line0), or None if the tool tip does not move.
+    ``fb`` (M-1,) is each span's feed (mm/s) or inverse time (1/s, merged G93 blocks' durations
+    added), ``ib`` whether it is G93."""
     from .errors import GcodeError
 
     qk, feed, inv, blocks = program.contour_knot_data(k)
@@ -457,6 +459,16 @@ def _spline_and_plan(program, k: int, cfg: Config, machine: Machine):
         # inverse time of merged blocks: durations add up
         dur = np.array([np.sum(1.0 / feed[a:b]) for a, b in itertools.pairwise(keep)])
         fb = np.where(ib, 1.0 / dur, fb)
+    return spline, fb, ib, qj, keep, blocks, feed, inv, line0
+
+
+def _spline_and_plan(program, k: int, cfg: Config, machine: Machine):
+    """Contour k's path spline and feed plan, with what the reference is sampled from:
+    (spline, plan, qj, keep, blocks, feed, inv), or None if the tool tip does not move."""
+    cs = _contour_spline(program, k, machine)
+    if cs is None:
+        return None
+    spline, fb, ib, qj, keep, blocks, feed, inv, line0 = cs
     plan = plan_feed(spline, fb, ib, cfg, machine, qj[0])
     plan.warnings = [w.prefixed(f"contour at line {line0}: ") for w in plan.warnings]
     return spline, plan, qj, keep, blocks, feed, inv
@@ -466,26 +478,14 @@ def g93_peak_ratio(program, k: int, cfg: Config, machine: Machine) -> float:
     """How far contour k's programmed G93 law, as written, asks an axis beyond its limits: the largest
     over its samples and axes of |v|/vmax and sqrt(|a|/amax) (0 for a contour with a G94 block, or
     whose tool tip does not move). Above :data:`G93_TOL` the planner stretches its blocks."""
-    qk, feed, inv, _blocks = program.contour_knot_data(k)
-    if not np.all(inv):
+    cs = _contour_spline(program, k, machine)
+    if cs is None or not np.all(cs[2]):
         return 0.0
-    P, O, qj = program_to_pose(program, machine, qk)
-    keep = _moving_knots(P)
-    if len(keep) < 2 or len(keep) != len(P):
-        return 0.0
-    line0 = program.blocks[program.contours[k].blocks[0]].line_no
-    spline = PathSpline.through(P, O, program.path, line0)
-    _t, _s, q, _T = _g93_law(spline, 1.0 / np.asarray(feed, float), cfg.feed.servo_period, machine, qj[0])
+    spline, fb, _ib, qj = cs[:4]
+    _t, _s, q, _T = _g93_law(spline, 1.0 / fb, cfg.feed.servo_period, machine, qj[0])
     vmax = np.array([a.vmax for a in cfg.axes])
     amax = np.array([a.amax for a in cfg.axes])
     return float(_limit_ratio(q, cfg.feed.servo_period, vmax, amax).max())
-
-
-def contour_plan(program, k: int, cfg: Config, machine: Machine) -> FeedPlan | None:
-    """Contour k's feed plan alone (None if the tool tip does not move): whether its feeds
-    must be slowed, without sampling the reference."""
-    sp = _spline_and_plan(program, k, cfg, machine)
-    return None if sp is None else sp[1]
 
 
 def contour_reference(program, k: int, cfg: Config, machine: Machine) -> ContourRef | None:

@@ -51,6 +51,13 @@ def floor_part(ep_a_um: np.ndarray, ep_b_um: np.ndarray, eo_a: np.ndarray, eo_b:
                      np.add.reduceat(do2, edges) if len(do2) else do2)
 
 
+def runs_part(a, b) -> FloorPart:
+    """The :class:`FloorPart` of two :class:`~cnc_ilc.run.ContourRun` of one contour (their errors at
+    the desired samples both have)."""
+    K = min(a.n_des, b.n_des)
+    return floor_part(a.err.eps_p[:K] * 1e3, b.err.eps_p[:K] * 1e3, a.err.eps_o[:K], b.err.eps_o[:K])
+
+
 @dataclass(frozen=True)
 class NoiseFloor:
     """The non-repeating floor of a program's runs, and its standard error.
@@ -105,6 +112,11 @@ class NoiseFloor:
         return (eps_p_rms_um**2 - self.eps_p_um**2 <= AT_FLOOR_SE * sp
                 and eps_o_rms_rad**2 - self.eps_o_rad**2 <= AT_FLOOR_SE * so)
 
+    def text(self) -> str:
+        """One line: the floor, its standard errors and how it was measured."""
+        return (f"noise floor ({self.source}): eps_p {self.eps_p_um:.4f} ± {self.eps_p_se_um:.4f} um, "
+                f"eps_o {self.eps_o_rad:.3e} ± {self.eps_o_se_rad:.1e} rad (± one standard error)")
+
     def to_dict(self) -> dict:
         return {"eps_p_floor_um": self.eps_p_um, "eps_p_floor_se_um": self.eps_p_se_um,
                 "eps_o_floor_rad": self.eps_o_rad, "eps_o_floor_se_rad": self.eps_o_se_rad,
@@ -126,10 +138,9 @@ def _se_of_root(x2: float, se2: float) -> float:
 
 
 def floor_of_runs(runs_a, runs_b, source: str = "") -> NoiseFloor:
-    """The floor from two lists of :class:`~cnc_ilc.run.ContourRun` of one program (errors at the same
-    desired samples, contour by contour)."""
-    parts = []
-    for a, b in zip(runs_a, runs_b, strict=True):
-        K = min(a.n_des, b.n_des)
-        parts.append(floor_part(a.err.eps_p[:K] * 1e3, b.err.eps_p[:K] * 1e3, a.err.eps_o[:K], b.err.eps_o[:K]))
-    return NoiseFloor.from_parts(parts, source)
+    """The floor from two lists of :class:`~cnc_ilc.run.ContourRun` of one program, contour by contour."""
+    return NoiseFloor.from_parts([runs_part(a, b) for a, b in zip(runs_a, runs_b, strict=True)], source)
+
+
+#: no floor measured (noise off): every RMS is repeatable
+NO_FLOOR = NoiseFloor(0.0, 0.0, 0.0, 0.0, 0)

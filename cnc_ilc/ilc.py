@@ -30,11 +30,11 @@ a program that would need more is not written (:class:`LimitError`).
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+from scipy.ndimage import maximum_filter1d, uniform_filter1d
 
 from .config import Config
 from .contour import estimate
@@ -194,8 +194,6 @@ def knot_density(P: np.ndarray, O: np.ndarray, tol_mm: float, tol_rad: float, ma
         return np.ones(max(K - 1, 0))
     if tol_mm <= 0 or tol_rad <= 0:
         return np.ones(K - 1)                      # no tolerance: every sample is a knot
-    from scipy.ndimage import maximum_filter1d, uniform_filter1d
-
     n = np.full(K, 1.0 / max_span)
     for X, tol in ((P, tol_mm), (O, tol_rad)):
         d2 = np.zeros((K, 3))
@@ -212,13 +210,14 @@ def _knots_in_windows(dens: np.ndarray, ends: np.ndarray) -> np.ndarray:
     [ends[w], ends[w+1]] cut into a whole number of equal parts of its knot measure, so that a knot
     moves with the density of its own window alone, not with the sum over the path."""
     K = len(dens) + 1
-    N = np.concatenate([[0.0], np.cumsum(dens)])
-    parts = []
-    for a, b in itertools.pairwise(ends):
-        n = max(int(np.ceil(N[b] - N[a] - 1e-9)), 1)
-        parts.append(np.interp(N[a] + (N[b] - N[a]) * np.arange(1, n + 1) / n, N[a:b + 1],
-                               np.arange(a, b + 1, dtype=float)))
-    return np.unique(np.concatenate([[0.0], *parts, [K - 1.0]]))
+    N = np.concatenate([[0.0], np.cumsum(dens)])       # strictly increasing: dens ≥ 1/max_span
+    a, b = ends[:-1], ends[1:]
+    width = N[b] - N[a]
+    n = np.maximum(np.ceil(width - 1e-9).astype(np.int64), 1)      # parts per window
+    w = np.repeat(np.arange(len(n)), n)
+    j = np.arange(len(w)) - np.repeat(np.cumsum(n) - n, n) + 1      # 1 … n within each window
+    x = np.interp(N[a][w] + width[w] * j / n[w], N, np.arange(K, dtype=float))
+    return np.unique(np.concatenate([[0.0], x, [K - 1.0]]))
 
 
 def place_knots(P: np.ndarray, O: np.ndarray, tol_mm: float, tol_rad: float, max_span: int,
@@ -233,13 +232,10 @@ def place_knots(P: np.ndarray, O: np.ndarray, tol_mm: float, tol_rad: float, max
     could answer a last-bit change with another knot, and every knot after it shifted (issue 20:
     168 of 2 580 lines of the saddle's program 1 changed under a 1e-9 mm perturbation).
 
-    ``like``: the samples (P, O) whose density places the knots first (default: P, O themselves).
-    The learning laws pass the original's desired path: its samples are smooth and the same in every
-    iteration, where a learned path carries its run's encoder counts (a count that flips in one run
-    moves a learned sample by 0.01 µm, and the density beside it). Where the learned path bends more
-    than the original (a start-up correction), a window's density is then raised by the square root
-    of how far its spans leave ``KNOT_MARGIN`` × tol (a deviation grows with a span's square), a
-    continuous function of the path too; a span still beyond tol after that is split at its middle.
+    ``like``: other samples (P, O) whose density is taken where it is the larger (the learning laws
+    pass the original's desired path, smooth and the same in every iteration, so that a learned path
+    whose correction is flat keeps the knots its geometry needs). A span whose samples still leave
+    the tolerance is split at its middle, at most :data:`KNOT_SPLIT_ROUNDS` times.
     """
     K = len(P)
     if K < 2:

@@ -285,10 +285,8 @@ class RunResult:
             f"cycle time {m['cycle_time_s']:.3f} s",
         ]
         if self.floor is not None:
-            f = self.floor
-            rp, ro = f.repeatable(m.eps_p_rms_um, m.eps_o_rms_rad)
-            lines += [f"noise floor ({f.source}): eps_p {f.eps_p_um:.4f} ± {f.eps_p_se_um:.4f} um, "
-                      f"eps_o {f.eps_o_rad:.3e} ± {f.eps_o_se_rad:.1e} rad",
+            rp, ro = self.floor.repeatable(m.eps_p_rms_um, m.eps_o_rms_rad)
+            lines += [self.floor.text(),
                       f"repeatable RMS (what learning can remove): eps_p {rp:.4f} um, eps_o {ro:.3e} rad"]
         lines += [f"warning: {w}" for w in self.warnings]
         return "\n".join(lines)

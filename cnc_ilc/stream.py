@@ -113,7 +113,7 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     """Run program K's contour (K = ``iteration``), measure it against the original's, learn program
     K+1's blocks. With ``floor`` (and noise on) the contour is run a second time, with the noise of
     another run of the same program (``repeat`` 1), and its stats carry the two runs' difference
-    (:func:`~cnc_ilc.floor.floor_part`).
+    (:func:`~cnc_ilc.floor.runs_part`).
 
     Returns (k, stats, ContourText, steps, warnings, duration); stats and text are None for a
     contour whose feed moves do not move the tool tip; text is the LimitError when the learned
@@ -130,13 +130,11 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     run, steps, warn = _run_contour(cj, c, o, cfg, machine)
     part = None
     if floor and cfg.sim.noise:
-        from .floor import floor_part
+        from .floor import runs_part
 
         again, more, _ = _run_contour(dataclasses.replace(cj, repeat=1), c, o, cfg, machine)
         steps += more
-        K = min(run.n_des, again.n_des)
-        part = floor_part(run.err.eps_p[:K] * 1e3, again.err.eps_p[:K] * 1e3, run.err.eps_o[:K],
-                          again.err.eps_o[:K])
+        part = runs_part(run, again)
     from .errors import LimitError
 
     try:

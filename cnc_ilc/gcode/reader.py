@@ -584,9 +584,8 @@ def parse_text(text, path: str, axes: tuple[str, ...], coords: str = "axis",
     lines = text.splitlines() if isinstance(text, str) else text
     iteration = 0
     for no, raw in enumerate(lines, start=1):
-        if no <= HEADER_LINES and "compensated program" in raw:
-            m = _ITERATION.search(raw)
-            iteration = int(m.group(1)) if m else iteration
+        k = header_iteration(raw) if no <= HEADER_LINES else None
+        iteration = iteration if k is None else k
         blocks.append(read_line(st, no, raw, ctx))
     contours = split_contours(blocks, len(axes), compact_blocks)
     return Program(path, tuple(axes), coords, blocks if compact_blocks else tuple(blocks), contours,
@@ -596,6 +595,12 @@ def parse_text(text, path: str, axes: tuple[str, ...], coords: str = "axis",
 #: how many leading lines of a program hold cncilc's header
 HEADER_LINES = 12
 _ITERATION = re.compile(r"cncilc [^:]*: compensated program, iteration (\d+)")
+
+
+def header_iteration(line: str) -> int | None:
+    """K from a line of cncilc's header "cncilc …: compensated program, iteration K …" (else None)."""
+    m = _ITERATION.search(line) if "compensated program" in line else None
+    return int(m.group(1)) if m else None
 
 
 def read_line(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:

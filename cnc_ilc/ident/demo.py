@@ -24,6 +24,7 @@ from pathlib import Path
 from ..config import apply_overrides, load_config, parse_config
 from ..io import write_atomic
 from . import REGISTRY, excite, identify
+from .base import TOLERANCES as BASE_TOLERANCES
 from .configout import identified_config_text
 
 MICROMILL = Path(__file__).resolve().parents[2] / "configs" / "micromill.yaml"
@@ -46,17 +47,18 @@ NOMINAL_A = (
 )
 
 #: (parameter, procedure, tolerance kind, tolerance): rel = |err| ≤ tol × |true|; abs_floor = of
-#: max(|true|, 0.005); ang = |err| ≤ tol rad
+#: max(|true|, 0.005); ang = |err| ≤ tol rad. The relative tolerances of the config's own values are
+#: those ``identify`` warns against (:data:`~cnc_ilc.ident.base.TOLERANCES`), one source for both
+_T = BASE_TOLERANCES
 TOLERANCES = {
-    "inertia": ("rigid-body", "rel", 0.01), "viscous": ("rigid-body", "rel", 0.05),
-    "coulomb_level": ("rigid-body", "rel", 0.05), "pitch_mm": ("ripple", "rel", 0.005),
+    "inertia": ("rigid-body", "rel", _T["inertia"]), "viscous": ("rigid-body", "rel", _T["viscous"]),
+    "coulomb_level": ("rigid-body", "rel", _T["lugre.fc"]), "pitch_mm": ("ripple", "rel", _T["ripple.pitch_mm"]),
     "q": ("ripple", "ang", 0.05), "a": ("ripple", "floor", 0.10), "b": ("ripple", "floor", 0.10),
-    "a0": ("friction-static", "rel", 0.05), "a1": ("friction-static", "rel", 0.05),
-    "a2": ("friction-static", "rel", 0.05), "a3": ("friction-static", "rel", 0.05),
-    "v0": ("friction-static", "rel", 0.10), "sigma0": ("friction-dynamic", "rel", 0.25),
-    "sigma1": ("friction-dynamic", "rel", 0.30), "eps_p_max_um": ("run guitar F1800", "rel", 0.05),
+    "a0": ("friction-static", "rel", _T["lugre.fc"]), "a1": ("friction-static", "rel", _T["lugre.fs"]),
+    "a2": ("friction-static", "rel", _T["viscous"]), "a3": ("friction-static", "rel", _T["lugre.a3"]),
+    "v0": ("friction-static", "rel", _T["lugre.vs"]), "sigma0": ("friction-dynamic", "rel", _T["lugre.sigma0"]),
+    "sigma1": ("friction-dynamic", "rel", _T["lugre.sigma1"]), "eps_p_max_um": ("run guitar F1800", "rel", 0.05),
 }
-
 
 @dataclass
 class Row:

@@ -59,7 +59,7 @@ class LearnContext:
 
     def job_with(self, text):
         """The contour as program K+1 with ``text``'s blocks would carry it (a ContourJob, for
-        :func:`~cnc_ilc.feed.contour_reference` and :func:`~cnc_ilc.feed.contour_plan`)."""
+        :func:`~cnc_ilc.feed.contour_reference` and :func:`~cnc_ilc.feed.g93_peak_ratio`)."""
         from ..stream import text_job
 
         return text_job(self.job, text)

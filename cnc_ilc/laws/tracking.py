@@ -42,11 +42,14 @@ def _update_g93(state, run_c, cfg, alpha, ctx=None):
     new = _update(state, run_c, cfg, alpha, ctx)
     if ctx is None:
         return new
+    step = _ratio(new, ctx, cfg)
+    if step <= LAW_RATIO:               # the usual case: one evaluation
+        return new
     now = _ratio(state, ctx, cfg)
     if now > G93_TOL:                   # program K was stretched already: no time base to keep
         return new
     limit = max(LAW_RATIO, now)         # no worse than program K, where that is above LAW_RATIO
-    if _ratio(new, ctx, cfg) <= limit:
+    if step <= limit:
         return new
     dq = new.q - state.q
     lo, hi = 0.0, 1.0                   # the fraction lo keeps the feeds (0: program K), hi does not
