@@ -123,3 +123,41 @@ def test_a_learning_run_does_not_hang_on_a_last_bit(tmp_path, name, method, iter
     a = compensate(str(src), cfg, method=method, iters=iters, out_dir=tmp_path / "a")
     b = compensate(str(moved), cfg, method=method, iters=iters, out_dir=tmp_path / "b")
     _same_outcome(a, b, 1e-3, count=chain == "bc5")
+
+
+def test_knot_windows_cut_each_window_into_equal_parts_of_its_measure():
+    # each window [a, b] holds ceil(its knot measure) knots, equally spaced in that measure, the last at b
+    from cnc_ilc.ilc import _knots_in_windows
+
+    rng = np.random.default_rng(11)
+    for K in (2, 3, 65, 1000, 8108):
+        dens = rng.uniform(1 / 400, 1, K - 1)
+        ends = np.unique(np.concatenate([np.arange(0, K - 1, 64), [K - 1]]))
+        x = _knots_in_windows(dens, ends)
+        N = np.concatenate([[0.0], np.cumsum(dens)])
+        Nx = np.interp(x, np.arange(K), N)
+        assert x[0] == 0.0
+        assert x[-1] == K - 1
+        for a, b in zip(ends[:-1], ends[1:], strict=True):
+            inside = Nx[(x > a) & (x <= b)]
+            n = max(int(np.ceil(N[b] - N[a] - 1e-9)), 1)
+            assert len(inside) == n, (K, a)
+            np.testing.assert_allclose(np.diff(np.concatenate([[N[a]], inside])), (N[b] - N[a]) / n, rtol=1e-9)
+
+
+def test_knots_keep_the_polyline_within_the_tolerance_of_every_sample():
+    # seeded random smooth paths with a bend of their own: every sample within tol of its span's chord
+    from cnc_ilc.ilc import _span_deviation, place_knots
+
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        K = 3000
+        u = np.linspace(0, 1, K)
+        P = np.column_stack([60 * u, 5 * np.sin(rng.uniform(2, 8) * u), 1e-3 * np.sin(rng.uniform(50, 200) * u)])
+        ang = 0.3 * np.sin(rng.uniform(1, 6) * u)
+        O = np.column_stack([np.sin(ang), np.zeros(K), np.cos(ang)])
+        x = place_knots(P, O, 5e-5, 5e-7, 400)
+        dp, do = _span_deviation(P, O, x)
+        assert dp.max() <= 5e-5
+        assert do.max() <= 5e-7
+        assert len(x) < K                                    # it does reduce
