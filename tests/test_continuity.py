@@ -14,6 +14,7 @@ in ``.ci/run`` (see ``tests/conftest.py``).
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 
@@ -138,7 +139,7 @@ def test_knot_windows_cut_each_window_into_equal_parts_of_its_measure():
         Nx = np.interp(x, np.arange(K), N)
         assert x[0] == 0.0
         assert x[-1] == K - 1
-        for a, b in zip(ends[:-1], ends[1:], strict=True):
+        for a, b in itertools.pairwise(ends):
             inside = Nx[(x > a) & (x <= b)]
             n = max(int(np.ceil(N[b] - N[a] - 1e-9)), 1)
             assert len(inside) == n, (K, a)
