@@ -27,7 +27,7 @@ from .feed import Reference, build_reference
 from .floor import AT_FLOOR_SE, NO_FLOOR, NoiseFloor
 from .gcode import ContourText, Program, read_program, render_lines, render_program
 from .gcode.reader import HEADER_LINES, header_iteration
-from .ilc import ContourState, contour_texts, update
+from .ilc import ContourState, check_written_corrections, contour_texts, update
 from .io import write_atomic, write_lines_atomic
 from .laws import check_model
 from .logs import measure_log
@@ -71,19 +71,24 @@ class TextSpool(Mapping):
 
     def __init__(self):
         self._fh = tempfile.TemporaryFile(prefix="cncilc-")  # noqa: SIM115 - owned, see close()
-        self._at: dict[int, tuple[int, bool]] = {}
+        self._at: dict[int, tuple[int, bool, bool]] = {}
 
     def add(self, k: int, text: ContourText) -> None:
         self._fh.seek(0, 2)
-        self._at[k] = (self._fh.tell(), bool(text.inverse_time))
-        np.save(self._fh, np.asarray(text.q, float), allow_pickle=False)
-        np.save(self._fh, np.asarray(text.feed, float), allow_pickle=False)
+        has_target = text.target_tip is not None
+        self._at[k] = (self._fh.tell(), bool(text.inverse_time), has_target)
+        arrays = (text.q, text.feed, *((text.target_tip, text.target_axis) if has_target else ()))
+        for a in arrays:
+            np.save(self._fh, np.asarray(a, float), allow_pickle=False)
 
     def __getitem__(self, k: int) -> ContourText:
-        at, inv = self._at[k]
+        at, inv, has_target = self._at[k]
         self._fh.seek(at)
-        q = np.load(self._fh, allow_pickle=False)
-        return ContourText(q, np.load(self._fh, allow_pickle=False), inv)
+        q, feed = (np.load(self._fh, allow_pickle=False) for _ in range(2))
+        if not has_target:
+            return ContourText(q, feed, inv)
+        tP, tO = (np.load(self._fh, allow_pickle=False) for _ in range(2))
+        return ContourText(q, feed, inv, tP, tO)
 
     def __iter__(self):
         return iter(self._at)
@@ -240,8 +245,8 @@ def original_of(program_path: str | Path, given: str | Path | None = None) -> Pa
 
 def next_program(method: str, original: Program, original_ref: Reference, current_ref: Reference,
                  run: RunResult, cfg: Config, machine: Machine, alpha: float, k: int,
-                 model: Config | None = None) -> str:
-    """Text of program K+1 learned from the run of program K (both commands use this)."""
+                 model: Config | None = None) -> NextProgram:
+    """Program K+1 learned from the run of program K: its text and the blocks it was rendered from."""
     from .laws import LearnContext
     from .stream import job_of
 
@@ -252,7 +257,15 @@ def next_program(method: str, original: Program, original_ref: Reference, curren
     what = f"iteration {k} ({method})"
     texts = contour_texts(method, original, original_ref, states, cfg, machine, what)
     head = header_lines(original.path, cfg, method, alpha, k, run.metrics, file_sha256(original.path))
-    return render_program(original, texts, head, cfg.decimals)
+    return NextProgram(render_program(original, texts, head, cfg.decimals), texts)
+
+
+@dataclass(frozen=True)
+class NextProgram:
+    """A learned program: ``text``, and ``texts`` {contour index: ContourText} it renders."""
+
+    text: str
+    texts: dict
 
 
 @dataclass
@@ -467,8 +480,10 @@ class _Loop:
         Raises
         ------
         LimitError
-            The program as written (its words rounded to ``decimals``) leaves an axis's travel;
-            nothing is written (:func:`~cnc_ilc.limits.check_written_travel`).
+            The program as written (its words rounded to ``decimals``) leaves an axis's travel, or
+            a knot's correction from the original exceeds ``ilc.total_clamp_*``; nothing is
+            written (:func:`~cnc_ilc.limits.check_written_travel`,
+            :func:`~cnc_ilc.ilc.check_written_corrections`).
         """
         from .limits import check_written_travel
 
@@ -480,6 +495,7 @@ class _Loop:
         def verify(tmp):
             prog = self.read(tmp, name=out)
             check_written_travel(prog, self.cfg, self.machine)
+            check_written_corrections(prog, ps.texts, self.cfg, self.machine)
             written.append(prog)
 
         try:
@@ -644,9 +660,11 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
         run.floor = logs_floor(run, measure_log(current, cur_ref, orig_ref, second_log, cfg, machine),
                                trace_path, second_log)
     k = iteration if iteration is not None else _iteration_of(current_path)
-    text = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k, model)
+    nxt = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k, model)
+    text = nxt.text
     written = parse_text(text, str(out_path), cfg.kinematics.axes, co, compact_blocks=True, home=cfg.home)
     check_written_travel(written, cfg, machine)       # its words as rounded
+    check_written_corrections(written, nxt.texts, cfg, machine)
     logs = (trace_path, *([second_log] if second_log else []))
     write_atomic(out_path, text, protect=(original_path, current_path, *logs))
     return text, run

@@ -39,7 +39,7 @@ from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from .config import Config
 from .contour import estimate
 from .errors import LimitError
-from .feed import ContourRef, Reference, pose_to_program
+from .feed import ContourRef, Reference, pose_to_program, program_to_pose
 from .gcode import ContourText, Program
 from .limits import beyond_text
 from .machine import Machine
@@ -342,6 +342,45 @@ def _refuse_beyond(program, ref: ContourRef, dP, dO, cfg: Config, what: str):
                 f"nothing written", excess=float(d[k] - limit))
 
 
+def check_written_corrections(written: Program, texts, cfg: Config, machine: Machine) -> None:
+    """Refuse a learned program whose words, as written, correct a knot by more than
+    ``ilc.total_clamp_*`` (the clamp with the words' rounding included).
+
+    ``written``: the program read back from its text, so each knot is exactly what a controller
+    reads; ``texts``: {contour index: :class:`~cnc_ilc.gcode.ContourText`} it was written from,
+    whose ``target_tip``/``target_axis`` are the original poses its knots correct. The correction of a
+    knot is the distance (µm) of its tool tip from that pose and the angle (rad) of its tool axis.
+    The laws check their corrections before rounding at every sample (:func:`_check_correction`);
+    rounding to ``decimals`` moves a knot by up to half a count per word, which this check includes.
+
+    Raises
+    ------
+    LimitError
+        Naming the written block, the correction and the clamp; ``excess`` by how much.
+    """
+    il = cfg.ilc
+    for i in texts:
+        t = texts[i]
+        if t.target_tip is None:
+            continue
+        qk, _, _, blocks = written.contour_knot_data(i)
+        m = len(t.target_tip)
+        P, O, _ = program_to_pose(written, machine, qk[-m:])
+        dP = np.linalg.norm(P - t.target_tip, axis=1) * 1e3
+        dO = np.arccos(np.clip(np.einsum("ij,ij->i", O, t.target_axis), -1.0, 1.0))
+        for d, limit, key, name, unit, fmt in (
+                (dP, il.total_clamp_um, "total_clamp_um", "tool-tip", "µm", ".4f"),
+                (dO, il.total_clamp_o_rad, "total_clamp_o_rad", "tool-axis", "rad", ".4e")):
+            k = int(np.argmax(d))
+            if d[k] > limit:
+                line = written.blocks[int(blocks[-m:][k])].line_no
+                raise LimitError(
+                    f"{written.path}:{line}: as written (its words rounded to {cfg.decimals} "
+                    f"decimals) this knot is a {name} correction of {d[k]:{fmt}} {unit} from the "
+                    f"original, beyond ilc.{key} = {limit:g} {unit}; nothing written",
+                    excess=float(d[k] - limit))
+
+
 def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: Config, what: str):
     q = q + cfg.joint_offset(program.contour_tool(ref.index))       # the machine's joints
     for j, ax in enumerate(cfg.axes):
@@ -373,8 +412,10 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     q = machine.ik(Pk[idx], Ok, q_prev=ref.knots_q[0])
     _check_travel(program, ref, q, sk[idx], cfg, what)
     qprog = pose_to_program(program, machine, q)
+    tP, tO = at_fraction(ref.P, x[idx]), at_fraction(ref.O, x[idx])    # the original poses corrected
     # feed of the original block each new block ends in
-    return ContourText(qprog, _original_speed(ref, sk[idx]), False)
+    return ContourText(qprog, _original_speed(ref, sk[idx]), False, tP,
+                       tO / np.linalg.norm(tO, axis=1)[:, None])
 
 
 def _original_speed(ref: ContourRef, s: np.ndarray) -> np.ndarray:
@@ -402,12 +443,13 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
     idx = _spaced(P, idx)[1:]
     q = st.q[idx]
     _check_travel(program, ref, q, ref.s[idx], cfg, what)
-    if not keep_time:
+    if not keep_time:       # its correction is the distance to the original path: the foot points
+        foot = estimate(P[idx], O[idx], ref.P, ref.O, start=idx)
         return ContourText(pose_to_program(program, machine, q),
-                           _original_speed(ref, ref.s[idx]), False)
+                           _original_speed(ref, ref.s[idx]), False, foot.Pc, foot.Oc)
     Ts = cfg.feed.servo_period
     dur = np.diff(np.concatenate([[0], idx])) * Ts
-    return ContourText(pose_to_program(program, machine, q), 1.0 / dur, True)
+    return ContourText(pose_to_program(program, machine, q), 1.0 / dur, True, ref.P[idx], ref.O[idx])
 
 
 def contour_text(method: str, program, c: ContourRef, st: ContourState, cfg, machine, what: str) -> ContourText:

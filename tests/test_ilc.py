@@ -547,7 +547,7 @@ def test_streamed_learning_pass_writes_the_in_memory_program():
         streamed = render_program(prog, ps.texts, header_lines(prog.path, cfg, method, 0.5, 0, ps.run.metrics,
                                                                 file_sha256(prog.path)),
                                   cfg.decimals)
-        assert streamed == whole
+        assert streamed == whole.text
 
 
 def test_text_spool_gives_back_the_arrays_bit_for_bit():
@@ -558,16 +558,20 @@ def test_text_spool_gives_back_the_arrays_bit_for_bit():
     rng = np.random.default_rng(4)
     texts = {k: ContourText(rng.normal(size=(int(rng.integers(1, 50)), 5)), rng.uniform(1, 30, 60)[:0 + 1 + k],
                             bool(k % 2)) for k in (0, 3, 7)}
+    texts[5] = ContourText(rng.normal(size=(9, 5)), rng.uniform(1, 30, 9), False,    # with its targets
+                           rng.normal(size=(9, 3)), rng.normal(size=(9, 3)))
     spool = TextSpool()
     for k, t in texts.items():
         spool.add(k, t)
-    assert sorted(spool) == [0, 3, 7]
-    assert len(spool) == 3
-    for k in (7, 0, 3, 7):                        # in any order, and more than once
+    assert sorted(spool) == [0, 3, 5, 7]
+    assert len(spool) == 4
+    for k in (7, 0, 5, 3, 7):                     # in any order, and more than once
         got = spool[k]
         assert np.array_equal(got.q, texts[k].q)
         assert np.array_equal(got.feed, texts[k].feed)
         assert got.inverse_time == texts[k].inverse_time
+        for a, b in ((got.target_tip, texts[k].target_tip), (got.target_axis, texts[k].target_axis)):
+            assert (a is None and b is None) or np.array_equal(a, b)
     spool.close()
 
 
@@ -931,3 +935,75 @@ def test_the_model_law_at_f3000_stays_near_its_best_over_twenty_runs(tmp_path):
     best = min(r[1:])
     assert max(r[r.index(best):]) <= 1.5 * best
     assert r[-1] <= 1.5 * best
+
+
+def _written_and_unrounded_corrections(cfg):
+    """Saddle, sILC from one run: the largest tool-tip correction (µm) of program 1's knots before
+    rounding and as written (read back from its text), and the program's text."""
+    from cnc_ilc.compensate import next_program
+    from cnc_ilc.feed import build_reference, program_to_pose
+    from cnc_ilc.gcode.reader import parse_text
+    from cnc_ilc.machine import Machine
+    from cnc_ilc.run import run_program
+
+    machine = Machine(cfg.kinematics)
+    prog = read_program(SADDLE, cfg.kinematics.axes)
+    ref = build_reference(prog, cfg, machine)
+    run = run_program(prog, cfg, machine, original=ref, ref=ref)
+    nxt = next_program("silc", prog, ref, ref, run, cfg, machine, cfg.ilc.alpha, 0)
+    written = parse_text(nxt.text, "saddle.iter1.nc", cfg.kinematics.axes, prog.coords, compact_blocks=True,
+                         home=cfg.home)
+    before = after = 0.0
+    for i, t in nxt.texts.items():
+        P0, _, _ = program_to_pose(prog, machine, np.asarray(t.q))
+        P1, _, _ = program_to_pose(written, machine, written.contour_knot_data(i)[0][-len(t.q):])
+        before = max(before, 1e3 * np.linalg.norm(P0 - t.target_tip, axis=1).max())
+        after = max(after, 1e3 * np.linalg.norm(P1 - t.target_tip, axis=1).max())
+    return before, after, nxt, written, machine
+
+
+def test_the_total_clamp_holds_for_the_words_as_written(tmp_path):
+    """ilc.total_clamp_um bounds the correction as written, the words' rounding included (issue 20 §2).
+
+    At 2 decimals a count is 10 µm of a linear word and 0.01° of a rotary one (the saddle is written
+    in machine axes, so B and C swing the tip by up to 0.005° × their lever arm), far more than
+    sILC's first step on the saddle (about 3 µm). The two maxima are measured, not recorded, and the
+    clamp is put half-way between them: the check before rounding passes it, the words as written do
+    not, and nothing is written.
+    """
+    from cnc_ilc.errors import LimitError
+    from cnc_ilc.ilc import check_written_corrections
+
+    cfg = load_config(None, ["decimals=2", "sim.noise.enabled=false"])
+    before, after, nxt, written, machine = _written_and_unrounded_corrections(cfg)
+    assert after > before + 1.0, (before, after)         # rounding to 10 µm counts adds over 1 µm
+    clamp = round(0.5 * (before + after), 3)
+    tight = load_config(None, ["decimals=2", "sim.noise.enabled=false", f"ilc.total_clamp_um={clamp}"])
+    with pytest.raises(LimitError, match=r"as written \(its words rounded to 2 decimals\)") as err:
+        check_written_corrections(written, nxt.texts, tight, machine)
+    line = int(re.match(r"saddle\.iter1\.nc:(\d+): ", str(err.value)).group(1))
+    assert re.match(r"(G1 )?X", nxt.text.splitlines()[line - 1])       # a motion line of program 1
+    assert err.value.excess == pytest.approx(after - clamp, abs=1e-6)
+    roomy = load_config(None, ["decimals=2", "sim.noise.enabled=false", f"ilc.total_clamp_um={after * 1.01:.4f}"])
+    check_written_corrections(written, nxt.texts, roomy, machine)      # within it: no refusal
+
+    # through compensate: refused in one line, exit 2, program 1 not written
+    out = tmp_path / "out"
+    res = CliRunner().invoke(main, ["compensate", SADDLE, "--iters", "1", "--out-dir", str(out), "--quiet",
+                                    "--set", "decimals=2", "--set", "sim.noise.enabled=false",
+                                    "--set", f"ilc.total_clamp_um={clamp}"])
+    assert res.exit_code == 2, res.output
+    assert "\n" not in res.stderr.strip()
+    assert "as written" in res.stderr
+    assert f"ilc.total_clamp_um = {clamp:g} µm" in res.stderr
+    assert not (out / "saddle.iter1.nc").exists()
+
+
+def test_written_corrections_at_four_decimals_stay_within_the_unrounded_ones_and_half_a_count():
+    """At the default 4 decimals, a knot as written is within half a count per word of the knot
+    before rounding: 0.05 µm for each of X Y Z and 0.5e-4° for B and C, which swing the tip by that
+    angle times their lever arm (under 150 mm on the saddle's bc5)."""
+    cfg = load_config(None, ["sim.noise.enabled=false"])
+    before, after, *_ = _written_and_unrounded_corrections(cfg)
+    bound = np.sqrt(3) * 0.05 + 2 * np.deg2rad(0.5e-4) * 150.0 * 1e3
+    assert after <= before + bound, (before, after, bound)

@@ -54,11 +54,16 @@ class ContourText:
     q : ndarray (M, 5), mm and rad — knots after the contour's start, program coordinates.
     feed : ndarray (M,) — mm/s (G94) or 1/s (G93) per block.
     inverse_time : bool — write G93 blocks.
+    target_tip, target_axis : ndarray (M, 3) or None — mm, unit; workpiece frame. The original pose each
+        knot corrects, against which the words as written are held to ``ilc.total_clamp_*``
+        (:func:`~cnc_ilc.ilc.check_written_corrections`); None: not checked (not a learned text).
     """
 
     q: object
     feed: object
     inverse_time: bool
+    target_tip: object = None
+    target_axis: object = None
 
 
 def render_program(program: Program, replacements: dict[int, ContourText], header: list[str],
