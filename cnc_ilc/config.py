@@ -340,6 +340,7 @@ class StaticCfg:
     speeds: int = 20              # in all, half of each sign
     v_min: float = 0.2            # mm/s
     v_max: float = 25.0           # mm/s
+    bias_rounds: int = 6          # noise-bias correction rounds (0: off; README "Noise bias")
 
 
 @dataclass(frozen=True)
@@ -752,7 +753,8 @@ def _identify(sec: _Section) -> IdentCfg:
         friction_static=StaticCfg(
             speeds=fs.num("speeds", 20, lo=4, hi=200, integer=True),
             v_min=fs.num("v_min_mm_s", 0.2, lo=0, lo_open=True),
-            v_max=fs.num("v_max_mm_s", 25.0, lo=0, lo_open=True)),
+            v_max=fs.num("v_max_mm_s", 25.0, lo=0, lo_open=True),
+            bias_rounds=fs.num("bias_rounds", 6, lo=0, hi=50, integer=True)),
         friction_dynamic=DynamicCfg(
             amplitude_frac=fd.num("amplitude_frac", 0.9, lo=0.1, hi=3.0),
             freq_hz=fd.num("freq_hz", 1.0, lo=0, hi=100, lo_open=True),

@@ -138,6 +138,56 @@ def test_guitar_check_tells_the_nominal_model_from_the_identified(trips, plant):
     assert abs(g["nominal"][0] / g["true"][0] - 1) > 0.05
 
 
+@pytest.fixture(scope="module")
+def trips_at_50nm(tmp_path_factory):
+    work = tmp_path_factory.mktemp("ident-50nm")
+    return {"A": demo_mod.round_trip("A", (), demo_mod.NOMINAL_A, work, noise_mm=5e-5),
+            "B": demo_mod.round_trip("B", demo_mod.PLANT_B, (), work, noise_mm=5e-5)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("plant", ["A", "B"])
+def test_round_trip_holds_every_tolerance_at_50_nm_noise(trips_at_50nm, plant):
+    """Issue 20 §4: at 0.05 µm rms encoder noise, every tolerance of the round trip holds, because
+    friction-static removes the noise's bias by simulating its experiment (README "Noise bias"):
+    without it a1 came −9 % on both plants, against 5 %."""
+    trip = trips_at_50nm[plant]
+    bad = [r.line() for r in trip.rows if not r.ok]
+    assert not bad, "\n".join(bad)
+    nb = trip.fits["friction-static"].fit["noise_bias"]
+    assert nb["converged"]
+    assert nb["noise_um"] == pytest.approx(0.05, rel=0.05)       # the noise the logs show, estimated
+    true_fs = load_config(MM, demo_mod.PLANT_B if plant == "B" else ()).axis("X").lugre.fs
+    assert abs(nb["uncorrected"]["lugre"]["fs"] / true_fs - 1) > 0.05      # the bias it removed was real
+    assert nb["bias_slowest"] < 0                 # the dither lowers the steady command at the slowest run
+
+
+@pytest.mark.slow
+def test_friction_static_at_100_nm_noise_holds_from_the_logs_it_asks_for(tmp_path):
+    """Issue 20 §4 at 0.1 µm: from one log a value's standard error can exceed half its tolerance, and
+    identify says how many logs it needs; from that many logs (other noise seeds) every value holds."""
+    true_cfg = [f"sim.noise.{k}" for k in ("enabled=true", "std_mm=0.0001")]
+    logs = []
+    for seed in (7, 8, 9, 10, 11):
+        p = tmp_path / f"fs{seed}.csv"
+        p.write_text(excite("friction-static", load_config(MM, [*true_cfg, f"sim.noise.seed={seed}"]), "X").to_csv())
+        logs.append(p)
+    cfg = load_config(MM)
+    one = identify("friction-static", logs[:1], cfg, "X")
+    need = max(one.logs_needed().values(), default=1)
+    assert 1 <= need <= len(logs), one.logs_needed()
+    res = identify("friction-static", logs[:max(need, 2)], cfg, "X")
+    truth = cfg.axis("X")
+    from cnc_ilc.ident.base import TOLERANCES
+    for key, true, got in (("lugre.fc", truth.lugre.fc, res.params["lugre"]["fc"]),
+                           ("lugre.fs", truth.lugre.fs, res.params["lugre"]["fs"]),
+                           ("lugre.vs", truth.lugre.vs, res.params["lugre"]["vs"]),
+                           ("lugre.a3", truth.lugre.a3, res.params["lugre"]["a3"]),
+                           ("viscous", truth.viscous, res.params["viscous"])):
+        assert abs(got / true - 1) <= TOLERANCES[key], (key, got, true)
+    assert res.fit["noise_bias"]["noise_um"] == pytest.approx(0.1, rel=0.05)
+
+
 @pytest.mark.slow
 def test_plant_b_differs_from_a_by_20_to_50_percent():
     a = load_config(MM).axis("X")
@@ -180,7 +230,7 @@ def test_excite_identify_cli_round_trip_writes_a_complete_config(runner, tmp_pat
     res = _ok(runner.invoke(main, ["identify", "rigid-body", str(log), "-c", str(MM), "--axis", "X", "--json",
                                    "-o", str(out)]))
     d = json.loads(res.stdout)
-    assert list(d) == ["procedure", "axis", "params", "fit", "config_sha256", "warnings"]
+    assert list(d) == ["procedure", "axis", "params", "fit", "config_sha256", "warnings", "logs_needed"]
     assert set(d["params"]) == {"inertia", "viscous", "lugre"}
     assert set(d["params"]["lugre"]) == {"fc"}
     assert {"rms_residual", "r2", "n_samples", "se", "p_d", "b"} <= set(d["fit"])
@@ -358,19 +408,31 @@ def test_read_axis_log_uneven_sampling_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_identify_warns_when_a_standard_error_exceeds_its_tolerance(runner, tmp_path):
-    # issue 20 §4: at 0.05 µm rms encoder noise, friction-static's a3 (0.0066 V on micromill X) has a
-    # standard error of 0.0025 V, beyond its 5 % tolerance: one line on stderr, and in the JSON
+    # issue 20 §4: at 0.05 µm rms encoder noise and without the noise-bias correction, friction-static's
+    # a3 (0.0066 V on micromill X) has a standard error of about 0.0025 V (the residual holds the bias),
+    # beyond its 5 % tolerance: one line on stderr, and in the JSON, with the logs it would need
     log = tmp_path / "fs.csv"
     noisy = ["--set", "sim.noise.enabled=true", "--set", "sim.noise.std_mm=0.00005", "--set", "sim.noise.seed=7"]
     _ok(runner.invoke(main, ["excite", "friction-static", "-c", str(MM), "--axis", "X", *noisy, "-o", str(log)]))
-    res = _ok(runner.invoke(main, ["identify", "friction-static", str(log), "-c", str(MM), "--axis", "X", "--json"]))
+    res = _ok(runner.invoke(main, ["identify", "friction-static", str(log), "-c", str(MM), "--axis", "X", "--json",
+                                   "--set", "identify.friction_static.bias_rounds=0"]))
     d = json.loads(res.stdout)
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith("warning: ")]
     assert len(lines) == len(d["warnings"]) >= 1
     assert any("lugre.a3" in ln and "standard error" in ln for ln in lines)
     se = d["fit"]["se"]["lugre"]["a3"]
     assert se > 0.05 * d["params"]["lugre"]["a3"]
+    # the logs it needs: two standard errors inside the tolerance, the SE falling as 1/√logs
+    need = d["logs_needed"]["lugre.a3"]
+    assert need == math.ceil((2 * se / (0.05 * d["params"]["lugre"]["a3"])) ** 2)
+    assert any(f"identify from {need} logs" in ln for ln in lines if "lugre.a3" in ln)
     for w in d["warnings"]:                                   # each names a value beyond its tolerance
         key = w.split(": ")[1].split(" = ")[0]
         assert key in ("inertia", "viscous", "lugre.fc", "lugre.fs", "lugre.a3", "lugre.vs", "lugre.sigma0",
                        "lugre.sigma1", "ripple.pitch_mm")
+
+
+@pytest.mark.parametrize("value", ["-1", "51", "2.5"])
+def test_bias_rounds_out_of_range_names_the_key_and_its_range(value):
+    with pytest.raises(ConfigError, match=r"identify\.friction_static\.bias_rounds: .*\[0, 50\]"):
+        load_config(MM, [f"identify.friction_static.bias_rounds={value}"])

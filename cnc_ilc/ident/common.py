@@ -191,3 +191,29 @@ def whole_periods(x: np.ndarray, u: np.ndarray, pitch: float | None) -> tuple[fl
     # average over distance, not time (speed ripples): trapezoid over x
     xs, us = d[sel], u[sel]
     return float(np.trapezoid(us, xs) / (xs[-1] - xs[0])), n
+
+
+def _d2_variance(lg, segs) -> float:
+    """var(Δ²x)/6 over the constant-speed segments of one log, mm²: white measurement noise of
+    variance σ² gives 6σ² in the second difference (1, −2, 1); the axis's own motion adds little."""
+    d2 = [np.diff(lg.x[s.i0:s.i1], 2) for s in segs if s.i1 - s.i0 > 3]
+    return float(np.var(np.concatenate(d2)) / 6.0) if d2 else 0.0
+
+
+def noise_statistic(logs, min_len_mm: float = 0.5) -> float:
+    """The logs' second-difference noise statistic (mm²; :func:`_d2_variance`), their mean."""
+    vals = [_d2_variance(lg, constant_speed_segments(lg.x, lg.Ts, min_len_mm=min_len_mm)) for lg in logs]
+    return float(np.mean(vals)) if vals else 0.0
+
+
+def with_model_and_noise(cfg: Config, axis: str, noise_std: float, seed: int, **model) -> Config:
+    """``cfg`` with axis ``axis``'s model values replaced (``viscous``, or ``lugre_<name>`` for a
+    LuGre value) and its encoder noise set to ``noise_std`` (mm; 0: off), seeded by ``seed``:
+    the simulated machine a procedure's noise-bias correction runs its experiment on."""
+    a = cfg.axis(axis)
+    lugre = dataclasses.replace(a.lugre, **{k[6:]: v for k, v in model.items() if k.startswith("lugre_")})
+    rest = {k: v for k, v in model.items() if not k.startswith("lugre_")}
+    a2 = dataclasses.replace(a, lugre=lugre, **rest)
+    axes = tuple(a2 if b.name == axis else b for b in cfg.axes)
+    sim = dataclasses.replace(cfg.sim, noise=noise_std > 0 or cfg.sim.noise, noise_std_mm=noise_std, seed=seed)
+    return dataclasses.replace(cfg, axes=axes, sim=sim)

@@ -141,6 +141,7 @@ def identify(logs: list[AxisLog], cfg: Config, axis: str) -> IdentResult:
         "least_squares": {"params": dict(zip(("sigma0", "sigma1", "a3_prime", "a1"), to_theta(ls.x)[0].tolist(),
                                              strict=True)), "cost": ls_cost, "status": int(ls.status)},
         "se": {"lugre": {"sigma0": se[0], "sigma1": se[1]}, "a3_prime": se[2]},
+        "repeats_help": False,      # one run from rest; σ1's error follows the start, not the length
     }
     t = np.arange(len(r)) * lg.Ts
     curves = [{"title": "friction-dynamic: position under the sinusoid ([Z] Fig. 28)", "x": t,

@@ -18,6 +18,7 @@ a3 ∈ [0, F/2], v0 ∈ [V/1000, V].
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -26,7 +27,16 @@ from ..config import Config
 from ..errors import IdentError
 from .axis_sim import static_friction_curve
 from .base import AxisLog, Excitation, IdentResult, Procedure, r_squared
-from .common import Jog, axis_of, constant_speed_segments, need_force_drive, run_jogs, whole_periods
+from .common import (
+    Jog,
+    axis_of,
+    constant_speed_segments,
+    need_force_drive,
+    noise_statistic,
+    run_jogs,
+    whole_periods,
+    with_model_and_noise,
+)
 from .pso import pso
 
 #: fewest distinct speeds for five parameters
@@ -34,6 +44,8 @@ MIN_SPEEDS = 6
 #: a fit that explains less of the steady commands has not converged
 MIN_R2 = 0.99
 NAMES = ("a0", "a1", "a2", "a3", "v0")
+#: the noise-bias rounds stop once the fit moves by less than this (relative, largest value)
+BIAS_TOL = 0.005
 
 
 def speeds(cfg: Config) -> np.ndarray:
@@ -108,56 +120,149 @@ def steady_points(logs: list[AxisLog], cfg: Config, axis: str) -> tuple[np.ndarr
     return np.array(vs), np.array(fs)
 
 
+@dataclass(frozen=True)
+class StaticFit:
+    """One fit of eq 37: the values written (``th``: a0, a1, a2, a3, v0), their standard errors,
+    the residual and how it was found."""
+
+    th: np.ndarray
+    se: np.ndarray
+    resid: np.ndarray
+    method: str
+    swarm: object
+    ls: object
+
+
+def _box(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    F = float(np.max(np.abs(f)))
+    V = float(np.max(np.abs(v)))
+    return np.array([0.0, 0.0, 0.0, 0.0, V / 1000]), np.array([F, F, F / V, F / 2, V])
+
+
+def _fit(v: np.ndarray, f: np.ndarray, cfg: Config, start: np.ndarray | None = None) -> StaticFit:
+    """Eq 37 fitted to the steady commands f at speeds v: by particle swarm then bounded least
+    squares ([Z] §2.5), or, from ``start``, by least squares alone (the noise-bias rounds)."""
+    lo, hi = _box(v, f)
+
+    def cost(X):
+        return np.array([np.sum((model(x, v) - f) ** 2) for x in X])      # eq 32
+    ic = cfg.identify
+    sw = pso(cost, lo, hi, ic.pso_swarm, ic.pso_iters, ic.seed) if start is None else None
+    x0 = np.clip(sw.x if sw is not None else start, lo, hi)
+    ls = least_squares(lambda th: model(th, v) - f, x0, bounds=(lo, hi), method="trf",
+                       x_scale=hi - lo, xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    ls_cost = float(np.sum(ls.fun**2))
+    if sw is not None and not ls.success and sw.cost > 10 * ls_cost:
+        raise IdentError(f"friction-static: neither fit converged ({ls.message})")
+    best, method = (ls.x, "least_squares") if sw is None or ls_cost <= sw.cost else (sw.x, "pso")
+    resid = model(best, v) - f
+    dof = max(len(f) - 5, 1)
+    try:
+        se = np.sqrt(np.maximum(np.diag(np.linalg.inv(ls.jac.T @ ls.jac) * float(resid @ resid) / dof), 0))
+    except np.linalg.LinAlgError:
+        se = np.full(5, np.nan)
+    return StaticFit(best, se, resid, method, sw, ls)
+
+
+def _params(th) -> dict:
+    a0, a1, a2, a3, v0 = (float(x) for x in th)
+    return {"viscous": a2, "lugre": {"fc": a0, "fs": a1, "vs": v0, "a3": a3}}
+
+
+def _same_experiment(v_log: np.ndarray, v_sim: np.ndarray) -> bool:
+    """The simulated experiment has the logs' constant-speed runs: the same speeds within 2 %."""
+    b = np.sort(v_sim)
+    near = np.abs(v_log[:, None] - b[None, :]) <= 0.02 * np.abs(b)[None, :]
+    return bool(near.any(axis=1).all() and near.any(axis=0).all())
+
+
+def debias(logs: list[AxisLog], v: np.ndarray, f: np.ndarray, fit0: StaticFit, cfg: Config,
+           axis: str) -> tuple[StaticFit, dict]:
+    """Remove the noise bias of the steady commands by simulating the experiment (README "Noise bias").
+
+    Encoder noise dithers the axis under its position loop, and friction averaged over the dither
+    is below the static curve at the mean speed, by more as the speed falls (at 0.05 µm on the
+    micro mill's X: −0.032 V at 0.2 mm/s, −0.0012 V at 5 mm/s). That is a bias, not scatter:
+    longer runs or repeats do not remove it. Each round runs this config's experiment with the
+    current fit and the noise the logs show, takes the bias b(v) = simulated steady command − eq 37
+    at the same speeds, and refits eq 37 to f − b; until the fit moves by less than ``BIAS_TOL``
+    (relative), at most ``identify.friction_static.bias_rounds`` rounds. The noise is estimated
+    from the logs' second differences (:func:`~.common.noise_statistic`) and rescaled each round
+    until the simulated log shows the same statistic.
+
+    Returns the corrected fit and what the rounds measured (for ``fit["noise_bias"]``).
+    """
+    rounds = cfg.identify.friction_static.bias_rounds
+    a = cfg.axis(axis)
+    stat_log = noise_statistic(logs)
+    noise_mm = math.sqrt(max(stat_log - a.encoder_res**2 / 12.0, 0.0))
+    out = {"noise_um": noise_mm * 1e3, "rounds": 0, "converged": False, "uncorrected": _params(fit0.th)}
+    fit, step = fit0, math.inf
+    for _r in range(rounds):
+        sim_cfg = with_model_and_noise(cfg, axis, noise_mm, cfg.identify.seed, viscous=fit.th[2],
+                                       lugre_fc=fit.th[0], lugre_fs=fit.th[1], lugre_a3=fit.th[3],
+                                       lugre_vs=fit.th[4])
+        ex = excite(sim_cfg, axis)
+        sim_log = AxisLog("simulated", np.arange(len(ex.x)) * ex.Ts, ex.x, ex.u, ex.ref, {}, "")
+        v_s, f_s = steady_points([sim_log], cfg, axis)
+        if not _same_experiment(v, v_s):
+            out["skipped"] = "the logs' constant-speed runs are not this config's experiment"
+            return fit0, out
+        bias = f_s - model(fit.th, v_s)
+        o = np.argsort(v_s)
+        new = _fit(v, f - np.interp(v, v_s[o], bias[o]), cfg, start=fit.th)
+        stat_sim = noise_statistic([sim_log])
+        if stat_sim > 0 and noise_mm > 0:
+            noise_mm *= math.sqrt(stat_log / stat_sim)
+        step = float(np.max(np.abs(new.th - fit.th) / np.maximum(np.abs(fit.th), 1e-12)))
+        fit = new
+        out.update(rounds=_r + 1, noise_um=noise_mm * 1e3, last_step=step,
+                   bias_slowest=float(bias[np.argmin(np.abs(v_s))]))
+        if step < BIAS_TOL:
+            out["converged"] = True
+            break
+    return fit, out
+
+
 def identify(logs: list[AxisLog], cfg: Config, axis: str) -> IdentResult:
     a = axis_of(cfg, axis)
     v, f = steady_points(logs, cfg, axis)
     if (v > 0).sum() < 2 or (v < 0).sum() < 2:
         raise IdentError("friction-static: eq 37 needs runs in both directions (two speeds of each sign at least)")
-    F = float(np.max(np.abs(f)))
-    V = float(np.max(np.abs(v)))
-    lo = np.array([0.0, 0.0, 0.0, 0.0, V / 1000])
-    hi = np.array([F, F, F / V, F / 2, V])
-
-    def cost(X):
-        return np.array([np.sum((model(x, v) - f) ** 2) for x in X])      # eq 32
-    ic = cfg.identify
-    sw = pso(cost, lo, hi, ic.pso_swarm, ic.pso_iters, ic.seed)
-    ls = least_squares(lambda th: model(th, v) - f, np.clip(sw.x, lo, hi), bounds=(lo, hi), method="trf",
-                       x_scale=hi - lo, xtol=1e-14, ftol=1e-14, gtol=1e-14)
-    ls_cost = float(np.sum(ls.fun**2))
-    best, method = (ls.x, "least_squares") if ls_cost <= sw.cost else (sw.x, "pso")
-    resid = model(best, v) - f
-    dof = max(len(f) - 5, 1)
-    J = ls.jac
-    try:
-        cov = np.linalg.inv(J.T @ J) * float(resid @ resid) / dof
-        se = np.sqrt(np.maximum(np.diag(cov), 0))
-    except np.linalg.LinAlgError:
-        se = np.full(5, np.nan)
-    if not ls.success and sw.cost > 10 * ls_cost:
-        raise IdentError(f"friction-static: neither fit converged ({ls.message})")
-    r2 = r_squared(f, resid)
-    if r2 < MIN_R2:
-        raise IdentError(f"friction-static: the fit did not converge (eq 37 explains r2 = {r2:.3f} of the steady "
-                         f"commands, needs {MIN_R2})")
-    a0, a1, a2, a3, v0 = (float(x) for x in best)
-    params = {"viscous": a2, "lugre": {"fc": a0, "fs": a1, "vs": v0, "a3": a3}}
-    fit = {
+    fit0 = _fit(v, f, cfg)
+    _check_r2(f, fit0.resid)
+    fit, bias = fit0, None
+    if cfg.identify.friction_static.bias_rounds > 0:
+        fit, bias = debias(logs, v, f, fit0, cfg, axis)
+    r2 = _check_r2(f, fit.resid)          # of the corrected commands where the bias was removed
+    best, se, resid = fit.th, fit.se, fit.resid
+    params = _params(best)
+    fit_d = {
         "rms_residual": math.sqrt(float(np.mean(resid**2))), "residual_unit": a.force_unit,
-        "r2": r2, "n_samples": len(f), "written": method,
-        "pso": {"params": dict(zip(NAMES, sw.x.tolist(), strict=True)), "cost": sw.cost,
-                "evaluations": sw.evaluations},
-        "least_squares": {"params": dict(zip(NAMES, ls.x.tolist(), strict=True)), "cost": ls_cost,
-                          "status": int(ls.status)},
+        "r2": r2, "n_samples": len(f), "written": fit.method if bias is None else "noise-bias corrected",
+        "pso": {"params": dict(zip(NAMES, fit0.swarm.x.tolist(), strict=True)), "cost": fit0.swarm.cost,
+                "evaluations": fit0.swarm.evaluations},
+        "least_squares": {"params": dict(zip(NAMES, fit0.ls.x.tolist(), strict=True)),
+                          "cost": float(np.sum(fit0.ls.fun**2)), "status": int(fit0.ls.status)},
         "speeds_mm_s": v.tolist(), "steady_cmd": f.tolist(),
         "se": {"viscous": se[2], "lugre": {"fc": se[0], "fs": se[1], "vs": se[4], "a3": se[3]}},
     }
+    if bias is not None:
+        fit_d["noise_bias"] = bias
     order = np.argsort(v)
     curves = [{"title": "friction-static: steady command against speed ([Z] Fig. 25)", "x": v[order],
                "xlabel": "speed (mm/s)", "ylabel": f"steady command ({a.force_unit})", "measured": f[order],
                "fitted": model(best, v[order]), "markers": True}]
-    return IdentResult("friction-static", axis, params, fit, [(lg.path, lg.sha256) for lg in logs],
+    return IdentResult("friction-static", axis, params, fit_d, [(lg.path, lg.sha256) for lg in logs],
                        cfg.sha256, curves)
+
+
+def _check_r2(f: np.ndarray, resid: np.ndarray) -> float:
+    r2 = r_squared(f, resid)
+    if r2 < MIN_R2:
+        raise IdentError(f"friction-static: the fit did not converge (eq 37 explains r2 = {r2:.3f} of the steady "
+                         f"commands, needs {MIN_R2})")
+    return r2
 
 
 PROCEDURE = Procedure(
