@@ -44,10 +44,12 @@ from .gcode import ContourText, Program
 from .limits import beyond_text
 from .machine import Machine
 from .run import RunResult
-from .units import display_unit
+from .units import DEG, display_unit, is_rotary
 
 #: tracking-ILC programs: one G93 block per this many servo periods
 TRACKING_KNOT_STEP = 4
+#: first-order rounding bounds are widened by this factor for the terms they leave out
+ROUNDING_SAFETY = 1.1
 #: knots closer than this (mm of tool-tip chord) are merged: with coordinates
 #: rounded to 0.1 µm, closer knots make the spline's curvature noisy
 MIN_CHORD_MM = 0.02
@@ -409,13 +411,67 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     Pk, Ok, sk = at_fraction(st.P, x), at_fraction(st.O, x), at_fraction(ref.s[:, None], x)[:, 0]
     idx = _spaced(Pk, np.arange(len(x)), min_chord)[1:]   # the contour start stays where the rapid put it
     Ok = Ok[idx] / np.linalg.norm(Ok[idx], axis=1)[:, None]
-    q = machine.ik(Pk[idx], Ok, q_prev=ref.knots_q[0])
+    Pk = Pk[idx]
+    q = machine.ik(Pk, Ok, q_prev=ref.knots_q[0])
+    tP, tO = at_fraction(ref.P, x[idx]), at_fraction(ref.O, x[idx])    # the original poses corrected
+    tO = tO / np.linalg.norm(tO, axis=1)[:, None]
+    q = _pulled_in(program, machine, q, Pk, Ok, tP, tO, cfg)
     _check_travel(program, ref, q, sk[idx], cfg, what)
     qprog = pose_to_program(program, machine, q)
-    tP, tO = at_fraction(ref.P, x[idx]), at_fraction(ref.O, x[idx])    # the original poses corrected
     # feed of the original block each new block ends in
-    return ContourText(qprog, _original_speed(ref, sk[idx]), False, tP,
-                       tO / np.linalg.norm(tO, axis=1)[:, None])
+    return ContourText(qprog, _original_speed(ref, sk[idx]), False, tP, tO)
+
+
+def rounding_bound(program: Program, machine: Machine, qprog: np.ndarray, axes, decimals: int):
+    """How far (tip mm, axis rad) rounding each word (``axes``, their letters) of the knots ``qprog``
+    (M, 5, program coordinates) to ``decimals`` can move them, to first order: the sum over the words of half a
+    count's move (a count of 10^−decimals mm or degree; an inch program's linear count is 25.4
+    times larger, and :func:`check_written_corrections` is its guarantee)."""
+    P0, O0, _ = program_to_pose(program, machine, qprog)
+    bp, bo = np.zeros(len(qprog)), np.zeros(len(qprog))
+    for j, a in enumerate(axes[:qprog.shape[1]]):
+        dq = qprog.copy()
+        dq[:, j] += 0.5 * 10.0 ** -decimals * (DEG if is_rotary(a) else 1.0)
+        P1, O1, _ = program_to_pose(program, machine, dq)
+        bp += np.linalg.norm(P1 - P0, axis=1)
+        bo += np.arccos(np.clip(np.einsum("ij,ij->i", O1, O0), -1.0, 1.0))
+    return bp * ROUNDING_SAFETY, bo * ROUNDING_SAFETY
+
+
+def _pull_in(program, machine, P, O, tP, tO, qprog, cfg: Config):
+    """Knots within the words' rounding of ``ilc.total_clamp_*`` pulled in to the clamp less that
+    rounding, so that the words as written stay within it: (P, O) moved, or None if none was.
+
+    The learned correction is checked against the clamp before rounding (:func:`_check_correction`,
+    a refusal); this only saturates the knots that the clamp admits but their words' rounding
+    could carry past it (at most :func:`rounding_bound` from it)."""
+    il = cfg.ilc
+    bp, bo = rounding_bound(program, machine, qprog, cfg.kinematics.axes, cfg.decimals)
+    cp = P - tP
+    dp = np.linalg.norm(cp, axis=1)
+    room_p = il.total_clamp_um * 1e-3 - bp
+    fp = np.where((dp > room_p) & (room_p > 0), room_p / np.maximum(dp, 1e-300), 1.0)
+    do = np.arccos(np.clip(np.einsum("ij,ij->i", O, tO), -1.0, 1.0))
+    room_o = il.total_clamp_o_rad - bo
+    fo = np.where((do > room_o) & (room_o > 0), room_o / np.maximum(do, 1e-300), 1.0)
+    moved = (fp < 1.0) | (fo < 1.0)
+    if not moved.any():
+        return None
+    O2 = tO + (O - tO) * fo[:, None]
+    return tP + cp * fp[:, None], O2 / np.linalg.norm(O2, axis=1)[:, None], moved
+
+
+def _pulled_in(program, machine, q, P, O, tP, tO, cfg: Config):
+    """The knots' joints q (M, 5) with those :func:`_pull_in` moves solved again (each from its
+    own joints, so the branch stays); the others untouched, bit for bit."""
+    pulled = _pull_in(program, machine, P, O, tP, tO, pose_to_program(program, machine, q), cfg)
+    if pulled is None:
+        return q
+    P2, O2, moved = pulled
+    q = q.copy()
+    for k in np.nonzero(moved)[0]:
+        q[k] = machine.ik(P2[k:k + 1], O2[k:k + 1], q_prev=q[k])[0]
+    return q
 
 
 def _original_speed(ref: ContourRef, s: np.ndarray) -> np.ndarray:
@@ -442,6 +498,8 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
     (_check_correction if keep_time else _check_path_distance)(program, ref, P, O, cfg, what)
     idx = _spaced(P, idx)[1:]
     q = st.q[idx]
+    if keep_time:       # its targets: the original at the same times
+        q = _pulled_in(program, machine, q, P[idx], O[idx], ref.P[idx], ref.O[idx], cfg)
     _check_travel(program, ref, q, ref.s[idx], cfg, what)
     if not keep_time:       # its correction is the distance to the original path: the foot points
         foot = estimate(P[idx], O[idx], ref.P, ref.O, start=idx)

@@ -138,25 +138,28 @@ def test_guitar_check_tells_the_nominal_model_from_the_identified(trips, plant):
     assert abs(g["nominal"][0] / g["true"][0] - 1) > 0.05
 
 
-@pytest.fixture(scope="module")
-def trips_at_50nm(tmp_path_factory):
-    work = tmp_path_factory.mktemp("ident-50nm")
-    return {"A": demo_mod.round_trip("A", (), demo_mod.NOMINAL_A, work, noise_mm=5e-5),
-            "B": demo_mod.round_trip("B", demo_mod.PLANT_B, (), work, noise_mm=5e-5)}
+@pytest.fixture(scope="module", params=[0.05, 0.1], ids=["50nm", "100nm"])
+def noisy_trips(request, tmp_path_factory):
+    work = tmp_path_factory.mktemp("ident-noisy")
+    n_mm = request.param * 1e-3
+    return request.param, {"A": demo_mod.round_trip("A", (), demo_mod.NOMINAL_A, work, noise_mm=n_mm),
+                           "B": demo_mod.round_trip("B", demo_mod.PLANT_B, (), work, noise_mm=n_mm)}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("plant", ["A", "B"])
-def test_round_trip_holds_every_tolerance_at_50_nm_noise(trips_at_50nm, plant):
-    """Issue 20 §4: at 0.05 µm rms encoder noise, every tolerance of the round trip holds, because
+def test_round_trip_holds_every_tolerance_at_realistic_noise(noisy_trips, plant):
+    """Issue 20 §4: at 0.05 and 0.1 µm rms encoder noise every tolerance of the round trip holds.
     friction-static removes the noise's bias by simulating its experiment (README "Noise bias"):
-    without it a1 came −9 % on both plants, against 5 %."""
-    trip = trips_at_50nm[plant]
+    without it a1 came −9 % (0.05 µm) and −36 % (0.1 µm). friction-dynamic starts from the rest
+    before its sinusoid and fits the start's force offset: without them σ1 came +49 % on B at 0.1 µm."""
+    noise_um, trips = noisy_trips
+    trip = trips[plant]
     bad = [r.line() for r in trip.rows if not r.ok]
     assert not bad, "\n".join(bad)
     nb = trip.fits["friction-static"].fit["noise_bias"]
     assert nb["converged"]
-    assert nb["noise_um"] == pytest.approx(0.05, rel=0.05)       # the noise the logs show, estimated
+    assert nb["noise_um"] == pytest.approx(noise_um, rel=0.05)       # the noise the logs show, estimated
     true_fs = load_config(MM, demo_mod.PLANT_B if plant == "B" else ()).axis("X").lugre.fs
     assert abs(nb["uncorrected"]["lugre"]["fs"] / true_fs - 1) > 0.05      # the bias it removed was real
     assert nb["bias_slowest"] < 0                 # the dither lowers the steady command at the slowest run
@@ -174,8 +177,8 @@ def test_friction_static_at_100_nm_noise_holds_from_the_logs_it_asks_for(tmp_pat
         logs.append(p)
     cfg = load_config(MM)
     one = identify("friction-static", logs[:1], cfg, "X")
-    need = max(one.logs_needed().values(), default=1)
-    assert 1 <= need <= len(logs), one.logs_needed()
+    need = max(one.repeats_needed().values(), default=1)
+    assert 1 <= need <= len(logs), one.repeats_needed()
     res = identify("friction-static", logs[:max(need, 2)], cfg, "X")
     truth = cfg.axis("X")
     from cnc_ilc.ident.base import TOLERANCES
@@ -230,7 +233,7 @@ def test_excite_identify_cli_round_trip_writes_a_complete_config(runner, tmp_pat
     res = _ok(runner.invoke(main, ["identify", "rigid-body", str(log), "-c", str(MM), "--axis", "X", "--json",
                                    "-o", str(out)]))
     d = json.loads(res.stdout)
-    assert list(d) == ["procedure", "axis", "params", "fit", "config_sha256", "warnings", "logs_needed"]
+    assert list(d) == ["procedure", "axis", "params", "fit", "config_sha256", "warnings", "repeats_needed"]
     assert set(d["params"]) == {"inertia", "viscous", "lugre"}
     assert set(d["params"]["lugre"]) == {"fc"}
     assert {"rms_residual", "r2", "n_samples", "se", "p_d", "b"} <= set(d["fit"])
@@ -423,7 +426,7 @@ def test_identify_warns_when_a_standard_error_exceeds_its_tolerance(runner, tmp_
     se = d["fit"]["se"]["lugre"]["a3"]
     assert se > 0.05 * d["params"]["lugre"]["a3"]
     # the logs it needs: two standard errors inside the tolerance, the SE falling as 1/√logs
-    need = d["logs_needed"]["lugre.a3"]
+    need = d["repeats_needed"]["lugre.a3"]
     assert need == math.ceil((2 * se / (0.05 * d["params"]["lugre"]["a3"])) ** 2)
     assert any(f"identify from {need} logs" in ln for ln in lines if "lugre.a3" in ln)
     for w in d["warnings"]:                                   # each names a value beyond its tolerance

@@ -1007,3 +1007,45 @@ def test_written_corrections_at_four_decimals_stay_within_the_unrounded_ones_and
     before, after, *_ = _written_and_unrounded_corrections(cfg)
     bound = np.sqrt(3) * 0.05 + 2 * np.deg2rad(0.5e-4) * 150.0 * 1e3
     assert after <= before + bound, (before, after, bound)
+
+
+def test_knots_near_the_clamp_are_pulled_in_so_that_their_words_stay_within_it():
+    """Seeded knots whose corrections lie between 0.5 and 1 µm of a 1 µm clamp: those within the
+    words' rounding bound of the clamp are pulled in along their correction to the clamp less that
+    bound, the others are untouched; then the words rounded to 4 decimals (as the writer rounds
+    them, in mm and degrees) leave every knot within the clamp."""
+    from cnc_ilc.feed import build_reference, pose_to_program, program_to_pose
+    from cnc_ilc.ilc import _pulled_in, rounding_bound
+    from cnc_ilc.machine import Machine
+    from cnc_ilc.units import DEG, is_rotary
+
+    cfg = load_config(None, ["ilc.total_clamp_um=1"])
+    machine = Machine(cfg.kinematics)
+    prog = read_program(SADDLE, cfg.kinematics.axes)
+    ref = build_reference(prog, cfg, machine).contours[0]
+    rng = np.random.default_rng(20)
+    k = np.sort(rng.choice(len(ref.P), 400, replace=False))
+    tP, tO = ref.P[k], ref.O[k]
+    d = rng.normal(size=(len(k), 3))
+    P = tP + d / np.linalg.norm(d, axis=1)[:, None] * rng.uniform(0.5e-3, 1.0e-3, len(k))[:, None]
+    q = machine.ik(P, tO, q_prev=ref.knots_q[0])
+    q2 = _pulled_in(prog, machine, q, P, tO, tP, tO, cfg)
+    bp, _ = rounding_bound(prog, machine, pose_to_program(prog, machine, q), cfg.kinematics.axes, cfg.decimals)
+    before = np.linalg.norm(P - tP, axis=1)
+    P2, _, _ = program_to_pose(prog, machine, pose_to_program(prog, machine, q2))
+    after = np.linalg.norm(P2 - tP, axis=1)
+    near = before > 1e-3 - bp
+    assert 0 < near.sum() < len(k)                        # both kinds are in the sample
+    assert np.array_equal(q2[~near], q[~near])            # the others bit for bit
+    assert np.all(after[near] <= 1e-3 - bp[near] + 1e-9)
+    along = np.einsum("ij,ij->i", P2[near] - tP[near], P[near] - tP[near]) / (after[near] * before[near])
+    assert np.all(along > 1 - 1e-6)                       # along the correction, not across it
+
+    def as_written(qq):                                   # the words as the writer rounds them
+        w = pose_to_program(prog, machine, qq)
+        for j, a in enumerate(cfg.kinematics.axes):
+            sc = DEG if is_rotary(a) else 1.0
+            w[:, j] = np.array([float(f"{v / sc:.4f}") for v in w[:, j]]) * sc
+        return np.linalg.norm(program_to_pose(prog, machine, w)[0] - tP, axis=1)
+    assert as_written(q).max() > 1e-3                     # unpulled, some words round past the clamp
+    assert as_written(q2).max() <= 1e-3

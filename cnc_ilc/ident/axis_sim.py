@@ -52,6 +52,11 @@ def _dist(a: Axis) -> np.ndarray:
     return dist
 
 
+#: a column index of :func:`model_costs` that is no plant parameter: a constant added to the command
+#: (a force offset the model does not know, e.g. the ripple's error at a rest position)
+COL_CMD_OFFSET = -1
+
+
 @numba.njit(cache=True, error_model="numpy")
 def open_loop(cmd, par, rip, dist, steps, st, k0, n_sub, Ts, noise, out):  # pragma: no cover - compiled
     """Drive the axis in state st (1, N_STATE) with the command sequence cmd (K,), from period k0.
@@ -78,12 +83,16 @@ def open_loop_costs(cmd, par, rip, dist, x0, n_sub, Ts, cols, thetas, x_meas):  
     for p in numba.prange(P):
         pp = par.copy()
         pp[0, 6] = 0.0                          # the model predicts the true position
+        off = 0.0
         for c in range(cols.shape[0]):
-            pp[0, cols[c]] = thetas[p, c]
+            if cols[c] == COL_CMD_OFFSET:
+                off = thetas[p, c]
+            else:
+                pp[0, cols[c]] = thetas[p, c]
         x = np.empty(K)
         st = np.zeros((1, N_STATE))
         st[0, 0] = x0
-        open_loop(cmd, pp, rip, dist, np.zeros((0, 4)), st, 0, n_sub, Ts, np.zeros(K), x)
+        open_loop(cmd + off, pp, rip, dist, np.zeros((0, 4)), st, 0, n_sub, Ts, np.zeros(K), x)
         s = 0.0
         for k in range(K):
             d = x[k] - x_meas[k]
@@ -197,5 +206,8 @@ def model_response(model: AxisModel, cmd: np.ndarray, x0: float, cols: np.ndarra
     """The open-loop model's true position (K,) with theta written into the columns cols."""
     par = model.par.copy()
     par[0, 6] = 0.0
-    par[0, np.asarray(cols, int)] = theta
-    return run_open_loop(model, cmd, rest_state(x0), par=par)
+    cols = np.asarray(cols, int)
+    theta = np.asarray(theta, float)
+    par[0, cols[cols != COL_CMD_OFFSET]] = theta[cols != COL_CMD_OFFSET]
+    off = float(theta[cols == COL_CMD_OFFSET].sum())
+    return run_open_loop(model, np.asarray(cmd, float) + off, rest_state(x0), par=par)

@@ -170,7 +170,7 @@ class IdentResult:
     def to_json(self) -> dict:
         return {"procedure": self.procedure, "axis": self.axis, "params": _clean(self.params),
                 "fit": _clean(self.fit), "config_sha256": self.config_sha256, "warnings": self.se_warnings(),
-                "logs_needed": self.logs_needed()}
+                "repeats_needed": self.repeats_needed()}
 
     def _se_items(self):
         """(key, value, standard error, tolerance bound) of each value with a finite SE and a tolerance."""
@@ -180,37 +180,37 @@ class IdentResult:
             if tol is not None and isinstance(s, (float, np.floating)) and math.isfinite(float(s)):
                 yield key, float(val), float(s), tol * abs(float(val))
 
-    def logs_needed(self) -> dict[str, int]:
-        """The logs of this experiment each value needs for its standard error to be half its
-        tolerance (two standard errors inside it), from the scatter these logs show: the SE falls
-        as 1/√logs. Only the values that need more logs than were given."""
-        n = len(self.logs)
+    def repeats_needed(self) -> dict[str, int]:
+        """How many times this experiment's data each value needs for its standard error to be half
+        its tolerance (two standard errors inside it), from the scatter these logs show: the SE
+        falls as 1/√data. A count of logs, or for a procedure that fits one run
+        (``fit["repeat_by"]`` names its length key) a factor on that length. Only the values that
+        need more than was given."""
+        n = 1 if self.fit.get("repeat_by") else len(self.logs)
         out = {}
-        if not self.fit.get("repeats_help", True):
-            return out
         for key, _val, s, bound in self._se_items():
             need = math.ceil(n * (2.0 * s / bound) ** 2) if bound > 0 else n
             if need > n:
                 out[key] = need
         return out
 
-    def _more(self, need: int | None) -> str:
-        """What to log: ``need`` logs of this experiment, or (None) no count for a procedure where
-        more logs do not help (``fit["repeats_help"]`` false)."""
-        if need is None:
-            return "its standard error is local; check the log's noise and the model it starts from"
+    def _more(self, need: int) -> str:
+        """What to log for ``need`` (:meth:`repeats_needed`)."""
+        key = self.fit.get("repeat_by")
+        if key:
+            return f"log it again with {key} × {need}"
         return f"log the experiment again and identify from {need} logs"
 
     def se_warnings(self) -> list[str]:
         """One line per identified value whose standard error exceeds its tolerance
         (:data:`TOLERANCES`): the logs' noise alone could then carry it beyond the tolerance."""
         out = []
-        need = self.logs_needed()
+        need = self.repeats_needed()
         for key, val, s, bound in self._se_items():
             if s > bound:
                 out.append(f"{self.procedure}: {key} = {val:.4g} ± {s:.2g} (standard error), more than its "
                            f"tolerance ±{bound:.2g} ({100 * bound / abs(val):g} %): the logs are too noisy for "
-                           f"this excitation; {self._more(need.get(key))}")
+                           f"this excitation; {self._more(need[key])}")
         return out
 
     def summary(self) -> str:

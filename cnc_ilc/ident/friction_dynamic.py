@@ -7,7 +7,7 @@ cost is Σ (x_i − x_i′)² between the logged position and the position of th
 model (eq 29 and 38, with every other value from the config: run
 ``friction-static`` first) driven by the logged command from rest. The
 minimiser is the particle swarm of [Z] (``identify.pso``, seeded by
-``identify.seed``) over (log10 σ0, σ1, a3′), polished by scipy's bounded least
+``identify.seed``) over (log10 σ0, σ1, a3′, a1, offset), polished by scipy's bounded least
 squares on the position residual; the better is written.
 
 cncilc's plant has one a3 for the steady and the dynamic friction, the one
@@ -20,10 +20,20 @@ the sticking transients and is weakly determined: with a1 held at the static
 fit's value, its 1.6 % error moved σ1 by −64 % on the micro mill; fitted
 jointly, σ1 came within 12 % (``make identify-demo``).
 
+Departure: [Z]'s model starts at the log's first sample, one sample of the encoder noise, and
+its force balance at the start comes from the config's ripple, an identified value. σ1, the
+weakest value, absorbed both: at 0.1 µm noise it came −44 % to +119 % over three noise seeds
+(standard errors 4–12 %), and +49 % on plant B in the round trip, where the ripple's b1 was
+0.9 % low (a 0.001 V force offset at the start). So the experiment holds the axis at rest for
+``LEAD_S`` before the sinusoid, and the start position is the encoder's mean over that rest
+(:func:`start_position`); and a constant command offset is fitted as a fifth value
+(``fit.cmd_offset``, within ±``OFFSET_FRAC`` of a0 + a1), which takes the ripple's error at the
+start. The round trip then holds σ1 within 12.2 % at 0.1 µm (``make identify-demo``).
+
 Search box (finite, where [Z] has [0, ∞]): with F = a0 + a1, D the log's
 position range and m the inertia: σ0 ∈ [F/(10 D), 100 F/D] (searched in
 log10), σ1 ∈ [0, 20 √(m σ0,max)] (ten times critical damping at the largest
-σ0), a3′ ∈ [0, F/2], a1 ∈ [0.8, 1.2] × the config's.
+σ0), a3′ ∈ [0, F/2], a1 ∈ [0.8, 1.2] × the config's, the offset ∈ ±0.05 F.
 """
 
 from __future__ import annotations
@@ -36,13 +46,19 @@ from scipy.optimize import least_squares
 from ..config import Config
 from ..errors import IdentError
 from ..servo.plant import P_A3, P_FS, P_S0, P_S1
-from .axis_sim import AxisModel, model_costs, model_response, rest_state, run_open_loop
+from .axis_sim import COL_CMD_OFFSET, AxisModel, model_costs, model_response, rest_state, run_open_loop
 from .base import AxisLog, Excitation, IdentResult, Procedure, r_squared
 from .common import axis_of, noise
 from .pso import pso
 
-COLS = np.array([P_S0, P_S1, P_A3, P_FS])
+COLS = np.array([P_S0, P_S1, P_A3, P_FS, COL_CMD_OFFSET])
+NUISANCE = ("sigma0", "sigma1", "a3_prime", "a1", "cmd_offset")
+#: the command offset's search box, a fraction of the break-away force a0 + a1
+OFFSET_FRAC = 0.05
 MIN_CYCLES = 1
+#: the experiment holds the axis at rest this long (s) before the sinusoid: the start position is
+#: the mean of the encoder over it, not one noisy sample
+LEAD_S = 0.25
 #: a fit that explains less of the motion has not converged
 MIN_R2 = 0.99
 
@@ -59,19 +75,30 @@ def excite(cfg: Config, axis: str) -> Excitation:
     A = fd.amplitude_frac * brk
     model = AxisModel.of(cfg, axis)
     K = round(fd.cycles / fd.freq_hz / model.Ts)
-    t = np.arange(K) * model.Ts
+    lead = round(LEAD_S / model.Ts)
+    t = np.concatenate([np.zeros(lead), np.arange(K) * model.Ts])
     mid = 0.5 * (a.travel[0] + a.travel[1])
     # the config's ripple at the start position is fed forward, so that the sinusoid acts about
-    # zero net force: u = (Σ b_n s_n + A sin ωt) / (1 − Σ a_n s_n), s_n = sin(2π n x0/p + q_n)
+    # zero net force: u = (Σ b_n s_n + A sin ωt) / (1 − Σ a_n s_n), s_n = sin(2π n x0/p + q_n);
+    # it starts after LEAD_S at rest under that constant, over which the start position is measured
     sn = [(an, bn, math.sin(2 * math.pi * n * mid / a.ripple.pitch_mm + qn)) for n, an, bn, qn in a.ripple.harmonics]
     u = ((sum(bn * s for _, bn, s in sn) + A * np.sin(2 * math.pi * fd.freq_hz * t))
          / (1 - sum(an * s for an, _, s in sn)))
+    K = len(u)
     x = run_open_loop(model, u, rest_state(mid), noise=noise(cfg, K, 41, axis))
     if not (a.travel[0] <= x.min() and x.max() <= a.travel[1]):
         raise IdentError(f"friction-dynamic: the sinusoid drives {axis} out of its travel; lower "
                          f"identify.friction_dynamic.amplitude_frac")
     return Excitation("friction-dynamic", axis, model.Ts, x, u,
                       meta={"amplitude": f"{A:.6g}", "freq_hz": f"{fd.freq_hz:g}", "config_sha256": cfg.sha256[:16]})
+
+
+def start_position(lg: AxisLog) -> float:
+    """Where the axis rests before the sinusoid (mm): the encoder's mean over the log's leading
+    samples of constant command (the experiment's ``LEAD_S``), else the first sample."""
+    moved = np.nonzero(np.abs(lg.u - lg.u[0]) > 1e-9 * max(float(np.max(np.abs(lg.u))), 1e-300))[0]
+    n = int(moved[0]) if len(moved) else len(lg.u)
+    return float(np.mean(lg.x[:n])) if n > 1 else float(lg.x[0])
 
 
 def identify(logs: list[AxisLog], cfg: Config, axis: str) -> IdentResult:
@@ -89,15 +116,15 @@ def identify(logs: list[AxisLog], cfg: Config, axis: str) -> IdentResult:
     D = float(np.ptp(lg.x))
     if F <= 0 or D <= 0:
         raise IdentError(f"{lg.path}: the axis did not move (or the config has no friction): nothing to fit")
-    x0 = float(lg.x[0])
+    x0 = start_position(lg)
     s0_lo, s0_hi = F / (10 * D), 100 * F / D
     m = a.inertia / a.unit_scale
-    lo = np.array([math.log10(s0_lo), 0.0, 0.0, 0.8 * a.lugre.fs])
-    hi = np.array([math.log10(s0_hi), 20 * math.sqrt(m * s0_hi), F / 2, 1.2 * a.lugre.fs])
+    lo = np.array([math.log10(s0_lo), 0.0, 0.0, 0.8 * a.lugre.fs, -OFFSET_FRAC * F])
+    hi = np.array([math.log10(s0_hi), 20 * math.sqrt(m * s0_hi), F / 2, 1.2 * a.lugre.fs, OFFSET_FRAC * F])
 
     def to_theta(z):
         z = np.atleast_2d(z)
-        return np.column_stack([10.0 ** z[:, 0], z[:, 1], z[:, 2], z[:, 3]])
+        return np.column_stack([10.0 ** z[:, 0], z[:, 1], z[:, 2], z[:, 3], z[:, 4]])
 
     def cost(Z):
         return model_costs(model, lg.u, x0, COLS, to_theta(Z), lg.x)        # eq 33
@@ -115,15 +142,16 @@ def identify(logs: list[AxisLog], cfg: Config, axis: str) -> IdentResult:
     th = to_theta(best)[0]
     x_fit = model_response(model, lg.u, x0, COLS, th)
     r = x_fit - lg.x
-    dof = max(len(r) - 3, 1)
+    dof = max(len(r) - len(COLS), 1)
     try:
         cov = np.linalg.inv(ls.jac.T @ ls.jac) * float(r @ r) / dof
         sez = np.sqrt(np.maximum(np.diag(cov), 0))
-        se = [th[0] * math.log(10) * sez[0], sez[1], sez[2], sez[3]]
+        se = [th[0] * math.log(10) * sez[0], sez[1], sez[2], sez[3], sez[4]]
     except np.linalg.LinAlgError:
-        se = [float("nan")] * 4
+        se = [float("nan")] * 5
     eps = 1e-6 * (hi - lo)
-    at_edge = [n for n, j, both in (("sigma0", 0, True), ("sigma1", 1, False), ("a1", 3, True))
+    at_edge = [n for n, j, both in (("sigma0", 0, True), ("sigma1", 1, False), ("a1", 3, True),
+                                    ("cmd_offset", 4, True))
                if hi[j] - best[j] < eps[j] or (both and best[j] - lo[j] < eps[j])]   # σ1 = 0 is a model
     if at_edge:
         raise IdentError(f"friction-dynamic: the fit did not converge ({', '.join(at_edge)} at the edge of the "
@@ -136,12 +164,13 @@ def identify(logs: list[AxisLog], cfg: Config, axis: str) -> IdentResult:
     fit = {
         "rms_residual": math.sqrt(float(np.mean(r**2))), "residual_unit": "mm",
         "r2": r2, "n_samples": len(r), "written": method, "a3_prime": float(th[2]), "a1_dyn": float(th[3]),
-        "pso": {"params": dict(zip(("sigma0", "sigma1", "a3_prime", "a1"), to_theta(sw.x)[0].tolist(), strict=True)),
+        "cmd_offset": float(th[4]),
+        "pso": {"params": dict(zip(NUISANCE, to_theta(sw.x)[0].tolist(), strict=True)),
                 "cost": sw.cost, "evaluations": sw.evaluations},
-        "least_squares": {"params": dict(zip(("sigma0", "sigma1", "a3_prime", "a1"), to_theta(ls.x)[0].tolist(),
+        "least_squares": {"params": dict(zip(NUISANCE, to_theta(ls.x)[0].tolist(),
                                              strict=True)), "cost": ls_cost, "status": int(ls.status)},
         "se": {"lugre": {"sigma0": se[0], "sigma1": se[1]}, "a3_prime": se[2]},
-        "repeats_help": False,      # one run from rest; σ1's error follows the start, not the length
+        "repeat_by": "identify.friction_dynamic.cycles",      # one run from rest: more of it is longer
     }
     t = np.arange(len(r)) * lg.Ts
     curves = [{"title": "friction-dynamic: position under the sinusoid ([Z] Fig. 28)", "x": t,
