@@ -253,6 +253,7 @@ class FeedCfg:
 
     servo_period: float       # s
     rapid_feed: float         # mm/s for G00 (positioning; not simulated as contour)
+    path_tolerance: float = 0.01    # mm, feed.path_tolerance_mm: how far the reference may leave the program
 
 
 @dataclass(frozen=True)
@@ -536,6 +537,7 @@ def _feed(fd: _Section) -> FeedCfg:
     feed = FeedCfg(
         servo_period=fd.num("servo_period_s", 0.002, lo=1e-5, hi=0.1),
         rapid_feed=fd.num("rapid_feed_mm_min", 10000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
+        path_tolerance=fd.num("path_tolerance_mm", 0.01, lo=0, hi=10.0, lo_open=True),
     )
     fd.done()
     return feed

@@ -16,6 +16,7 @@ KINDS = {
     "skipped": "a contour was not simulated (no tool-tip motion)",
     "runaway": "a contour runs away beyond the travel and was not sampled",
     "settle": "the axes did not settle after a contour",
+    "deviation": "the reference leaves the programmed path by more than the tolerance in effect",
 }
 
 

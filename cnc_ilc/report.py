@@ -44,6 +44,9 @@ class InspectReport:
     peak_velocity: dict
     peak_acceleration: dict
     warnings: list = field(default_factory=list)
+    reference_deviation_mm: float = 0.0
+    reference_deviation_deg: float = 0.0
+    path_tolerance_mm: float = 0.0
 
     def to_dict(self) -> dict:
         return {
@@ -53,7 +56,10 @@ class InspectReport:
             "contours": self.contours, "tip_path_length_mm": self.tip_path_length_mm,
             "cycle_time_s": self.cycle_time_s, "axis_min": self.axis_min,
             "axis_max": self.axis_max, "peak_velocity": self.peak_velocity,
-            "peak_acceleration": self.peak_acceleration, "warnings": self.warnings,
+            "peak_acceleration": self.peak_acceleration,
+            "reference_deviation_mm": self.reference_deviation_mm,
+            "reference_deviation_deg": self.reference_deviation_deg,
+            "path_tolerance_mm": self.path_tolerance_mm, "warnings": self.warnings,
         }
 
     def to_text(self) -> str:
@@ -64,6 +70,8 @@ class InspectReport:
             f"{self.contours} contour(s)",
             f"tip path     {self.tip_path_length_mm:.4f} mm",
             f"cycle time   {self.cycle_time_s:.3f} s",
+            f"deviation    {self.reference_deviation_mm:.4f} mm, {self.reference_deviation_deg:.4f} deg "
+            f"(the reference from the programmed path; tolerance {self.path_tolerance_mm:g} mm)",
             "",
             "axis        min          max     peak vel     peak acc",
         ]
@@ -128,6 +136,8 @@ class ContourSummary:
     ref_warnings: list = field(default_factory=list)
     plan_warnings: list = field(default_factory=list)
     limit_warnings: list = field(default_factory=list)
+    deviation_mm: float = 0.0
+    deviation_rad: float = 0.0
 
 
 def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -> ContourSummary:
@@ -159,7 +169,77 @@ def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -
         out.vpk, out.apk = np.zeros_like(d1), np.zeros_like(d2)
     out.plan_warnings = list(c.plan.warnings)
     out.limit_warnings = _limit_warnings(program, c, out, line, cfg)
+    dev = path_deviation(c, program.coords, machine)
+    out.deviation_mm, out.deviation_rad = dev.mm, dev.rad
+    tol = cfg.feed.path_tolerance
+    if dev.mm > tol:
+        out.limit_warnings.append(Notice(
+            "deviation", f"contour at line {line}: the reference leaves the programmed path by "
+                         f"{dev.mm:.4f} mm near line {_sample_line(program, c, dev.sample)}, beyond the tolerance "
+                         f"{tol:g} mm (feed.path_tolerance_mm)"))
     return out
+
+
+@dataclass(frozen=True)
+class PathDeviation:
+    """How far a sampled reference leaves its programmed path: the largest tool-tip distance (mm)
+    from the polyline of the programmed points, the largest angle (rad) of its tool axis from the
+    programmed axis interpolated at that foot, and the index of the tip's worst sample."""
+
+    mm: float
+    rad: float
+    sample: int
+
+
+#: programmed segments either side of a sample's own span searched for its nearest point
+DEVIATION_REACH = 3
+#: each programmed segment is measured as this many chords of the path the controller interpolates
+DEVIATION_SUB = 8
+
+
+def programmed_path(c, coords: str, machine, m: int = DEVIATION_SUB):
+    """The programmed path of contour reference ``c`` as a fine polyline: tips (M·m+1, 3), mm, and
+    unit tool axes, workpiece frame. Between two programmed points a controller interpolates the
+    words linearly: in ``axis`` mode the joints (the tip moves along their forward kinematics), in
+    ``tcp`` mode the tip in a line and the rotary angles linearly."""
+    q = np.asarray(c.knots_q, float)
+    t = np.arange(m) / m
+    qs = (q[:-1, None, :] * (1 - t[None, :, None]) + q[1:, None, :] * t[None, :, None]).reshape(-1, q.shape[1])
+    qs = np.vstack([qs, q[-1:]])
+    if coords == "axis":
+        return machine.fk(qs)
+    K = c.spline.pos(c.spline.u_knots)
+    P = (K[:-1, None, :] * (1 - t[None, :, None]) + K[1:, None, :] * t[None, :, None]).reshape(-1, 3)
+    return np.vstack([P, K[-1:]]), machine.tool_axis(qs[:, 3], qs[:, 4]) if qs.shape[1] > 3 else None
+
+
+def path_deviation(c, coords: str, machine) -> PathDeviation:
+    """:class:`PathDeviation` of the contour reference ``c`` (a :class:`~cnc_ilc.feed.ContourRef`)
+    from its programmed path (:func:`programmed_path`).
+
+    Each sample is measured against the chords of the segments within ``DEVIATION_REACH`` of its
+    own span (a corner's overshoot stays near its corner); vectorised, O(samples).
+    """
+    m = DEVIATION_SUB
+    K, KO = programmed_path(c, coords, machine, m)
+    span = c.spline.block_of(c.s)
+    best = np.full(len(c.P), np.inf)
+    best_o = np.zeros(len(c.P))
+    nseg = len(K) - 1
+    On = c.O / np.linalg.norm(c.O, axis=1)[:, None]
+    for off in range(-DEVIATION_REACH * m, (DEVIATION_REACH + 1) * m):
+        b = np.clip(span * m + off, 0, nseg - 1)
+        a, d = K[b], K[b + 1] - K[b]
+        t = np.clip(np.einsum("ij,ij->i", c.P - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1)
+        dist = np.linalg.norm(c.P - (a + t[:, None] * d), axis=1)
+        closer = dist < best
+        best = np.where(closer, dist, best)
+        if KO is not None:
+            o = KO[b] * (1 - t[:, None]) + KO[b + 1] * t[:, None]
+            o /= np.linalg.norm(o, axis=1)[:, None]
+            best_o = np.where(closer, np.arccos(np.clip(np.einsum("ij,ij->i", o, On), -1, 1)), best_o)
+    i = int(np.argmax(best))
+    return PathDeviation(float(best[i]), float(best_o.max()), i)
 
 
 def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> list[Notice]:
@@ -167,20 +247,26 @@ def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> l
     out = []
     n = len(c.q)
     off = cfg.joint_offset(program.contour_tool(c.index))
+    Ts = cfg.feed.servo_period
     for j, ax in enumerate(cfg.axes):
         u, sc = _unit(ax.name)
         lo, hi = ax.travel
         if sm.qmin[j] < lo - 1e-9 or sm.qmax[j] > hi + 1e-9:
             qj = c.q[:, j] + off[j]
-            i = int(np.argmax((qj < lo) | (qj > hi)))
+            i = int(np.argmax(qj)) if sm.qmax[j] - hi >= lo - sm.qmin[j] else int(np.argmin(qj))
             out.append(Notice("travel", f"contour at line {line}: axis {ax.name} leaves its travel "
-                                        f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {qj[i] * sc:.4f} {u})"))
+                                        f"[{lo * sc:g}, {hi * sc:g}] {u} (reaches {qj[i] * sc:.4f} {u} "
+                                        f"at line {_sample_line(program, c, i)})"))
         if n > 1 and sm.vpk[j] > ax.vmax * (1 + 1e-6):
+            i = int(np.argmax(np.abs(np.diff(c.q[:, j])))) + 1
             out.append(Notice("velocity", f"contour at line {line}: axis {ax.name} velocity "
-                                          f"{sm.vpk[j] * sc:.3f} {u}/s exceeds {ax.vmax * sc:g}"))
+                                          f"{sm.vpk[j] * sc:.3f} {u}/s exceeds {ax.vmax * sc:g} "
+                                          f"(at line {_sample_line(program, c, i)})"))
         if n > 2 and sm.apk[j] > ax.amax * (1 + 1e-6):
+            i = int(np.argmax(np.abs(np.diff(c.q[:, j], 2)))) + 1
             out.append(Notice("acceleration", f"contour at line {line}: axis {ax.name} acceleration "
-                       f"{sm.apk[j] * sc:.2f} {u}/s² exceeds {ax.amax * sc:g}"))
+                       f"{sm.apk[j] * sc:.2f} {u}/s² exceeds {ax.amax * sc:g} (at line "
+                       f"{_sample_line(program, c, i)}, {i * Ts:.3f} s into the contour)"))
     if not cfg.kinematics.five_axis:
         return out
     tilt = np.abs(c.q[:, 3])
@@ -191,6 +277,12 @@ def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> l
         out.append(Notice("singularity", f"contour at line {line}: passes within {math.degrees(tilt[i]):.3f} "
                                          f"deg of the {cfg.kinematics.tilt_axis} = 0 singularity near line {bl}"))
     return out
+
+
+def _sample_line(program, c, i: int) -> int:
+    """Source line of the programmed block that sample i of contour reference ``c`` lies in."""
+    b = int(c.spline.block_of(np.array([c.s[min(i, len(c.s) - 1)]]))[0])
+    return program.blocks[int(c.knot_block[min(b + 1, len(c.knot_block) - 1)])].line_no
 
 
 def _summary_worker(task):
@@ -253,6 +345,8 @@ def inspect_report(program: Program, sums: list[ContourSummary], rapid_time_s: f
     sc = {n: _unit(n)[1] for n in names}
     warnings = [w for s in sums for w in s.ref_warnings] + [w for s in sums for w in s.plan_warnings]
     warnings += [w for s in sums for w in s.limit_warnings]
+    dev_mm = max([s.deviation_mm for s in done], default=0.0)
+    dev_rad = max([s.deviation_rad for s in done], default=0.0)
     return InspectReport(
         program=program.path, coords=program.coords, config_source=cfg.source,
         config_sha256=cfg.sha256, motion_blocks=program.motion_blocks,
@@ -263,5 +357,6 @@ def inspect_report(program: Program, sums: list[ContourSummary], rapid_time_s: f
         axis_max={n: float(qmax[j] * sc[n]) for j, n in enumerate(names)},
         peak_velocity={n: float(vpk[j] * sc[n]) for j, n in enumerate(names)},
         peak_acceleration={n: float(apk[j] * sc[n]) for j, n in enumerate(names)},
-        warnings=warnings,
+        warnings=warnings, reference_deviation_mm=float(dev_mm),
+        reference_deviation_deg=float(math.degrees(dev_rad)), path_tolerance_mm=cfg.feed.path_tolerance,
     )
