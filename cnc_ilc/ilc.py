@@ -444,16 +444,23 @@ def _pull_in(program, machine, P, O, tP, tO, qprog, cfg: Config):
 
     The learned correction is checked against the clamp before rounding (:func:`_check_correction`,
     a refusal); this only saturates the knots that the clamp admits but their words' rounding
-    could carry past it (at most :func:`rounding_bound` from it)."""
+    could carry past it (at most :func:`rounding_bound` from it). Only knots past half the clamp are
+    bounded, so that a run far from its clamp pays nothing: a program whose words' rounding is worth
+    more than half its clamp is left to the as-written check (a refusal)."""
     il = cfg.ilc
-    bp, bo = rounding_bound(program, machine, qprog, cfg.kinematics.axes, cfg.decimals)
     cp = P - tP
     dp = np.linalg.norm(cp, axis=1)
-    room_p = il.total_clamp_um * 1e-3 - bp
-    fp = np.where((dp > room_p) & (room_p > 0), room_p / np.maximum(dp, 1e-300), 1.0)
     do = np.arccos(np.clip(np.einsum("ij,ij->i", O, tO), -1.0, 1.0))
+    # only knots past half the clamp are bounded (a rounding worth half a clamp is left to the check)
+    near = (dp > 0.5 * il.total_clamp_um * 1e-3) | (do > 0.5 * il.total_clamp_o_rad)
+    if not near.any():
+        return None
+    bp, bo = np.zeros(len(P)), np.zeros(len(P))
+    bp[near], bo[near] = rounding_bound(program, machine, qprog[near], cfg.kinematics.axes, cfg.decimals)
+    room_p = il.total_clamp_um * 1e-3 - bp
+    fp = np.where(near & (dp > room_p) & (room_p > 0), room_p / np.maximum(dp, 1e-300), 1.0)
     room_o = il.total_clamp_o_rad - bo
-    fo = np.where((do > room_o) & (room_o > 0), room_o / np.maximum(do, 1e-300), 1.0)
+    fo = np.where(near & (do > room_o) & (room_o > 0), room_o / np.maximum(do, 1e-300), 1.0)
     moved = (fp < 1.0) | (fo < 1.0)
     if not moved.any():
         return None
