@@ -43,6 +43,7 @@ from .feed import ContourRef, Reference, pose_to_program, program_to_pose
 from .gcode import ContourText, Program
 from .limits import beyond_text
 from .machine import Machine
+from .rows import row_angle
 from .run import RunResult
 from .units import DEG, display_unit, is_rotary
 
@@ -312,7 +313,7 @@ def _block_line(program: Program, ref: ContourRef, s: float) -> int:
 def _check_correction(program, ref: ContourRef, P, O, cfg: Config, what: str):
     """Refuse a learned reference whose correction from the original exceeds ilc.total_clamp_*."""
     dP = np.linalg.norm(P - ref.P, axis=1) * 1e3
-    dO = np.arccos(np.clip(np.einsum("ij,ij->i", O, ref.O), -1.0, 1.0))
+    dO = row_angle(O, ref.O)
     _refuse_beyond(program, ref, dP, dO, cfg, what)
 
 
@@ -330,18 +331,28 @@ def _check_path_distance(program, ref: ContourRef, P, O, cfg: Config, what: str)
     _refuse_beyond(program, ref, err.eps_p * 1e3, err.eps_o, cfg, what)
 
 
-def _refuse_beyond(program, ref: ContourRef, dP, dO, cfg: Config, what: str):
-    """Raise LimitError where a correction (tip µm, axis rad, per original sample) exceeds the clamp."""
+def _beyond_clamp(dP, dO, cfg: Config):
+    """The first correction beyond ``ilc.total_clamp_*`` (tip µm, then axis rad, per sample or knot):
+    (index, "a <name> correction of <value> <unit>, beyond ilc.<key> = <limit> <unit>", excess),
+    or None."""
     il = cfg.ilc
     for d, limit, key, name, unit, fmt in (
             (dP, il.total_clamp_um, "total_clamp_um", "tool-tip", "µm", ".3f"),
             (dO, il.total_clamp_o_rad, "total_clamp_o_rad", "tool-axis", "rad", ".3e")):
         k = int(np.argmax(d))
         if d[k] > limit:
-            raise LimitError(
-                f"{program.path}:{_block_line(program, ref, ref.s[k])}: {what} needs a {name} "
-                f"correction of {d[k]:{fmt}} {unit}, beyond ilc.{key} = {limit:g} {unit}; "
-                f"nothing written", excess=float(d[k] - limit))
+            return k, (f"a {name} correction of {d[k]:{fmt}} {unit}, beyond ilc.{key} = {limit:g} "
+                       f"{unit}"), float(d[k] - limit)
+    return None
+
+
+def _refuse_beyond(program, ref: ContourRef, dP, dO, cfg: Config, what: str):
+    """Raise LimitError where a correction (tip µm, axis rad, per original sample) exceeds the clamp."""
+    hit = _beyond_clamp(dP, dO, cfg)
+    if hit is not None:
+        k, text, excess = hit
+        raise LimitError(f"{program.path}:{_block_line(program, ref, ref.s[k])}: {what} needs {text}; "
+                         f"nothing written", excess=excess)
 
 
 def check_written_corrections(written: Program, texts, cfg: Config, machine: Machine) -> None:
@@ -360,7 +371,6 @@ def check_written_corrections(written: Program, texts, cfg: Config, machine: Mac
     LimitError
         Naming the written block, the correction and the clamp; ``excess`` by how much.
     """
-    il = cfg.ilc
     for i in texts:
         t = texts[i]
         if t.target_tip is None:
@@ -369,18 +379,13 @@ def check_written_corrections(written: Program, texts, cfg: Config, machine: Mac
         m = len(t.target_tip)
         P, O, _ = program_to_pose(written, machine, qk[-m:])
         dP = np.linalg.norm(P - t.target_tip, axis=1) * 1e3
-        dO = np.arccos(np.clip(np.einsum("ij,ij->i", O, t.target_axis), -1.0, 1.0))
-        for d, limit, key, name, unit, fmt in (
-                (dP, il.total_clamp_um, "total_clamp_um", "tool-tip", "µm", ".4f"),
-                (dO, il.total_clamp_o_rad, "total_clamp_o_rad", "tool-axis", "rad", ".4e")):
-            k = int(np.argmax(d))
-            if d[k] > limit:
-                line = written.blocks[int(blocks[-m:][k])].line_no
-                raise LimitError(
-                    f"{written.path}:{line}: as written (its words rounded to {cfg.decimals} "
-                    f"decimals) this knot is a {name} correction of {d[k]:{fmt}} {unit} from the "
-                    f"original, beyond ilc.{key} = {limit:g} {unit}; nothing written",
-                    excess=float(d[k] - limit))
+        dO = row_angle(O, t.target_axis)
+        hit = _beyond_clamp(dP, dO, cfg)
+        if hit is not None:
+            k, text, excess = hit
+            line = written.blocks[int(blocks[-m:][k])].line_no
+            raise LimitError(f"{written.path}:{line}: as written (its words rounded to {cfg.decimals} decimals) "
+                             f"this knot needs {text} from the original; nothing written", excess=excess)
 
 
 def _check_travel(program, ref: ContourRef, q: np.ndarray, s: np.ndarray, cfg: Config, what: str):
@@ -434,7 +439,7 @@ def rounding_bound(program: Program, machine: Machine, qprog: np.ndarray, axes, 
         dq[:, j] += 0.5 * 10.0 ** -decimals * (DEG if is_rotary(a) else 1.0)
         P1, O1, _ = program_to_pose(program, machine, dq)
         bp += np.linalg.norm(P1 - P0, axis=1)
-        bo += np.arccos(np.clip(np.einsum("ij,ij->i", O1, O0), -1.0, 1.0))
+        bo += row_angle(O1, O0)
     return bp * ROUNDING_SAFETY, bo * ROUNDING_SAFETY
 
 
@@ -450,7 +455,7 @@ def _pull_in(program, machine, P, O, tP, tO, qprog, cfg: Config):
     il = cfg.ilc
     cp = P - tP
     dp = np.linalg.norm(cp, axis=1)
-    do = np.arccos(np.clip(np.einsum("ij,ij->i", O, tO), -1.0, 1.0))
+    do = row_angle(O, tO)
     # only knots past half the clamp are bounded (a rounding worth half a clamp is left to the check)
     near = (dp > 0.5 * il.total_clamp_um * 1e-3) | (do > 0.5 * il.total_clamp_o_rad)
     if not near.any():

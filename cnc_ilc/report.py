@@ -11,6 +11,7 @@ import numpy as np
 from .config import Config
 from .gcode import Program
 from .notices import Notice, runaway, skipped
+from .rows import row_angle
 from .units import display_unit
 
 #: a contour whose tilt comes closer than this to 0 (rad) is reported as
@@ -237,7 +238,7 @@ def path_deviation(c, coords: str, machine) -> PathDeviation:
         if KO is not None:
             o = KO[b] * (1 - t[:, None]) + KO[b + 1] * t[:, None]
             o /= np.linalg.norm(o, axis=1)[:, None]
-            best_o = np.where(closer, np.arccos(np.clip(np.einsum("ij,ij->i", o, On), -1, 1)), best_o)
+            best_o = np.where(closer, row_angle(o, On), best_o)
     i = int(np.argmax(best))
     return PathDeviation(float(best[i]), float(best_o.max()), i)
 

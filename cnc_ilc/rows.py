@@ -48,3 +48,8 @@ def row_min(x: np.ndarray) -> np.ndarray:
     out = np.empty(x.shape[0])
     _min(x, out)
     return out
+
+
+def row_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle (N,) rad between the unit rows of a and b (N, 3)."""
+    return np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0))
