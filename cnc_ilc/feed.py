@@ -42,7 +42,7 @@ from .config import Config
 from .machine import Machine
 from .notices import Notice, skipped
 from .rows import row_min, row_norm
-from .spline import PathSpline
+from .spline import JoinedPath, PathSpline, bern
 
 #: longest FIR (jerk) filter, s: bounds how far a slow-down spreads along the path
 FIR_MAX_S = 0.2
@@ -459,17 +459,126 @@ def _contour_spline(program, k: int, machine: Machine):
         # inverse time of merged blocks: durations add up
         dur = np.array([np.sum(1.0 / feed[a:b]) for a, b in itertools.pairwise(keep)])
         fb = np.where(ib, 1.0 / dur, fb)
-    return spline, fb, ib, qj, keep, blocks, feed, inv, line0
+    return spline, fb, ib, qj, keep, blocks, feed, inv, line0, P[keep], O[keep]
+
+
+#: a knot where the programmed tool-tip path turns by more than this (deg) may be a corner
+CORNER_MIN_DEG = 20.0
+#: and by more than this many times the smaller turn of its two neighbours: a smooth curve's points
+#: turn by about as much as their neighbours (the butterfly's sharpest, 23.8°, beside 22° and 19.6°),
+#: a corner's neighbours by little (a zig-zag's step-over: 90° beside 0° and 90°)
+CORNER_RATIO = 2.0
+#: a corner knot turning by more than this (deg) always stops the reference
+CORNER_STOP_DEG = 45.0
+#: rounds of the corner search: each breaks, in every span still beyond the tolerance, its sharpest
+#: knot nearby
+CORNER_ROUNDS = 12
+#: spline samples per span in the corner search
+CORNER_SUB = 8
+
+
+def _turn_deg(P: np.ndarray) -> np.ndarray:
+    """The programmed tool-tip path's turn (deg) at each knot (M,); 0 at both ends."""
+    d = np.diff(P, axis=0)
+    u = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    c = np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0)
+    return np.concatenate([[0.0], np.degrees(np.arccos(c)), [0.0]])
+
+
+def _piece_splines(P, O, breaks, path: str, line0: int):
+    return [PathSpline.through(P[a:b + 1], O[a:b + 1], path, line0) for a, b in itertools.pairwise(breaks)]
+
+
+def _span_deviation(P: np.ndarray, pieces, breaks) -> np.ndarray:
+    """Per span (M-1,): the largest distance (mm) of the pieces' spline from the programmed
+    polyline P (its chord and the neighbouring two), at CORNER_SUB points inside the span."""
+    M = len(P)
+    dev = np.zeros(M - 1)
+    t = (np.arange(CORNER_SUB) + 0.5) / CORNER_SUB
+    for pc, a in zip(pieces, breaks[:-1], strict=False):
+        n = len(pc.u_knots) - 1
+        if n < 2:
+            continue                 # one span: the line itself
+        u = (pc.u_knots[:-1, None] + np.diff(pc.u_knots)[:, None] * t[None, :]).ravel()
+        X = bern(pc.pos, u).reshape(n, CORNER_SUB, 3)
+        best = np.full((n, CORNER_SUB), np.inf)
+        for off in (-1, 0, 1):
+            j = np.clip(np.arange(a, a + n) + off, 0, M - 2)
+            A, D = P[j][:, None, :], (P[j + 1] - P[j])[:, None, :]
+            tt = np.clip(np.sum((X - A) * D, axis=2) / np.maximum(np.sum(D * D, axis=2), 1e-300), 0, 1)
+            best = np.minimum(best, np.linalg.norm(X - (A + tt[..., None] * D), axis=2))
+        dev[a:a + n] = best.max(axis=1)
+    return dev
+
+
+def corner_breaks(P: np.ndarray, O: np.ndarray, tol_mm: float, path: str = "", line0: int = 0) -> list[int]:
+    """The knots (indices into P (M, 3), both ends included) where contour's reference stops.
+
+    Where a spline through the programmed points would leave the programmed polyline by more than
+    ``tol_mm`` (a corner: issue 21), the sharpest knot near each such span becomes a break (one
+    turning by more than CORNER_MIN_DEG, and CORNER_RATIO times its gentler neighbour or beside
+    another such turn), and the pieces are searched again, CORNER_ROUNDS times at most.
+    Dense points of a smooth curve turn by far less at each knot and are never broken.
+    """
+    M = len(P)
+    breaks = [0, M - 1]
+    turn = _turn_deg(P)
+    side = np.minimum(np.concatenate([[0.0], turn[:-1]]), np.concatenate([turn[1:], [0.0]]))
+    sharp = (turn > CORNER_MIN_DEG) & ((turn > CORNER_RATIO * side) | (side > CORNER_MIN_DEG))
+    if M < 3 or not sharp.any():
+        return breaks
+    # a knot turning by more than CORNER_STOP_DEG stops the reference whatever the spline's deviation:
+    # through denser points the spline keeps near such a turn but its curvature there is beyond what
+    # the feed limits see (the derivatives are fitted over DERIV_WINDOW_MM)
+    stop = sharp & (turn > CORNER_STOP_DEG)
+    sharper = np.zeros(M - 1, bool)
+    sharper[np.clip(np.nonzero(stop)[0] - 1, 0, M - 2)] = True
+    for _ in range(CORNER_ROUNDS):
+        dev = _span_deviation(P, _piece_splines(P, O, breaks, path, line0), breaks)
+        have = set(breaks)
+        new = set()
+        for j in np.nonzero((dev > tol_mm) | sharper)[0]:
+            near = [k for k in (j - 1, j, j + 1, j + 2) if 0 < k < M - 1 and sharp[k] and k not in have]
+            if near:
+                new.add(max(near, key=lambda k: (turn[k], -k)))
+
+        if not new:
+            break
+        breaks = sorted(have | new)
+    return breaks
+
+
+def _joined_plan(plans, Ts: float) -> FeedPlan:
+    """The feed plans of pieces run one after the other, each from rest to rest (a stop at each
+    corner): times and arc lengths offset, the shared corner sample kept once."""
+    t, s, off_t, off_s = [plans[0].t], [plans[0].s], plans[0].t[-1], plans[0].s[-1]
+    for p in plans[1:]:
+        t.append(p.t[1:] + off_t)
+        s.append(p.s[1:] + off_s)
+        off_t, off_s = off_t + p.t[-1], off_s + p.s[-1]
+    warnings = [w for p in plans for w in p.warnings]
+    s = np.maximum.accumulate(np.concatenate(s))      # the offsets' last bits never step back
+    return FeedPlan(np.concatenate(t), s, max(p.A for p in plans), min(p.J for p in plans),
+                    None, None, list(dict.fromkeys(warnings)))
 
 
 def _spline_and_plan(program, k: int, cfg: Config, machine: Machine):
     """Contour k's path spline and feed plan, with what the reference is sampled from:
-    (spline, plan, qj, keep, blocks, feed, inv), or None if the tool tip does not move."""
+    (spline, plan, qj, keep, blocks, feed, inv), or None if the tool tip does not move.
+
+    A contour with corners (:func:`corner_breaks`) is planned piece by piece, stopping at each."""
     cs = _contour_spline(program, k, machine)
     if cs is None:
         return None
-    spline, fb, ib, qj, keep, blocks, feed, inv, line0 = cs
-    plan = plan_feed(spline, fb, ib, cfg, machine, qj[0])
+    spline, fb, ib, qj, keep, blocks, feed, inv, line0, P, O = cs
+    breaks = corner_breaks(P, O, cfg.feed.path_tolerance, program.path, line0)
+    if len(breaks) == 2:
+        plan = plan_feed(spline, fb, ib, cfg, machine, qj[0])
+    else:
+        pieces = _piece_splines(P, O, breaks, program.path, line0)
+        plans = [plan_feed(pc, fb[a:b], ib[a:b], cfg, machine, qj[keep[a]])
+                 for pc, (a, b) in zip(pieces, itertools.pairwise(breaks), strict=True)]
+        spline, plan = JoinedPath.join(pieces), _joined_plan(plans, cfg.feed.servo_period)
     plan.warnings = [w.prefixed(f"contour at line {line0}: ") for w in plan.warnings]
     return spline, plan, qj, keep, blocks, feed, inv
 

@@ -30,6 +30,7 @@ a program that would need more is not written (:class:`LimitError`).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numba
@@ -407,9 +408,9 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     original block it falls in (a G93 original block gives its mean speed).
     """
     _check_correction(program, ref, st.P, st.O, cfg, what)
-    x = place_knots(st.P, st.O, cfg.ilc.reduce_tol_um * 1e-3, cfg.ilc.reduce_tol_o_rad, 400, like=(ref.P, ref.O))
+    x, idx = _knots_by_piece(ref, st, cfg, min_chord)
     Pk, Ok, sk = at_fraction(st.P, x), at_fraction(st.O, x), at_fraction(ref.s[:, None], x)[:, 0]
-    idx = _spaced(Pk, np.arange(len(x)), min_chord)[1:]   # the contour start stays where the rapid put it
+    idx = idx[1:]                 # the contour start stays where the rapid put it
     Ok = Ok[idx] / np.linalg.norm(Ok[idx], axis=1)[:, None]
     Pk = Pk[idx]
     q = machine.ik(Pk, Ok, q_prev=ref.knots_q[0])
@@ -420,6 +421,35 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     qprog = pose_to_program(program, machine, q)
     # feed of the original block each new block ends in
     return ContourText(qprog, _original_speed(ref, sk[idx]), False, tP, tO)
+
+
+def piece_ranges(ref: ContourRef) -> list[tuple[int, int]]:
+    """The sample ranges [i0, i1] (both included) of a reference's pieces: one for a contour that
+    does not stop, one per piece between the corners where it stops (:func:`~cnc_ilc.feed.corner_breaks`)."""
+    K = len(ref.s)
+    off = getattr(ref.spline, "s_off", None)
+    if off is None or len(off) <= 2:
+        return [(0, K - 1)]
+    at = [0] + [int(np.argmin(np.abs(ref.s - c))) for c in off[1:-1]] + [K - 1]
+    return list(itertools.pairwise(at))
+
+
+def _knots_by_piece(ref: ContourRef, st: ContourState, cfg: Config, min_chord: float):
+    """Knots (fractional sample indices) of a learned reference and the indices of those kept at
+    least ``min_chord`` apart, placed piece by piece (:func:`piece_ranges`): a corner where the
+    original stops stays a knot of the learned program, so that it stops there too."""
+    xs, keep = [], []
+    n = 0
+    for i0, i1 in piece_ranges(ref):
+        x = i0 + place_knots(st.P[i0:i1 + 1], st.O[i0:i1 + 1], cfg.ilc.reduce_tol_um * 1e-3,
+                             cfg.ilc.reduce_tol_o_rad, 400, like=(ref.P[i0:i1 + 1], ref.O[i0:i1 + 1]))
+        k = _spaced(at_fraction(st.P, x), np.arange(len(x)), min_chord)
+        if xs:                      # the corner is the last knot of the piece before
+            x, k = x[1:], k[k > 0] - 1
+        keep.append(k + n)
+        xs.append(x)
+        n += len(x)
+    return np.concatenate(xs), np.concatenate(keep)
 
 
 def rounding_bound(program: Program, machine: Machine, qprog: np.ndarray, axes, decimals: int):

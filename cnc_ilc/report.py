@@ -208,7 +208,7 @@ def programmed_path(c, coords: str, machine, m: int = DEVIATION_SUB):
     qs = np.vstack([qs, q[-1:]])
     if coords == "axis":
         return machine.fk(qs)
-    K = c.spline.pos(c.spline.u_knots)
+    K = c.spline.at(c.spline.s_knots)[0]
     P = (K[:-1, None, :] * (1 - t[None, :, None]) + K[1:, None, :] * t[None, :, None]).reshape(-1, 3)
     return np.vstack([P, K[-1:]]), machine.tool_axis(qs[:, 3], qs[:, 4]) if qs.shape[1] > 3 else None
 

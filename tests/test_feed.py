@@ -49,7 +49,7 @@ def test_samples_profile_within_limits(cfg, machine, name, F):
 
 
 def test_sharp_corner_slows_down(cfg, machine):
-    # a right-angle corner rounded by the spline at 6000 mm/min: curvature limits the speed
+    # a right-angle corner at 6000 mm/min: the reference stops there (issue 21), within every limit
     lines = ["G21 G90 G94", "G0 X0 Y0 Z0 B20 C0", "G1 X20 F6000"]
     lines += [f"X20 Y{y:g}" for y in (0.2, 0.5, 1, 20)]
     prog = parse_text("\n".join(lines) + "\nM30\n", "corner.nc", cfg.kinematics.axes)
