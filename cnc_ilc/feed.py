@@ -468,6 +468,10 @@ CORNER_MIN_DEG = 20.0
 #: turn by about as much as their neighbours (the butterfly's sharpest, 23.8°, beside 22° and 19.6°),
 #: a corner's neighbours by little (a zig-zag's step-over: 90° beside 0° and 90°)
 CORNER_RATIO = 2.0
+#: a span whose spline leaves the polyline by this many times the tolerance breaks at its sharpest
+#: nearby knot however gently it turns (a parabola or end cubic through uneven chords can bulge by
+#: millimetres; the butterfly's sharpest span is 2.6 times the tolerance)
+BULGE_FACTOR = 10.0
 #: a corner knot turning by more than this (deg) always stops the reference
 CORNER_STOP_DEG = 45.0
 #: rounds of the corner search: each breaks, in every span still beyond the tolerance, its sharpest
@@ -539,6 +543,8 @@ def corner_breaks(P: np.ndarray, O: np.ndarray, tol_mm: float, path: str = "", l
         new = set()
         for j in np.nonzero((dev > tol_mm) | sharper)[0]:
             near = [k for k in (j - 1, j, j + 1, j + 2) if 0 < k < M - 1 and sharp[k] and k not in have]
+            if not near and dev[j] > BULGE_FACTOR * tol_mm:      # a bulge beyond any corner's reach
+                near = [k for k in (j - 1, j, j + 1, j + 2) if 0 < k < M - 1 and k not in have]
             if near:
                 new.add(max(near, key=lambda k: (turn[k], -k)))
 
