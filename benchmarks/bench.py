@@ -143,6 +143,34 @@ def _time_rss(args) -> tuple[float, float]:
     return round(float(out[0]), 2), round(float(out[1]) / 1024.0, 1)
 
 
+#: a child process's reference build rate: ``python -c REFERENCE_RATE PROGRAM JOBS`` prints servo
+#: samples a second of building every contour's reference (chunks of 4 contours per worker task)
+REFERENCE_RATE = """
+import sys, time
+from cnc_ilc.config import load_config
+from cnc_ilc.feed import contour_reference
+from cnc_ilc.gcode import read_program
+from cnc_ilc.parallel import default_jobs, machine_for
+from cnc_ilc.stream import job_of, ordered_map
+
+def build(task):
+    cfg, items = task
+    m = machine_for(cfg.kinematics)
+    return sum(len(contour_reference(j, j.k, cfg, m).t) for j in items)
+
+cfg = load_config(None)
+p = read_program(sys.argv[1], cfg.kinematics.axes)
+jobs = int(sys.argv[2]) or default_jobs()
+ks = range(len(p.contours))
+def tasks():
+    return ((cfg, [job_of(p, k) for k in ks[i:i + 4]]) for i in range(0, len(ks), 4))
+sum(ordered_map(build, list(tasks())[:2], jobs))          # warm: compile, start the workers
+t = time.perf_counter()
+n = sum(ordered_map(build, tasks(), jobs))
+print(n / (time.perf_counter() - t))
+"""
+
+
 def bench_long(out: dict) -> None:
     """Hour-long programs: time and memory of run (and compensate), run over the servo kernel, inspect."""
     import cnc_ilc.servo.loop as loop
@@ -196,6 +224,12 @@ def bench_long(out: dict) -> None:
                     "print(r.cycle_time_s / cfg.feed.servo_period / (time.perf_counter() - t))")
             got = subprocess.run([sys.executable, "-c", code, str(one), str(jobs)], check=True, capture_output=True,
                                  text=True, cwd=ROOT).stdout
+            out[key] = round(float(got), 0)
+        # the reference build alone (spline, corners, feed plan, sampling, IK) on the 1-hour program,
+        # in a fresh process, in servo samples a second: here (j1) and on every core
+        for key, jobs in (("reference_samples_per_s", 0), ("reference_samples_per_s_j1", 1)):
+            got = subprocess.run([sys.executable, "-c", REFERENCE_RATE, str(one), str(jobs)], check=True,
+                                 capture_output=True, text=True, cwd=ROOT).stdout
             out[key] = round(float(got), 0)
         # a runaway program (G91 left on after a block) is refused, whatever its path length
         lines = (ROOT / "gcode_samples" / "saddle.nc").read_text().splitlines()

@@ -254,6 +254,10 @@ class FeedCfg:
     servo_period: float       # s
     rapid_feed: float         # mm/s for G00 (positioning; not simulated as contour)
     path_tolerance: float = 0.01    # mm, feed.path_tolerance_mm: how far the reference may leave the program
+    path_tolerance_o: float = 0.1 * 3.141592653589793 / 180.0   # rad, feed.path_tolerance_deg: the tool axis's
+    #: feed.corners: "controller" (stops and blends at corners, as G61/G64 say) or "spline" (one spline
+    #: through every programmed point, as [Z] §1.1.2 and the results before issue 21)
+    corners: str = "controller"
 
 
 @dataclass(frozen=True)
@@ -538,6 +542,8 @@ def _feed(fd: _Section) -> FeedCfg:
         servo_period=fd.num("servo_period_s", 0.002, lo=1e-5, hi=0.1),
         rapid_feed=fd.num("rapid_feed_mm_min", 10000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
         path_tolerance=fd.num("path_tolerance_mm", 0.01, lo=0, hi=10.0, lo_open=True),
+        path_tolerance_o=math.radians(fd.num("path_tolerance_deg", 0.1, lo=0, hi=10.0, lo_open=True)),
+        corners=fd.choice("corners", ("controller", "spline"), "controller"),
     )
     fd.done()
     return feed

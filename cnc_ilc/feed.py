@@ -39,10 +39,11 @@ from scipy.ndimage import convolve1d, minimum_filter1d, uniform_filter1d
 from scipy.signal import savgol_coeffs
 
 from .config import Config
+from .corners import CornerPlan, corner_path, corner_plan, effective_tolerance
 from .machine import Machine
 from .notices import Notice, skipped
 from .rows import row_min, row_norm
-from .spline import JoinedPath, PathSpline, bern
+from .spline import PathSpline
 
 #: longest FIR (jerk) filter, s: bounds how far a slow-down spreads along the path
 FIR_MAX_S = 0.2
@@ -152,6 +153,60 @@ def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: floa
     return sg, q, d1, d2, d3
 
 
+#: samples of a blend's own grid (:func:`_fine_limits`)
+FINE_SAMPLES = 65
+
+
+def _blend_limit(path, s0: float, s1: float, machine: Machine, q_prev, vmax, amax, jmax):
+    """The lowest velocity, acceleration and jerk speed limit (mm/s) inside [s0, s1] of ``path`` (a
+    feature shorter than the planner's grid: a corner blend), from joint derivatives on a grid of
+    its own, and its largest |q''| (5,) for the jerk term that needs the profile's acceleration."""
+    sf = np.linspace(s0, s1, FINE_SAMPLES)
+    P, O = path.at(sf)
+    q = machine.ik(P, O, q_prev=q_prev)
+    h = sf[1] - sf[0]
+    d1 = np.gradient(q, h, axis=0)
+    d2 = np.gradient(d1, h, axis=0)
+    d3 = np.gradient(d2, h, axis=0)
+    with np.errstate(divide="ignore"):
+        v = min(float(row_min(vmax / np.abs(d1)).min()),
+                float(row_min(np.sqrt(amax / (2.0 * np.abs(d2)))).min()),
+                float(row_min(np.cbrt(jmax / (3.0 * np.abs(d3)))).min()))
+    return v, np.abs(d2).max(axis=0)
+
+
+def _fine_limits(path, machine: Machine, sg, q_g, vmax, amax, jmax):
+    """:func:`_blend_limit` of each of a path's ``fine_ranges``, with the planner's grid points it
+    covers (a point either side): [(mask (len(sg),), v mm/s, |q''| max (5,))]."""
+    out = []
+    for s0, s1 in getattr(path, "fine_ranges", ()):
+        i0 = int(np.clip(np.searchsorted(sg, s0), 0, len(sg) - 1))
+        v, d2 = _blend_limit(path, s0, s1, machine, q_g[i0], vmax, amax, jmax)
+        m = np.zeros(len(sg), bool)
+        m[max(i0 - 1, 0):min(int(np.searchsorted(sg, s1, side="right")) + 1, len(sg))] = True
+        out.append((m, v, d2))
+    return out
+
+
+def _apply_fine(fine, v_lim, v_e, A_e, jmax, T_f: float, h: float):
+    """The limits of :func:`_fine_limits` (corner blends) laid over the speed limit ``v_lim`` and its
+    erosion ``v_e`` (both (n,), mm/s, on the grid of spacing h mm). A blend's limit is eroded by its
+    own reach, the distance its speed covers in the jerk filter's length T_f (s): the filter
+    averages the profile over T_f, and the profile keeps to the blend's speed over that reach either
+    side (departure from the contour's erosion by its top speed, which would spread a slow blend
+    over metres of path; a smooth contour has no blends, and its plan is unchanged)."""
+    v_lim, v_e = v_lim.copy(), v_e.copy()
+    for m, v_b, _d2 in fine:
+        # no 3 q''·ṡ·s̈ jerk term: the profile is flat at v_b over the blend and its reach, so
+        # the filtered profile accelerates only on the lines either side, where q'' is the lines'
+        idx = np.nonzero(m)[0]
+        r = int(np.ceil(v_b * T_f / h)) + 1
+        lo, hi = max(idx[0] - r, 0), min(idx[-1] + r + 1, len(v_e))
+        v_lim[idx] = np.minimum(v_lim[idx], v_b)
+        v_e[lo:hi] = np.minimum(v_e[lo:hi], v_b)
+    return v_lim, v_e
+
+
 def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarray,
               cfg: Config, machine: Machine, q0: np.ndarray) -> FeedPlan:
     """Plan the time law of one contour.
@@ -183,12 +238,13 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
             return plan
         warnings.append(Notice("feed", "inverse-time (G93) feeds slowed to honour the axis limits"))
     ds = min(0.05, spline.length / 64.0)
-    sg, _q, d1, d2, d3 = _joint_derivs(spline, machine, q0, ds)
+    sg, q_g, d1, d2, d3 = _joint_derivs(spline, machine, q0, ds)
     # mixed G93/G94 in one contour: a G93 block's mean speed is its limit
     blk = spline.block_of(sg)
     lens = np.diff(spline.s_knots)
     fb = np.where(inverse_time, lens * feed_block, feed_block)
     v_lim = fb[blk]
+    fine = _fine_limits(spline, machine, sg, q_g, vmax, amax, jmax)
     # local tangential acceleration limit, and a global jerk limit
     with np.errstate(divide="ignore"):
         A_loc = row_min(amax / (2.0 * np.abs(d1)))
@@ -215,6 +271,8 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     with np.errstate(divide="ignore"):
         v_lim = np.minimum(v_lim, row_min(jmax / (9.0 * np.abs(d2) * A_e[:, None])))
     v_e = minimum_filter1d(v_lim, size=2 * w + 1, mode="nearest")
+    if fine:
+        v_lim, v_e = _apply_fine(fine, v_lim, v_e, A_e, jmax, T_f, h)
     # forward–backward acceleration pass: v_i² ≤ v_{i-1}² + 2 A_i h
     v2 = v_e**2
     v2[0] = 0.0
@@ -367,6 +425,8 @@ class ContourRef:
     span_speed : ndarray (M-1,), mm/s — programmed speed of each span (G93: its block's mean).
     approach_dir : ndarray (5,) — sign of each joint's motion on the approach move (−1, 0, +1;
         zeros when no move led to the start): how the axes arrive (``sim.start: approach``).
+    knot_tol_mm : ndarray (M,), mm — the blending tolerance in effect at each knot
+        (:func:`~cnc_ilc.corners.effective_tolerance`): how far the reference may leave the program there.
     """
 
     index: int
@@ -381,6 +441,7 @@ class ContourRef:
     knot_block: np.ndarray
     span_speed: np.ndarray | None = None
     approach_dir: np.ndarray | None = None
+    knot_tol_mm: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -431,11 +492,38 @@ def pose_to_program(program, machine: Machine, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def _contour_spline(program, k: int, machine: Machine):
-    """Contour k's path spline and per-span feeds, from its moving knots:
-    (spline, fb, ib, qj, keep, blocks, feed, inv, line0), or None if the tool tip does not move.
-    ``fb`` (M-1,) is each span's feed (mm/s) or inverse time (1/s, merged G93 blocks' durations
-    added), ``ib`` whether it is G93."""
+@dataclass
+class ContourKnots:
+    """What a contour's reference is built from: its moving knots and their blocks.
+
+    Attributes
+    ----------
+    P : ndarray (M, 3), mm — tool tips at the kept knots, workpiece frame.
+    O : ndarray (M, 3) — unit tool axes there.
+    fb : ndarray (M-1,) — each span's feed (mm/s) or inverse time (1/s, merged G93 blocks'
+        durations added); ``ib`` (M-1,) whether it is G93.
+    qj : ndarray (N, 5) — joints at every knot (before dropping); ``keep`` (M,) the kept ones.
+    blocks, feed, inv : ndarray (N,) — block index, feed and G93 flag of every knot.
+    code : ndarray (M,) — path control of the block arriving at each kept knot (see
+        :func:`~cnc_ilc.corners.effective_tolerance`).
+    line0 : int — the contour's first line.
+    """
+
+    P: np.ndarray
+    O: np.ndarray
+    fb: np.ndarray
+    ib: np.ndarray
+    qj: np.ndarray
+    keep: np.ndarray
+    blocks: np.ndarray
+    feed: np.ndarray
+    inv: np.ndarray
+    code: np.ndarray
+    line0: int
+
+
+def _contour_knots(program, k: int, machine: Machine) -> ContourKnots | None:
+    """Contour k's :class:`ContourKnots`, or None if the tool tip does not move."""
     from .errors import GcodeError
 
     qk, feed, inv, blocks = program.contour_knot_data(k)
@@ -451,7 +539,6 @@ def _contour_spline(program, k: int, machine: Machine):
     line0 = program.blocks[program.contours[k].blocks[0]].line_no
     if len(keep) < 2:
         return None            # the feed moves do not move the tool tip
-    spline = PathSpline.through(P[keep], O[keep], program.path, line0)
     # per-span feed: the block that ends at each kept knot (merged blocks: the last one)
     fb = feed[keep[1:] - 1]
     ib = inv[keep[1:] - 1]
@@ -459,104 +546,60 @@ def _contour_spline(program, k: int, machine: Machine):
         # inverse time of merged blocks: durations add up
         dur = np.array([np.sum(1.0 / feed[a:b]) for a, b in itertools.pairwise(keep)])
         fb = np.where(ib, 1.0 / dur, fb)
-    return spline, fb, ib, qj, keep, blocks, feed, inv, line0, P[keep], O[keep]
+    kb = blocks[keep]
+    code = program.path_tolerance_at(np.where(kb < 0, program.contours[k].blocks[0], kb))
+    return ContourKnots(P[keep], O[keep], fb, ib, qj, keep, blocks, feed, inv, code, line0)
 
 
-#: a knot where the programmed tool-tip path turns by more than this (deg) may be a corner
-CORNER_MIN_DEG = 20.0
-#: and by more than this many times the smaller turn of its two neighbours: a smooth curve's points
-#: turn by about as much as their neighbours (the butterfly's sharpest, 23.8°, beside 22° and 19.6°),
-#: a corner's neighbours by little (a zig-zag's step-over: 90° beside 0° and 90°)
-CORNER_RATIO = 2.0
-#: a span whose spline leaves the polyline by this many times the tolerance breaks at its sharpest
-#: nearby knot however gently it turns (a parabola or end cubic through uneven chords can bulge by
-#: millimetres; the butterfly's sharpest span is 2.6 times the tolerance)
-BULGE_FACTOR = 10.0
-#: a corner knot turning by more than this (deg) always stops the reference
-CORNER_STOP_DEG = 45.0
-#: rounds of the corner search: each breaks, in every span still beyond the tolerance, its sharpest
-#: knot nearby
-CORNER_ROUNDS = 12
-#: spline samples per span in the corner search
-CORNER_SUB = 8
+def _contour_path(program, k: int, cfg: Config, machine: Machine):
+    """Contour k's knots, corner plan and path (a spline, or pieces at its corners: :mod:`~cnc_ilc.corners`),
+    or None if the tool tip does not move."""
+    ck = _contour_knots(program, k, machine)
+    if ck is None:
+        return None
+    if cfg.feed.corners == "spline":           # one spline through every point, corners or not
+        eff = effective_tolerance(ck.P, ck.code, cfg.feed.path_tolerance)
+        return ck, CornerPlan([0, len(ck.P) - 1], [], [], [], eff), PathSpline.through(
+            ck.P, ck.O, program.path, ck.line0)
+    cp = corner_plan(ck.P, ck.O, ck.code, cfg.feed.path_tolerance, cfg.feed.path_tolerance_o,
+                     program.path, ck.line0)
+    path = corner_path(ck.P, ck.O, cp, program.path, ck.line0)
+    slow = _slow_blends(path, cp, ck, cfg, machine)
+    if slow:
+        cp = cp.stopping_at(slow)
+        path = corner_path(ck.P, ck.O, cp, program.path, ck.line0)
+    return ck, cp, path
 
 
-def _turn_deg(P: np.ndarray) -> np.ndarray:
-    """The programmed tool-tip path's turn (deg) at each knot (M,); 0 at both ends."""
-    d = np.diff(P, axis=0)
-    u = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
-    c = np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0)
-    return np.concatenate([[0.0], np.degrees(np.arccos(c)), [0.0]])
+#: a corner blend whose speed limit is below this share of its programmed feed stops instead: a
+#: tight blend (a hairpin within 0.01 mm) is crossed so slowly that it costs more time than the stop
+#: it replaces; LinuxCNC likewise falls back from a blend it cannot make to a stop
+BLEND_MIN_SHARE = 0.1
 
 
-def _piece_splines(P, O, breaks, path: str, line0: int):
-    return [PathSpline.through(P[a:b + 1], O[a:b + 1], path, line0) for a, b in itertools.pairwise(breaks)]
+def _slow_blends(path, cp, ck: ContourKnots, cfg: Config, machine: Machine) -> list[int]:
+    """The corners (knot indices) of ``cp`` whose blend in ``path`` is slower than BLEND_MIN_SHARE
+    of the feed of the block arriving there (G93: its mean speed)."""
+    ranges = getattr(path, "fine_ranges", ())
+    if not ranges:
+        return []
+    vmax = np.array([a.vmax for a in cfg.axes])
+    amax = np.array([a.amax for a in cfg.axes])
+    jmax = np.array([a.jmax for a in cfg.axes])
+    corners = [c for c, st in zip(cp.breaks[1:-1], cp.stops, strict=True) if not st]
+    chord = np.linalg.norm(np.diff(ck.P, axis=0), axis=1)
+    speed = np.where(ck.ib, chord * ck.fb, ck.fb)           # mm/s of each span
+    slow = []
+    for c, (s0, s1) in zip(corners, ranges, strict=True):
+        v, _ = _blend_limit(path, s0, s1, machine, ck.qj[ck.keep[c]], vmax, amax, jmax)
+        if v < BLEND_MIN_SHARE * speed[c - 1]:
+            slow.append(int(c))
+    return slow
 
 
-def _span_deviation(P: np.ndarray, pieces, breaks) -> np.ndarray:
-    """Per span (M-1,): the largest distance (mm) of the pieces' spline from the programmed
-    polyline P (its chord and the neighbouring two), at CORNER_SUB points inside the span."""
-    M = len(P)
-    dev = np.zeros(M - 1)
-    t = (np.arange(CORNER_SUB) + 0.5) / CORNER_SUB
-    for pc, a in zip(pieces, breaks[:-1], strict=False):
-        n = len(pc.u_knots) - 1
-        if n < 2:
-            continue                 # one span: the line itself
-        u = (pc.u_knots[:-1, None] + np.diff(pc.u_knots)[:, None] * t[None, :]).ravel()
-        X = bern(pc.pos, u).reshape(n, CORNER_SUB, 3)
-        best = np.full((n, CORNER_SUB), np.inf)
-        for off in (-1, 0, 1):
-            j = np.clip(np.arange(a, a + n) + off, 0, M - 2)
-            A, D = P[j][:, None, :], (P[j + 1] - P[j])[:, None, :]
-            tt = np.clip(np.sum((X - A) * D, axis=2) / np.maximum(np.sum(D * D, axis=2), 1e-300), 0, 1)
-            best = np.minimum(best, np.linalg.norm(X - (A + tt[..., None] * D), axis=2))
-        dev[a:a + n] = best.max(axis=1)
-    return dev
-
-
-def corner_breaks(P: np.ndarray, O: np.ndarray, tol_mm: float, path: str = "", line0: int = 0) -> list[int]:
-    """The knots (indices into P (M, 3), both ends included) where contour's reference stops.
-
-    Where a spline through the programmed points would leave the programmed polyline by more than
-    ``tol_mm`` (a corner: issue 21), the sharpest knot near each such span becomes a break (one
-    turning by more than CORNER_MIN_DEG, and CORNER_RATIO times its gentler neighbour or beside
-    another such turn), and the pieces are searched again, CORNER_ROUNDS times at most.
-    Dense points of a smooth curve turn by far less at each knot and are never broken.
-    """
-    M = len(P)
-    breaks = [0, M - 1]
-    turn = _turn_deg(P)
-    side = np.minimum(np.concatenate([[0.0], turn[:-1]]), np.concatenate([turn[1:], [0.0]]))
-    sharp = (turn > CORNER_MIN_DEG) & ((turn > CORNER_RATIO * side) | (side > CORNER_MIN_DEG))
-    if M < 3 or not sharp.any():
-        return breaks
-    # a knot turning by more than CORNER_STOP_DEG stops the reference whatever the spline's deviation:
-    # through denser points the spline keeps near such a turn but its curvature there is beyond what
-    # the feed limits see (the derivatives are fitted over DERIV_WINDOW_MM)
-    stop = sharp & (turn > CORNER_STOP_DEG)
-    sharper = np.zeros(M - 1, bool)
-    sharper[np.clip(np.nonzero(stop)[0] - 1, 0, M - 2)] = True
-    for _ in range(CORNER_ROUNDS):
-        dev = _span_deviation(P, _piece_splines(P, O, breaks, path, line0), breaks)
-        have = set(breaks)
-        new = set()
-        for j in np.nonzero((dev > tol_mm) | sharper)[0]:
-            near = [k for k in (j - 1, j, j + 1, j + 2) if 0 < k < M - 1 and sharp[k] and k not in have]
-            if not near and dev[j] > BULGE_FACTOR * tol_mm:      # a bulge beyond any corner's reach
-                near = [k for k in (j - 1, j, j + 1, j + 2) if 0 < k < M - 1 and k not in have]
-            if near:
-                new.add(max(near, key=lambda k: (turn[k], -k)))
-
-        if not new:
-            break
-        breaks = sorted(have | new)
-    return breaks
-
-
-def _joined_plan(plans, Ts: float) -> FeedPlan:
-    """The feed plans of pieces run one after the other, each from rest to rest (a stop at each
-    corner): times and arc lengths offset, the shared corner sample kept once."""
+def _joined_plan(plans) -> FeedPlan:
+    """The feed plans of sections run one after the other, each from rest to rest (a stop at each
+    corner where they meet): times and arc lengths offset, the shared corner sample kept once."""
     t, s, off_t, off_s = [plans[0].t], [plans[0].s], plans[0].t[-1], plans[0].s[-1]
     for p in plans[1:]:
         t.append(p.t[1:] + off_t)
@@ -569,35 +612,34 @@ def _joined_plan(plans, Ts: float) -> FeedPlan:
 
 
 def _spline_and_plan(program, k: int, cfg: Config, machine: Machine):
-    """Contour k's path spline and feed plan, with what the reference is sampled from:
-    (spline, plan, qj, keep, blocks, feed, inv), or None if the tool tip does not move.
+    """Contour k's path and feed plan, with what the reference is sampled from:
+    (path, plan, qj, keep, blocks, feed, inv), or None if the tool tip does not move.
 
-    A contour with corners (:func:`corner_breaks`) is planned piece by piece, stopping at each."""
-    cs = _contour_spline(program, k, machine)
-    if cs is None:
+    A contour that stops at corners (:mod:`~cnc_ilc.corners`) is planned section by section, from
+    rest to rest; one that blends them is planned as one."""
+    cpath = _contour_path(program, k, cfg, machine)
+    if cpath is None:
         return None
-    spline, fb, ib, qj, keep, blocks, feed, inv, line0, P, O = cs
-    breaks = corner_breaks(P, O, cfg.feed.path_tolerance, program.path, line0)
-    if len(breaks) == 2:
-        plan = plan_feed(spline, fb, ib, cfg, machine, qj[0])
+    ck, cp, path = cpath
+    secs = cp.sections
+    if len(secs) == 1:
+        plan = plan_feed(path, ck.fb, ck.ib, cfg, machine, ck.qj[0])
     else:
-        pieces = _piece_splines(P, O, breaks, program.path, line0)
-        plans = [plan_feed(pc, fb[a:b], ib[a:b], cfg, machine, qj[keep[a]])
-                 for pc, (a, b) in zip(pieces, itertools.pairwise(breaks), strict=True)]
-        spline, plan = JoinedPath.join(pieces), _joined_plan(plans, cfg.feed.servo_period)
-    plan.warnings = [w.prefixed(f"contour at line {line0}: ") for w in plan.warnings]
-    return spline, plan, qj, keep, blocks, feed, inv
+        plan = _joined_plan([plan_feed(pc, ck.fb[a:b], ck.ib[a:b], cfg, machine, ck.qj[ck.keep[a]])
+                             for pc, (a, b) in zip(path.pieces, secs, strict=True)])
+    plan.warnings = [w.prefixed(f"contour at line {ck.line0}: ") for w in plan.warnings]
+    return path, plan, ck.qj, ck.keep, ck.blocks, ck.feed, ck.inv, cp.knot_tol_mm
 
 
 def g93_peak_ratio(program, k: int, cfg: Config, machine: Machine) -> float:
     """How far contour k's programmed G93 law, as written, asks an axis beyond its limits: the largest
     over its samples and axes of |v|/vmax and sqrt(|a|/amax) (0 for a contour with a G94 block, or
     whose tool tip does not move). Above :data:`G93_TOL` the planner stretches its blocks."""
-    cs = _contour_spline(program, k, machine)
-    if cs is None or not np.all(cs[2]):
+    cpath = _contour_path(program, k, cfg, machine)
+    if cpath is None or not np.all(cpath[0].ib):
         return 0.0
-    spline, fb, _ib, qj = cs[:4]
-    _t, _s, q, _T = _g93_law(spline, 1.0 / fb, cfg.feed.servo_period, machine, qj[0])
+    ck, _cp, path = cpath
+    _t, _s, q, _T = _g93_law(path, 1.0 / ck.fb, cfg.feed.servo_period, machine, ck.qj[0])
     vmax = np.array([a.vmax for a in cfg.axes])
     amax = np.array([a.amax for a in cfg.axes])
     return float(_limit_ratio(q, cfg.feed.servo_period, vmax, amax).max())
@@ -608,13 +650,13 @@ def contour_reference(program, k: int, cfg: Config, machine: Machine) -> Contour
     sp = _spline_and_plan(program, k, cfg, machine)
     if sp is None:
         return None
-    spline, plan, qj, keep, blocks, feed, inv = sp
+    spline, plan, qj, keep, blocks, feed, inv, knot_tol = sp
     Ps, Os = spline.at(plan.s)
     q = machine.ik(Ps, Os, q_prev=qj[0])
     fk, ik = feed[keep[1:] - 1], inv[keep[1:] - 1]
     speed = np.where(ik, np.diff(spline.s_knots) * fk, fk)
     return ContourRef(k, plan.t, plan.s, Ps, Os, q, spline, plan, qj[keep], blocks[keep], speed,
-                      _approach_dir(program, k, machine, qj[0]))
+                      _approach_dir(program, k, machine, qj[0]), knot_tol)
 
 
 def _approach_dir(program, k: int, machine: Machine, q0: np.ndarray) -> np.ndarray:

@@ -172,12 +172,18 @@ def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -
     out.limit_warnings = _limit_warnings(program, c, out, line, cfg)
     dev = path_deviation(c, program.coords, machine)
     out.deviation_mm, out.deviation_rad = dev.mm, dev.rad
-    tol = cfg.feed.path_tolerance
-    if dev.mm > tol:
+    if dev.excess > 1.0:
+        d_w = dev.excess * dev.tol_mm
         out.limit_warnings.append(Notice(
             "deviation", f"contour at line {line}: the reference leaves the programmed path by "
-                         f"{dev.mm:.4f} mm near line {_sample_line(program, c, dev.sample)}, beyond the tolerance "
-                         f"{tol:g} mm (feed.path_tolerance_mm)"))
+                         f"{d_w:.4f} mm near line {_sample_line(program, c, dev.worst)}, beyond the tolerance "
+                         f"in effect there, {dev.tol_mm:g} mm (G64 P, or feed.path_tolerance_mm)"))
+    tol_o = cfg.feed.path_tolerance_o
+    if dev.rad > tol_o:
+        out.limit_warnings.append(Notice(
+            "deviation", f"contour at line {line}: the tool axis leaves the programmed orientations by "
+                         f"{math.degrees(dev.rad):.4f} deg near line {_sample_line(program, c, dev.rad_sample)}, "
+                         f"beyond the tolerance {math.degrees(tol_o):g} deg (feed.path_tolerance_deg)"))
     return out
 
 
@@ -190,6 +196,10 @@ class PathDeviation:
     mm: float
     rad: float
     sample: int
+    excess: float = 0.0        # the largest deviation over the tolerance in effect there (≤ 1: within)
+    worst: int = 0             # the sample where that ratio is largest
+    tol_mm: float = 0.0        # the tolerance in effect at that sample, mm
+    rad_sample: int = 0        # the sample of the largest angle
 
 
 #: programmed segments either side of a sample's own span searched for its nearest point
@@ -209,7 +219,7 @@ def programmed_path(c, coords: str, machine, m: int = DEVIATION_SUB):
     qs = np.vstack([qs, q[-1:]])
     if coords == "axis":
         return machine.fk(qs)
-    K = c.spline.at(c.spline.s_knots)[0]
+    K = c.spline.knot_points
     P = (K[:-1, None, :] * (1 - t[None, :, None]) + K[1:, None, :] * t[None, :, None]).reshape(-1, 3)
     return np.vstack([P, K[-1:]]), machine.tool_axis(qs[:, 3], qs[:, 4]) if qs.shape[1] > 3 else None
 
@@ -240,7 +250,21 @@ def path_deviation(c, coords: str, machine) -> PathDeviation:
             o /= np.linalg.norm(o, axis=1)[:, None]
             best_o = np.where(closer, row_angle(o, On), best_o)
     i = int(np.argmax(best))
-    return PathDeviation(float(best[i]), float(best_o.max()), i)
+    tol = _sample_tolerance(c, span)
+    ratio = best / tol
+    w = int(np.argmax(ratio))
+    return PathDeviation(float(best[i]), float(best_o.max()), i, float(ratio[w]), w, float(tol[w]),
+                         int(np.argmax(best_o)))
+
+
+def _sample_tolerance(c, span: np.ndarray) -> np.ndarray:
+    """The blending tolerance in effect (mm) at each sample of ``c``: the smaller of its span's
+    two knots' (a reference built without one: the default 0.01 mm)."""
+    kt = getattr(c, "knot_tol_mm", None)
+    if kt is None:
+        return np.full(len(span), 0.01)
+    kt = np.asarray(kt, float)
+    return np.minimum(kt[np.clip(span, 0, len(kt) - 1)], kt[np.clip(span + 1, 0, len(kt) - 1)])
 
 
 def _limit_warnings(program, c, sm: ContourSummary, line: int, cfg: Config) -> list[Notice]:

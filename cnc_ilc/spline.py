@@ -215,48 +215,13 @@ class PathSpline:
             O = O / row_norm(O)[:, None]
         return P, O
 
+    @property
+    def knot_points(self) -> np.ndarray:
+        """The tool tips (M, 3) mm at the knots: the programmed points the spline passes through."""
+        return bern(self.pos, self.u_knots)
+
     def block_of(self, s: np.ndarray) -> np.ndarray:
         """Index (N,) of the span (block) that contains each arc length s."""
         return np.clip(np.searchsorted(self.s_knots, s, side="right") - 1, 0,
                        len(self.s_knots) - 2)
 
-
-@dataclass(frozen=True)
-class JoinedPath:
-    """Path splines joined end to end at corners, with :class:`PathSpline`'s interface (``at``,
-    ``block_of``, ``s_knots``, ``length``): the reference of a contour that stops at its corners.
-
-    Each piece ends at the knot where the next one starts; ``s_off`` (n+1,) mm is the arc length
-    at each piece's start (the last: the whole length); ``s_knots`` the joined knots' arc lengths.
-    """
-
-    pieces: tuple
-    s_off: np.ndarray
-    s_knots: np.ndarray
-    length: float
-
-    @classmethod
-    def join(cls, pieces) -> JoinedPath:
-        s_off = np.concatenate([[0.0], np.cumsum([p.length for p in pieces])])
-        s_knots = np.concatenate([pieces[0].s_knots] + [p.s_knots[1:] + s_off[i + 1]
-                                                         for i, p in enumerate(pieces[1:])])
-        return cls(tuple(pieces), s_off, s_knots, float(s_off[-1]))
-
-    def at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """Tool tip (N, 3) mm and unit tool axis (N, 3) at arc lengths s (N,) mm."""
-        s = np.atleast_1d(np.asarray(s, float))
-        i = np.clip(np.searchsorted(self.s_off, s, side="right") - 1, 0, len(self.pieces) - 1)
-        P = np.empty((len(s), 3))
-        O = None if self.pieces[0].ori is None else np.empty((len(s), 3))
-        for k, pc in enumerate(self.pieces):
-            m = i == k
-            if m.any():
-                Pk, Ok = pc.at(s[m] - self.s_off[k])
-                P[m] = Pk
-                if O is not None:
-                    O[m] = Ok
-        return P, O
-
-    def block_of(self, s: np.ndarray) -> np.ndarray:
-        """Index (N,) of the span (block) that contains each arc length s."""
-        return np.clip(np.searchsorted(self.s_knots, s, side="right") - 1, 0, len(self.s_knots) - 2)

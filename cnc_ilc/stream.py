@@ -21,6 +21,7 @@ import numpy as np
 from .config import Config
 from .feed import Reference, contour_reference
 from .gcode import Program
+from .gcode.model import path_tolerance_at
 from .io import atomic_output
 from .machine import Machine
 from .notices import not_settled, skipped
@@ -58,6 +59,10 @@ class ContourJob:
     approach_from: tuple | None = None   # where the contour's approach move started (program coordinates)
     iteration: int = 0                   # the program's learning iteration (its noise run, with ``repeat``)
     repeat: int = 0                      # which run of that program (1: the noise floor's second run)
+    path_modes: tuple = ()               # the program's path-control changes (Program.path_modes)
+
+    def path_tolerance_at(self, block_idx):
+        return path_tolerance_at(self.path_modes, block_idx)
 
     # the parts of the Program interface contour_reference and the limit checks use
     def contour_knots(self, k: int):
@@ -86,7 +91,7 @@ def job_of(program: Program, k: int) -> ContourJob:
     idx = tuple(int(i) for i in program.contours[k].blocks)
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
                       {i: program.blocks[i].line_no for i in idx}, kb, program.contour_tool(k),
-                      program.contour_approach(k), program.iteration)
+                      program.contour_approach(k), program.iteration, path_modes=program.path_modes)
 
 
 def text_job(oj: ContourJob, text) -> ContourJob:
@@ -96,7 +101,8 @@ def text_job(oj: ContourJob, text) -> ContourJob:
     n = len(text.q)
     return ContourJob(oj.k, oj.path, oj.coords, np.vstack([oj.knots[:1], text.q]), np.asarray(text.feed, float),
                       np.full(n, bool(text.inverse_time)), (b0,), {b0: oj.lines[b0]},
-                      np.concatenate([[-1], np.full(n, b0)]), oj.tool, oj.approach_from)
+                      np.concatenate([[-1], np.full(n, b0)]), oj.tool, oj.approach_from,
+                      path_modes=oj.path_modes)
 
 
 def learn_job(task):

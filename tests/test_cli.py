@@ -165,8 +165,8 @@ def test_outputs_follow_the_umask(runner, tmp_path):
 
 @pytest.mark.parametrize(("name", "moves", "ok"), [
     ("one move", ["G1 F1000 X20"], True),
-    ("two moves that reverse", ["G1 F1000 Z2", "G1 Z0"], False),
-    ("a move that reverses in X", ["G1 F1000 X20", "X10"], False),
+    ("two moves that reverse", ["G1 F1000 Z2", "G1 Z0"], True),      # a stop at the reversal
+    ("a move that reverses in X", ["G1 F1000 X20", "X10"], True),
     ("zero-length moves", ["G1 F1000 X10", "G1 X20", "G1 X20"], True),
     ("a move back to its start", ["G1 F1000 X20", "Y10", "X10", "Y0"], True)])
 def test_no_contour_shape_ends_in_a_traceback(runner, tmp_path, name, moves, ok):
@@ -182,6 +182,19 @@ def test_no_contour_shape_ends_in_a_traceback(runner, tmp_path, name, moves, ok)
             assert "\n" not in err
             assert err.startswith(f"cncilc: error: {p}:")
             assert "turns back on itself" in err
+
+
+def test_a_reversal_on_the_one_spline_is_a_one_line_refusal(runner, tmp_path):
+    # feed.corners=spline (the spline through every point) cannot follow a reversal: one line, exit 2
+    p = tmp_path / "shape.nc"
+    p.write_text("G21 G90 G94\nG0 X10 Y0 Z0\nG1 F1000 Z2\nG1 Z0\nM2\n")
+    res = runner.invoke(main, ["inspect", str(p), "-c", str(CONFIGS / "micromill.yaml"),
+                               "--set", "feed.corners=spline"])
+    assert res.exit_code == 2
+    err = res.stderr.strip()
+    assert "\n" not in err
+    assert err.startswith(f"cncilc: error: {p}:")
+    assert "turns back on itself" in err
 
 
 def test_user_errors_cross_a_process_pool_intact():

@@ -32,55 +32,7 @@ def _brute(c, coords, machine):
     return float(dist.min(axis=1).max())
 
 
-def test_the_square_stops_at_its_corners_and_stays_on_its_sides(runner, tmp_path):
-    """Issue 21's 10 mm G01 square on micromill: the spline through its corners inspected as a
-    44.56 mm path from X −2.517 mm. Its corners now break the reference (an exact stop at each):
-    the tip path is 40.000 ± 0.001 mm, X and Y stay in [0, 10] ± 0.001 mm, the deviation from the
-    programmed sides is within the tolerance, and nothing warns."""
-    p = tmp_path / "square.nc"
-    p.write_text(SQUARE)
-    res = _ok(runner.invoke(main, ["inspect", str(p), "-c", str(CONFIGS / "micromill.yaml"), "--json"]))
-    d = json.loads(res.stdout)
-    assert d["tip_path_length_mm"] == pytest.approx(40.0, abs=1e-3)
-    for ax in ("X", "Y"):
-        assert -1e-3 <= d["axis_min"][ax] <= d["axis_max"][ax] <= 10.0 + 1e-3
-    assert d["reference_deviation_mm"] <= d["path_tolerance_mm"] == 0.01
-    assert d["warnings"] == []
-    text = _ok(runner.invoke(main, ["inspect", str(p), "-c", str(CONFIGS / "micromill.yaml")])).stdout
-    assert f"deviation    {d['reference_deviation_mm']:.4f} mm" in text
-
-
-def test_the_reference_stops_at_each_corner(tmp_path):
-    """At each corner of the square the reference is at the corner, at rest (one servo period's
-    step at most what the jerk limit allows from rest), and the run there is within the limits."""
-    from cnc_ilc.feed import corner_breaks
-
-    p = tmp_path / "square.nc"
-    p.write_text(SQUARE)
-    cfg = load_config(CONFIGS / "micromill.yaml")
-    machine = Machine(cfg.kinematics)
-    c = build_reference(read_program(p, cfg.kinematics.axes), cfg, machine).contours[0]
-    K = c.spline.at(c.spline.s_knots)[0]
-    assert corner_breaks(K, c.spline.at(c.spline.s_knots)[1], 0.01) == [0, 1, 2, 3, 4]
-    Ts = cfg.feed.servo_period
-    for corner in K[1:-1]:
-        i = int(np.argmin(np.linalg.norm(c.P - corner, axis=1)))
-        assert np.linalg.norm(c.P[i] - corner) < 1e-9
-        v = np.linalg.norm(np.diff(c.P[max(i - 1, 0):i + 2], axis=0), axis=1) / Ts
-        assert v.max() <= c.plan.J * Ts ** 2 * 1.001
-
-
-def test_a_smooth_curve_is_not_broken():
-    """The saddle's and the butterfly's points turn gently (at most 1° and 23.8°, beside 22° and
-    19.6°): no break, the reference is the one spline through them."""
-    from cnc_ilc.feed import _contour_spline, corner_breaks
-
-    cfg = load_config(None)
-    machine = Machine(cfg.kinematics)
-    for name in ("saddle", "butterfly"):
-        prog = read_program(SAMPLES / f"{name}.nc", cfg.kinematics.axes)
-        P, O = _contour_spline(prog, 0, machine)[-2:]
-        assert corner_breaks(P, O, cfg.feed.path_tolerance) == [0, len(P) - 1]
+# the square's corners, stops and blends, and smooth curves: tests/test_corners.py
 
 
 @pytest.mark.parametrize(("name", "config"), [("square", "micromill.yaml"), ("saddle", None),

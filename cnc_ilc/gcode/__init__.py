@@ -19,8 +19,9 @@ G28 / G30  rapid to the intermediate point the axis words give, then to the conf
 G53        (on a rapid only) machine coordinates for this block. cncilc assumes
            zero work offsets, so the target is read in the program's frame.
 G54–G59    work offset selection; recorded, offsets assumed zero.
-G61 / G61.1 / G64 P Q   path control; recorded. cncilc's reference passes through every
-           point of the program (see the README on blending).
+G61 / G61.1 / G64 P Q   path control: an exact stop (G61, G61.1) or a blend within P (G64;
+           P in program units; Q recorded) at the corners where the reference breaks
+           (:mod:`cnc_ilc.corners`); each change is kept in ``Program.path_modes``.
 G80        canned cycle cancel; recorded (canned cycles are refused).
 G90 / G91  absolute / incremental distances; G90.1 / G91.1 for arc centres.
 G93 / G94  inverse-time feed (F = 1/min per block) / feed per minute.

@@ -13,6 +13,21 @@ import numpy as np
 MOTIONS = (None, "rapid", "feed")
 
 
+def path_tolerance_at(path_modes, block_idx) -> np.ndarray:
+    """The blending tolerance in effect (N,), mm, at blocks ``block_idx`` (N,), from a program's
+    path-control changes ``path_modes`` ((block index, tolerance mm), in order): -1 exact stop
+    (G61, G61.1), 0 G64 without P, else G64's P; NaN where no mode was set.
+
+    A corner takes the mode of the block that arrives at it, as LinuxCNC's planner gives each
+    segment the termination condition current when the segment is queued."""
+    b = np.asarray(block_idx, int)
+    if not path_modes:
+        return np.full(b.shape, np.nan)
+    at = np.array([m[0] for m in path_modes])
+    tol = np.concatenate([[np.nan], [m[1] for m in path_modes]])
+    return tol[np.searchsorted(at, b, side="right")]
+
+
 @dataclass(frozen=True, slots=True)
 class Block:
     """One source line of a program, after parsing.
@@ -193,6 +208,9 @@ class Program:
     iteration : int
         The learning iteration whose program this is, as cncilc's header names it (0: a part
         program): which noise realisation a simulated run of it gets (:func:`~cnc_ilc.servo.loop.run_key`).
+    path_modes : tuple of (int, float)
+        Each change of path control: the block index of the G61 / G61.1 / G64 and the blending
+        tolerance it sets, mm (-1: exact stop; 0: G64 without P; else G64's P).
     """
 
     path: str
@@ -202,6 +220,11 @@ class Program:
     contours: tuple[Contour, ...]
     state: dict = field(default_factory=dict, compare=False)
     iteration: int = 0
+    path_modes: tuple = ()
+
+    def path_tolerance_at(self, block_idx) -> np.ndarray:
+        """:func:`path_tolerance_at` of this program's blocks ``block_idx`` (N,)."""
+        return path_tolerance_at(self.path_modes, block_idx)
 
     @property
     def motion_blocks(self) -> int:

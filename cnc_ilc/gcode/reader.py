@@ -129,6 +129,11 @@ class ModalState:
     inverse_time: bool = False
     feed: float = float("nan")
     path_control: str = "G64"          # LinuxCNC's start-up mode
+    #: the blending tolerance in effect, mm: PATH_STOP (G61, G61.1), 0 (G64 without P: LinuxCNC's
+    #: rule), P in mm (G64 P), or PATH_UNSET (no mode set: the config's ``feed.path_tolerance_mm``)
+    path_tol_mm: float = float("nan")
+    #: (block index, path_tol_mm) at each change of path control, in block order
+    path_modes: list = field(default_factory=list)
     work_offset: str = "G54"
     tool: int | None = None
     length_offset: float | None = None
@@ -218,9 +223,19 @@ def _set_length_offset(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
 def _set_path_control(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
     if code == "G64":
         p, q = ln.words.take("P"), ln.words.take("Q")
+        if p is not None and p < 0:
+            raise ctx.err(ln, f"G64 P{p:g}: the blending tolerance must not be negative")
         st.path_control = "G64" + (f" P{p:g}" if p is not None else "") + (f" Q{q:g}" if q is not None else "")
+        tol = 0.0 if p is None else p * st.scale("X")     # P in program units (G20: inch)
     else:
         st.path_control = code
+        tol = PATH_STOP
+    st.path_tol_mm = tol
+    st.path_modes.append((ln.no - 1, tol))   # one block per source line
+
+
+#: path_tol_mm of exact stop (G61, G61.1)
+PATH_STOP = -1.0
 
 
 def _record(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
@@ -589,7 +604,7 @@ def parse_text(text, path: str, axes: tuple[str, ...], coords: str = "axis",
         blocks.append(read_line(st, no, raw, ctx))
     contours = split_contours(blocks, len(axes), compact_blocks)
     return Program(path, tuple(axes), coords, blocks if compact_blocks else tuple(blocks), contours,
-                   st.record(), iteration)
+                   st.record(), iteration, tuple(st.path_modes))
 
 
 #: how many leading lines of a program hold cncilc's header

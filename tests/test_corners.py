@@ -1,0 +1,263 @@
+"""Corners (issue 21): where the reference stops or blends, against analytic figures, and a seeded
+property test over random polylines."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cnc_ilc.cli import main
+from cnc_ilc.config import load_config
+from cnc_ilc.corners import PATH_STOP, corner_path, corner_plan, effective_tolerance, turn_deg
+from cnc_ilc.feed import build_reference
+from cnc_ilc.gcode import parse_text, read_program
+from cnc_ilc.machine import Machine
+from cnc_ilc.path import BLEND_DEV, BlendedPath, CornerBlend, blend_reach
+from cnc_ilc.report import path_deviation
+
+from .conftest import CONFIGS, SAMPLES
+from .conftest import ok as _ok
+
+SQUARE = "G21 G90 G94{mode}\nG0 X0 Y0 Z0\nG1 X10 Y0 F1000\nX10 Y10\nX0 Y10\nX0 Y0\nM2\n"
+
+
+@pytest.fixture(scope="module")
+def mill():
+    cfg = load_config(CONFIGS / "micromill.yaml")
+    return cfg, Machine(cfg.kinematics)
+
+
+def _ref(text, cfg, machine, name="t.nc"):
+    prog = parse_text(text, name, cfg.kinematics.axes)
+    return prog, build_reference(prog, cfg, machine, check=False)
+
+
+def _inspect(runner, tmp_path, text, config="micromill.yaml"):
+    p = tmp_path / "p.nc"
+    p.write_text(text)
+    res = _ok(runner.invoke(main, ["inspect", str(p), "-c", str(CONFIGS / config), "--json"]))
+    return json.loads(res.stdout)
+
+
+def _line_distance(X, a, b):
+    d = b - a
+    t = np.clip((X - a) @ d / (d @ d), 0.0, 1.0)
+    return np.linalg.norm(X - (a + t[:, None] * d), axis=1)
+
+
+# --------------------------------------------------------------------------- the square
+@pytest.mark.parametrize("mode", [" G61", " G61.1"])
+def test_the_square_under_exact_stop_is_its_four_sides(runner, tmp_path, mode):
+    """G61 / G61.1: 40.000 ± 0.001 mm, X and Y in [0, 10] ± 0.001 mm, on the sides, no warning."""
+    d = _inspect(runner, tmp_path, SQUARE.format(mode=mode))
+    assert d["tip_path_length_mm"] == pytest.approx(40.0, abs=1e-3)
+    for ax in ("X", "Y"):
+        assert -1e-3 <= d["axis_min"][ax] <= d["axis_max"][ax] <= 10.0 + 1e-3
+    assert d["reference_deviation_mm"] <= 1e-9
+    assert d["warnings"] == []
+
+
+def test_the_reference_stops_at_each_corner_under_g61(mill):
+    """At each corner the reference is at the corner, at rest: one servo period's step is at most
+    what the jerk limit allows from rest."""
+    cfg, machine = mill
+    _, ref = _ref(SQUARE.format(mode=" G61"), cfg, machine)
+    c = ref.contours[0]
+    Ts = cfg.feed.servo_period
+    for corner in np.array([[10.0, 0, 0], [10, 10, 0], [0, 10, 0]]):
+        i = int(np.argmin(np.linalg.norm(c.P - corner, axis=1)))
+        assert np.linalg.norm(c.P[i] - corner) < 1e-9
+        v = np.linalg.norm(np.diff(c.P[max(i - 1, 0):i + 2], axis=0), axis=1) / Ts
+        assert v.max() <= c.plan.J * Ts ** 2 * 1.001
+
+
+@pytest.mark.parametrize("mode", [" G64 P0.01", ""])
+def test_the_square_blended_within_p_is_shorter_and_within_p(runner, tmp_path, mode):
+    """G64 P0.01, and a program that sets no mode (as G64 P‹feed.path_tolerance_mm› = 0.01): the
+    deviation is at most 0.01 mm, the path at most 40 mm, and the axes within their limits."""
+    d = _inspect(runner, tmp_path, SQUARE.format(mode=mode))
+    assert d["reference_deviation_mm"] <= 0.01
+    assert d["reference_deviation_mm"] > 0.009        # it blends: a stop would be 0
+    assert d["tip_path_length_mm"] <= 40.0
+    assert d["warnings"] == []
+
+
+def test_no_mode_is_g64_with_the_configured_tolerance(mill):
+    cfg, machine = mill
+    a = _ref(SQUARE.format(mode=""), cfg, machine)[1].contours[0]
+    b = _ref(SQUARE.format(mode=" G64 P0.01"), cfg, machine)[1].contours[0]
+    np.testing.assert_array_equal(a.P, b.P)
+
+
+# --------------------------------------------------------------------------- analytic corners
+def _two_lines(turn_deg_, p_mm="0.01", feed=6000, length=10.0):
+    t = np.radians(turn_deg_)
+    end = np.array([length, 0.0, 0.0]) + length * np.array([np.cos(t), np.sin(t), 0.0])
+    text = (f"G21 G90 G94 G64 P{p_mm}\nG0 X0 Y0 Z0\nG1 X{length:g} Y0 F{feed}\n"
+            f"X{end[0]:.12f} Y{end[1]:.12f}\nM2\n")
+    return text, np.array([length, 0.0, 0.0]), end
+
+
+@pytest.mark.parametrize("turn", [90.0, 170.0])
+def test_a_g64_blend_leaves_the_lines_by_exactly_p(turn):
+    """A corner of two 10 mm lines turning by 90° and by 170° under G64 P0.01: the blend starts
+    and ends on the lines at d = P / (23/96 · sin turn) from the corner (the quintic Bézier's
+    midpoint is 23 d/96 (e1 + e2) from it), its midpoint is P from the lines, and nothing of the
+    path is farther than P; the path is shorter than the lines by the corner it cuts."""
+    t = np.radians(turn)
+    corner = np.array([10.0, 0, 0])
+    e1, e2 = np.array([-1.0, 0, 0]), np.array([np.cos(t), np.sin(t), 0.0])
+    P = np.array([np.zeros(3), corner, corner + 10.0 * e2])
+    cp = corner_plan(P, None, np.full(3, 0.01), 0.01)
+    assert cp.breaks == [0, 1, 2]
+    assert cp.stops == [False]
+    path = corner_path(P, None, cp, "t.nc", 1)
+    assert isinstance(path, BlendedPath)
+    blend = path.segs[1]
+    assert isinstance(blend, CornerBlend)
+    d = 0.01 / (BLEND_DEV * np.sin(t))
+    assert d == pytest.approx(blend_reach(0.01, t), rel=1e-12)
+    np.testing.assert_allclose(blend.cp[0], corner + d * e1, atol=1e-9)
+    np.testing.assert_allclose(blend.cp[-1], corner + d * e2, atol=1e-9)
+    mid = blend.at(np.array([blend.length / 2]))[0]
+    dist = min(_line_distance(mid, P[0], corner)[0], _line_distance(mid, corner, P[2])[0])
+    assert dist == pytest.approx(0.01, rel=1e-6)
+    X = path.at(np.linspace(0, path.length, 20001))[0]
+    dev = np.minimum(_line_distance(X, P[0], corner), _line_distance(X, corner, P[2]))
+    assert dev.max() <= 0.01 * (1 + 1e-9)
+    assert 20.0 - 2 * d < path.length < 20.0
+    assert path.length - (20.0 - 2 * d) == pytest.approx(blend.length, rel=1e-9)
+
+
+def test_the_reference_passes_a_blended_corner_without_stopping(mill):
+    """The 90° corner at F1000 on micromill: the reference moves through the blend's middle."""
+    cfg, machine = mill
+    _, ref = _ref("G21 G90 G94 G64 P0.01\nG0 X0 Y0 Z0\nG1 X10 Y0 F1000\nX10 Y10\nM2\n", cfg, machine)
+    c = ref.contours[0]
+    assert isinstance(c.spline, BlendedPath)
+    s_mid = c.spline.s_knots[1]
+    i = int(np.argmin(np.abs(c.s - s_mid)))
+    v = (c.s[i + 1] - c.s[i - 1]) / (2 * cfg.feed.servo_period)
+    assert v > 1.0                                          # mm/s: no stop
+
+
+def test_a_large_p_is_held_to_linuxcncs_shares_of_the_lines(mill):
+    """G64 P5 on two 10 mm lines at 90°: the tolerance is at most a quarter of either line
+    (2.5 mm, tc.c tcFindBlendTolerance) and the blend reaches at most half of either (5 mm,
+    BLEND_DIST_FRACTION); G64 without P is that quarter."""
+    _cfg, _m = mill
+    P = np.array([[0.0, 0, 0], [10, 0, 0], [10, 10, 0]])
+    for code in (5.0, 0.0):
+        cp = corner_plan(P, None, np.full(3, code), 0.01)
+        assert cp.breaks == [0, 1, 2]
+        assert cp.tol_mm == [2.5]
+        assert cp.reach_mm == [pytest.approx(min(blend_reach(2.5, np.pi / 2), 5.0))]
+    assert effective_tolerance(P, np.array([np.nan, 0.0, np.nan]), 0.01)[1] == 2.5
+
+
+def test_g61_in_the_program_stops_only_where_it_is_in_effect(mill):
+    """A corner takes the mode of the block that arrives at it."""
+    cfg, machine = mill
+    text = ("G21 G90 G94\nG0 X0 Y0 Z0\nG1 X10 Y0 F1000\nG61\nX10 Y10\nG64 P0.01\nX0 Y10\nX0 Y0\nM2\n")
+    prog = parse_text(text, "m.nc", cfg.kinematics.axes)
+    assert list(prog.path_tolerance_at([2, 4, 6, 7])) == [pytest.approx(np.nan, nan_ok=True), PATH_STOP, 0.01, 0.01]
+    c = build_reference(prog, cfg, machine, check=False).contours[0]
+    near = [float(np.min(np.linalg.norm(c.P - k, axis=1))) for k in ([10.0, 0, 0], [10, 10, 0], [0, 10, 0])]
+    assert near[0] > 1e-3          # blended (no mode: the default tolerance)
+    assert near[1] < 1e-9          # arrived at under G61: an exact stop
+    assert near[2] > 1e-3          # G64 P0.01
+
+
+def test_a_reversal_stops_and_turns_back(mill, runner, tmp_path):
+    """Two moves that reverse (Z up 2, down 2): a stop at Z2, no traceback, the path 4 mm."""
+    cfg, machine = mill
+    _, ref = _ref("G21 G90 G94\nG0 X10 Y0 Z0\nG1 F1000 Z2\nG1 Z0\nM2\n", cfg, machine)
+    c = ref.contours[0]
+    assert c.spline.length == pytest.approx(4.0, abs=1e-9)
+    assert c.P[:, 2].max() == pytest.approx(2.0, abs=1e-9)
+    d = _inspect(runner, tmp_path, "G21 G90 G94\nG0 X10 Y0 Z0\nG1 F1000 Z2\nG1 Z0\nM2\n")
+    assert d["reference_deviation_mm"] < 1e-9
+
+
+def test_the_inch_p_is_read_in_inches(mill):
+    cfg, _ = mill
+    prog = parse_text("G20 G90 G94 G64 P0.001\nG0 X0 Y0 Z0\nG1 X1 F10\nM2\n", "i.nc", cfg.kinematics.axes)
+    assert prog.path_modes == ((0, pytest.approx(0.0254)),)
+
+
+def test_a_negative_p_is_a_one_line_error(runner, tmp_path):
+    p = tmp_path / "n.nc"
+    p.write_text("G21 G90 G94 G64 P-1\nG0 X0 Y0 Z0\nG1 X1 F10\nM2\n")
+    res = runner.invoke(main, ["inspect", str(p), "-c", str(CONFIGS / "micromill.yaml")])
+    assert res.exit_code == 2
+    assert "n.nc:1" in res.output
+    assert "must not be negative" in res.output
+    assert "Traceback" not in res.output
+
+
+# --------------------------------------------------------------------------- smooth paths
+def test_smooth_curves_are_not_broken():
+    """The saddle's and the butterfly's evenly spaced points turn gently: no break, the reference is
+    the one spline through them (the saddle's length as before: 266.3668 mm)."""
+    from cnc_ilc.feed import _contour_path
+
+    cfg = load_config(None)
+    machine = Machine(cfg.kinematics)
+    for name in ("saddle", "butterfly"):
+        prog = read_program(SAMPLES / f"{name}.nc", cfg.kinematics.axes)
+        ck, cp, _path = _contour_path(prog, 0, cfg, machine)
+        assert cp.breaks == [0, len(ck.P) - 1]
+    ref = build_reference(read_program(SAMPLES / "saddle.nc", cfg.kinematics.axes), cfg, machine)
+    assert ref.tip_path_length_mm == pytest.approx(266.3668, abs=1e-4)
+
+
+# --------------------------------------------------------------------------- property
+def _random_polyline(rng):
+    """3 to 8 points: lines of 0.3–15 mm, each turning by 0–20° or 20–175° (equally likely) about a
+    random axis, in 3-D; feed 100–3000 mm/min."""
+    n = int(rng.integers(2, 8))
+    p, d = np.zeros(3), rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    pts = [p.copy()]
+    for _ in range(n):
+        turn = np.radians(rng.choice([rng.uniform(0, 20), rng.uniform(20, 175)]))
+        a = rng.normal(size=3)
+        a -= (a @ d) * d
+        a /= np.linalg.norm(a)
+        d = np.cos(turn) * d + np.sin(turn) * a
+        p = p + rng.uniform(0.3, 15.0) * d
+        pts.append(p.copy())
+    return np.array(pts) + 20.0, int(rng.integers(100, 3000))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_random_polylines_stay_within_the_tolerance(mill, seed):
+    """Seeded: 40 random polylines with random corners per seed; the reference never leaves the
+    programmed path by more than the tolerance (0.01 mm), and never is longer than it."""
+    cfg, machine = mill
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        pts, feed = _random_polyline(rng)
+        text = "\n".join(["G21 G90 G94", "G0 X{:.4f} Y{:.4f} Z{:.4f}".format(*tuple(pts[0])), f"G1 F{feed}"]
+                         + ["X{:.4f} Y{:.4f} Z{:.4f}".format(*tuple(q)) for q in pts[1:]] + ["M2"])
+        prog, ref = _ref(text, cfg, machine)
+        c = ref.contours[0]
+        assert path_deviation(c, prog.coords, machine).mm <= cfg.feed.path_tolerance
+        P = np.array([[float(w[1:]) for w in ln.split()] for ln in text.splitlines()[3:-1]])
+        programmed = np.linalg.norm(np.diff(np.vstack([pts[:1], P]), axis=0), axis=1).sum()
+        assert c.spline.length <= programmed + 1e-6
+
+
+def test_turns_are_measured_in_degrees():
+    P = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    np.testing.assert_allclose(turn_deg(P), [0, 90, 90, 0])
+
+
+def test_feed_corners_spline_is_the_one_spline_through_every_point(mill):
+    """``feed.corners: spline``: the reference before corners, the square's 44.56 mm from X −2.517 mm."""
+    cfg = load_config(CONFIGS / "micromill.yaml", ["feed.corners=spline"])
+    _, ref = _ref(SQUARE.format(mode=" G61"), cfg, Machine(cfg.kinematics))
+    assert ref.tip_path_length_mm == pytest.approx(44.56, abs=0.01)
+    assert ref.contours[0].P[:, 0].min() == pytest.approx(-2.517, abs=1e-3)
