@@ -58,6 +58,10 @@ FEW_KNOTS = 4
 #: the spline keeps near such a turn but its curvature there is beyond what the feed limits see
 #: (the derivatives are fitted over DERIV_WINDOW_MM)
 CORNER_BREAK_DEG = 45.0
+#: but only between chords of at least this (mm): a learned program's knots, down to 0.5 µm apart,
+#: wiggle by tens of degrees at the µm scale (its spline follows them within a fraction of the
+#: tolerance; the boat's 0.007 mm moves between passes are corners)
+CORNER_BREAK_MIN_MM = 0.002
 #: a turn of this much (deg) or more stops the reference in every mode: the path goes back on itself
 REVERSAL_DEG = 178.0
 #: rounds of the corner search: each breaks, in every span still beyond the tolerance, its sharpest
@@ -181,9 +185,12 @@ def corner_breaks(P: np.ndarray, O: np.ndarray | None, tol_mm, tol_rad: float = 
     tol = np.broadcast_to(np.asarray(tol_mm, float), (M,))
     tol_span = DETECT_SHARE * np.minimum(tol[:-1], tol[1:])
     tol_rad = DETECT_SHARE * tol_rad
-    # a sharp knot turning by more than CORNER_BREAK_DEG breaks whatever the spline's deviation (and
-    # a spline through a reversal could not be built at all)
-    breaks = sorted({0, M - 1, *np.nonzero(sharp & (turn > CORNER_BREAK_DEG))[0].tolist()})
+    # a sharp knot turning by more than CORNER_BREAK_DEG between chords of CORNER_BREAK_MIN_MM or
+    # more breaks whatever the spline's deviation, and a reversal always (no spline turns back)
+    ch = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    short = np.concatenate([[0.0], np.minimum(ch[:-1], ch[1:]), [0.0]])
+    forced = (sharp & (turn > CORNER_BREAK_DEG) & (short >= CORNER_BREAK_MIN_MM)) | (turn >= REVERSAL_DEG)
+    breaks = sorted({0, M - 1, *np.nonzero(forced)[0].tolist()})
     for _ in range(CORNER_ROUNDS):
         dev, dev_o = span_deviation(P, O, piece_splines(P, O, breaks, path, line0), breaks)
         have = set(breaks)
@@ -307,7 +314,7 @@ def blended_section(P, O, a: int, b: int, plan: CornerPlan, path: str, line0: in
     fitted = [_fitted_blend(pieces[i], pieces[i + 1], d, t, P[c - 1:c + 2], None if O is None else O[c])
               for i, (c, d, t) in enumerate(inner)]
     reach = [0.0] + [d for d, _ in fitted] + [0.0]
-    segs, off, s_knots = [], [0.0], [0.0]
+    segs, off, s_knots, corners = [], [0.0], [0.0], []
     for i, pc in enumerate(pieces):
         w = Window(pc, reach[i], pc.length - reach[i + 1])
         base = off[-1]
@@ -318,10 +325,11 @@ def blended_section(P, O, a: int, b: int, plan: CornerPlan, path: str, line0: in
             bl = fitted[i][1]
             segs.append(bl)
             s_knots.append(off[-1] + 0.5 * bl.length)
+            corners.append((off[-1], off[-1] + bl.length, np.asarray(P[cuts[i + 1]], float)))
             off.append(off[-1] + bl.length)
     s_knots.append(off[-1])
     return BlendedPath(tuple(segs), np.array(off[:-1]), np.array(s_knots), float(off[-1]),
-                       np.asarray(P[a:b + 1], float), pieces[0].ori)
+                       np.asarray(P[a:b + 1], float), pieces[0].ori, tuple(corners))
 
 
 def corner_path(P, O, plan: CornerPlan, path: str, line0: int):

@@ -413,19 +413,17 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     original block it falls in (a G93 original block gives its mean speed).
     """
     _check_correction(program, ref, st.P, st.O, cfg, what)
-    x, idx = _knots_by_piece(ref, st, cfg, min_chord)
-    Pk, Ok, sk = at_fraction(st.P, x), at_fraction(st.O, x), at_fraction(ref.s[:, None], x)[:, 0]
-    idx = idx[1:]                 # the contour start stays where the rapid put it
-    Ok = Ok[idx] / np.linalg.norm(Ok[idx], axis=1)[:, None]
-    Pk = Pk[idx]
+    kn = _learned_knots(ref, st, cfg, min_chord)
+    # the contour start stays where the rapid put it
+    Pk, Ok, sk, tP, tO = kn.P[1:], kn.O[1:], kn.s[1:], kn.target_tip[1:], kn.target_axis[1:]
+    Ok = Ok / np.linalg.norm(Ok, axis=1)[:, None]
     q = machine.ik(Pk, Ok, q_prev=ref.knots_q[0])
-    tP, tO = at_fraction(ref.P, x[idx]), at_fraction(ref.O, x[idx])    # the original poses corrected
     tO = tO / np.linalg.norm(tO, axis=1)[:, None]
     q = _pulled_in(program, machine, q, Pk, Ok, tP, tO, cfg)
-    _check_travel(program, ref, q, sk[idx], cfg, what)
+    _check_travel(program, ref, q, sk, cfg, what)
     qprog = pose_to_program(program, machine, q)
     # feed of the original block each new block ends in
-    return ContourText(qprog, _original_speed(ref, sk[idx]), False, tP, tO)
+    return ContourText(qprog, _original_speed(ref, sk), False, tP, tO)
 
 
 def piece_ranges(ref: ContourRef) -> list[tuple[int, int]]:
@@ -439,22 +437,95 @@ def piece_ranges(ref: ContourRef) -> list[tuple[int, int]]:
     return list(itertools.pairwise(at))
 
 
-def _knots_by_piece(ref: ContourRef, st: ContourState, cfg: Config, min_chord: float):
-    """Knots (fractional sample indices) of a learned reference and the indices of those kept at
-    least ``min_chord`` apart, placed piece by piece (:func:`piece_ranges`): a corner where the
-    original stops stays a knot of the learned program, so that it stops there too."""
-    xs, keep = [], []
-    n = 0
+@dataclass
+class LearnedKnots:
+    """The knots of a learned contour: tips P (M, 3) mm and axes O (M, 3), workpiece frame, the
+    original's arc length s (M,) mm at each, and the original poses they correct (target_tip,
+    target_axis)."""
+
+    P: np.ndarray
+    O: np.ndarray
+    s: np.ndarray
+    target_tip: np.ndarray
+    target_axis: np.ndarray
+
+
+def _blend_marks(ref: ContourRef) -> list[tuple[int, int, int, np.ndarray]]:
+    """Per corner blend of the reference's path: the samples where it starts, ends and is at its
+    middle, the programmed corner (3,) mm it rounds, and the arc length (mm) where it starts."""
+    out = []
+    for s0, s1, c in getattr(ref.spline, "corners", ()):
+        b0 = int(np.clip(np.searchsorted(ref.s, s0), 0, len(ref.s) - 1))
+        b1 = int(np.clip(np.searchsorted(ref.s, s1, side="right") - 1, b0, len(ref.s) - 1))
+        out.append((b0, b1, int(np.argmin(np.abs(ref.s - 0.5 * (s0 + s1)))), np.asarray(c, float), float(s0)))
+    return out
+
+
+def _run_knots(ref, st, cfg, a: int, b: int, min_chord: float):
+    """Rows (P, O, s, tP, tO) of the knots of the learned samples a..b, placed by :func:`place_knots`."""
+    x = a + place_knots(st.P[a:b + 1], st.O[a:b + 1], cfg.ilc.reduce_tol_um * 1e-3,
+                        cfg.ilc.reduce_tol_o_rad, 400, like=(ref.P[a:b + 1], ref.O[a:b + 1]))
+    x = x[_spaced(at_fraction(st.P, x), np.arange(len(x)), min_chord)]
+    return [at_fraction(st.P, x), at_fraction(st.O, x), at_fraction(ref.s[:, None], x)[:, 0],
+            at_fraction(ref.P, x), at_fraction(ref.O, x)]
+
+
+#: a learned program keeps its knots this many blend reaches from a blended corner, so that the
+#: controller blends the corner again as it blended the original's (a blend reaches at most half of
+#: either line)
+CORNER_CLEARANCE = 2.2
+
+
+def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: float) -> LearnedKnots:
+    """The knots of a learned contour, piece by piece between the corners where the original stops
+    (:func:`piece_ranges`), which stay knots so that the learned program stops there too.
+
+    A corner the original blends is written as its programmed corner moved by the correction at
+    the blend's middle, with no knot within :data:`CORNER_CLEARANCE` reaches of it: the learned
+    program then has the corner the controller blends again, with the same tolerance, as it did the
+    original's (a program cannot command a blend's shape, only the corner it rounds)."""
+    blends = _blend_marks(ref)
+    rows, fixed = [], []
     for i0, i1 in piece_ranges(ref):
-        x = i0 + place_knots(st.P[i0:i1 + 1], st.O[i0:i1 + 1], cfg.ilc.reduce_tol_um * 1e-3,
-                             cfg.ilc.reduce_tol_o_rad, 400, like=(ref.P[i0:i1 + 1], ref.O[i0:i1 + 1]))
-        k = _spaced(at_fraction(st.P, x), np.arange(len(x)), min_chord)
-        if xs:                      # the corner is the last knot of the piece before
-            x, k = x[1:], k[k > 0] - 1
-        keep.append(k + n)
-        xs.append(x)
-        n += len(x)
-    return np.concatenate(xs), np.concatenate(keep)
+        start, parts = i0, []
+        for b0, b1, m, c, s0 in (b for b in blends if i0 < b[2] < i1):
+            if b0 > start:                  # blends of the corners of a short move may overlap
+                parts.append(("run", start, b0))
+            parts.append(("corner", b0, b1, m, c, s0))
+            start = max(start, b1)
+        parts.append(("run", min(start, i1 - 1), i1))
+        for part in parts:
+            if part[0] == "run":
+                r = _run_knots(ref, st, cfg, part[1], part[2], min_chord)
+                new = list(zip(*r, strict=True))
+                fx = [False] * len(new)
+                if part[1] == i0:
+                    fx[0] = 0.0                  # a stop's corner: kept, with no clearance
+                if part[2] == i1:
+                    fx[-1] = 0.0
+            else:
+                _, b0, b1, m, c, s0 = part
+                # its arc length the blend's start: the corner ends the block that arrives there
+                new = [(c + st.P[m] - ref.P[m], st.O[m], s0, c, ref.O[m])]
+                fx = [max(np.linalg.norm(c - ref.P[b0]), np.linalg.norm(c - ref.P[b1]), 0.5 * min_chord)]
+            if rows and part[0] == "run":   # a stop's or the run's first knot is the last one before
+                new, fx = new[1:], fx[1:]
+            rows.extend(new)
+            fixed.extend(fx)
+    P = np.array([r[0] for r in rows])
+    corner = np.array([f is not False for f in fixed])
+    keep = np.ones(len(rows), bool)
+    n = len(rows)
+    for j in np.nonzero(corner)[0]:
+        if fixed[j] <= 0.0:
+            continue
+        for step in (-1, 1):                    # along the path either side, up to the next corner
+            i = j + step
+            while 0 < i < n - 1 and not corner[i] and np.linalg.norm(P[i] - P[j]) < CORNER_CLEARANCE * fixed[j]:
+                keep[i] = False
+                i += step
+    rows = [r for r, k in zip(rows, keep, strict=True) if k]
+    return LearnedKnots(*(np.array([r[i] for r in rows]) for i in range(5)))
 
 
 def rounding_bound(program: Program, machine: Machine, qprog: np.ndarray, axes, decimals: int):

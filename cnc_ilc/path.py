@@ -166,6 +166,8 @@ class BlendedPath(_Composite):
     length: float
     knot_points: np.ndarray
     ori: object
+    #: each blend's corner: (s0, s1) mm of the blend and the programmed corner (3,) mm it rounds
+    corners: tuple = ()
 
     def at(self, s: np.ndarray):
         """Tool tip (N, 3) mm and unit tool axis (N, 3) at arc lengths s (N,) mm."""
@@ -204,6 +206,12 @@ class JoinedPath(_Composite):
     def at(self, s: np.ndarray):
         """Tool tip (N, 3) mm and unit tool axis (N, 3) at arc lengths s (N,) mm."""
         return _at_segments(self.pieces, self.s_off, s, self.ori is not None)
+
+    @property
+    def corners(self) -> tuple:
+        """The pieces' :attr:`BlendedPath.corners`, in this path's arc length."""
+        return tuple((a + o, b + o, c) for p, o in zip(self.pieces, self.s_off, strict=False)
+                     for a, b, c in getattr(p, "corners", ()))
 
     @property
     def fine_ranges(self) -> list[tuple[float, float]]:

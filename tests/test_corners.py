@@ -261,3 +261,78 @@ def test_feed_corners_spline_is_the_one_spline_through_every_point(mill):
     _, ref = _ref(SQUARE.format(mode=" G61"), cfg, Machine(cfg.kinematics))
     assert ref.tip_path_length_mm == pytest.approx(44.56, abs=0.01)
     assert ref.contours[0].P[:, 0].min() == pytest.approx(-2.517, abs=1e-3)
+
+
+# --------------------------------------------------------------------------- learning at corners
+def test_learning_on_the_blended_square_falls_every_iteration(mill, tmp_path):
+    """The square with G64 blends (no mode): a learned program writes each blended corner as the
+    programmed corner moved by the correction at the blend's middle, with no knot within the
+    blend's reach, so the controller blends it again with the same tolerance. ε_p RMS falls at
+    every iteration (measured 0.458, 0.361, 0.325, 0.307 µm: the blend's own shape cannot be
+    commanded, only its corner)."""
+    from cnc_ilc.compensate import compensate
+
+    cfg, _ = mill
+    p = tmp_path / "sq.nc"
+    p.write_text(SQUARE.format(mode=""))
+    res = compensate(str(p), cfg, iters=3, out_dir=tmp_path / "out")
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert len(r) == 4
+    assert r[3] < r[2] < r[1] < r[0]
+    # the learned program keeps the three corners and blends them as the original does
+    learned = read_program(res.outputs[0], cfg.kinematics.axes)
+    from cnc_ilc.feed import _contour_path
+    _ck, cp, _ = _contour_path(learned, 0, cfg, mill[1])
+    assert sum(1 for s in cp.stops if not s) == 3
+
+
+def test_learning_on_the_square_with_exact_stops_falls_every_iteration(mill, tmp_path):
+    from cnc_ilc.compensate import compensate
+
+    cfg, _ = mill
+    p = tmp_path / "sq61.nc"
+    p.write_text(SQUARE.format(mode=" G61"))
+    res = compensate(str(p), cfg, iters=3, out_dir=tmp_path / "out")
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert r[3] < r[2] < r[1] < r[0]
+    assert r[3] < 0.5 * r[0]
+
+
+POCKET = ("G21 G90 G94 G17\nG0 X3 Y0 Z0\nG1 X27 F{f}\nG3 X30 Y3 R3\nG1 Y15\nG3 X25 Y20 R5\nG1 X5\n"
+          "G3 X0 Y15 R5\nG1 Y3\nG3 X3 Y0 R3\nM2\n")
+
+
+@pytest.mark.parametrize("feed", [1000, 3000])
+def test_a_pocket_with_tangent_arcs_keeps_its_limits_and_learns(runner, tmp_path, feed):
+    """A 30 × 20 mm pocket with R3 and R5 arcs tangent to its sides: every axis within its
+    acceleration limit, no saturated servo period, and ε_p RMS falls at every iteration."""
+    from cnc_ilc.compensate import compensate
+
+    d = _inspect(runner, tmp_path, POCKET.format(f=feed))
+    assert d["warnings"] == []
+    cfg = load_config(CONFIGS / "micromill.yaml")
+    for ax in cfg.axes[:2]:
+        assert d["peak_acceleration"][ax.name] <= ax.amax * (1 + 1e-6)
+    p = tmp_path / "pocket.nc"
+    p.write_text(POCKET.format(f=feed))
+    res = compensate(str(p), cfg, iters=3, out_dir=tmp_path / "out")
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert r[3] < r[2] < r[1] < r[0]
+    assert all(it.metrics["saturated_samples"] == 0 for it in res.iterations)
+
+
+@pytest.mark.parametrize("method", ["silc", "model-silc"])
+def test_learned_programs_of_a_smooth_curve_have_no_corners(tmp_path, method):
+    """A learned program's knots (down to 0.5 µm apart for model-silc) wiggle at the µm scale near
+    the start; its reference is still the one spline, as the original's (a stop there took the
+    butterfly's model-silc from 0.234 to 0.278 µm at iteration 3)."""
+    from cnc_ilc.compensate import compensate
+    from cnc_ilc.feed import _contour_path
+
+    cfg = load_config(None)
+    machine = Machine(cfg.kinematics)
+    res = compensate(str(SAMPLES / "butterfly.nc"), cfg, method=method, iters=2, out_dir=tmp_path)
+    for out in res.outputs:
+        prog = read_program(out, cfg.kinematics.axes)
+        ck, cp, _ = _contour_path(prog, 0, cfg, machine)
+        assert cp.breaks == [0, len(ck.P) - 1], out
