@@ -24,6 +24,7 @@ the axis over the same stretch.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -100,10 +101,21 @@ def effective_tolerance(P: np.ndarray, code: np.ndarray, default_mm: float) -> n
     return np.where(code == 0, TOLERANCE_RATIO * short, tol)
 
 
-def piece_splines(P, O, breaks, path: str, line0: int):
-    """The splines through the knots between consecutive ``breaks``."""
-    return [PathSpline.through(P[a:b + 1], None if O is None else O[a:b + 1], path, line0)
-            for a, b in itertools.pairwise(breaks)]
+def piece_splines(P, O, breaks, path: str, line0: int, ori_at=None):
+    """The splines through the knots between consecutive ``breaks``. A piece of fewer than
+    FEW_KNOTS knots (lines between corners) takes its tool axis from ``ori_at(j, t)`` where given:
+    the programmed interpolation of the orientation, as the controller makes it."""
+    out = []
+    for a, b in itertools.pairwise(breaks):
+        f = functools.partial(_offset_axis, ori_at, a) if ori_at is not None and O is not None \
+            and b - a < FEW_KNOTS else None
+        out.append(PathSpline.through(P[a:b + 1], None if O is None else O[a:b + 1], path, line0, f))
+    return out
+
+
+def _offset_axis(ori_at, a: int, j, t):
+    """``ori_at`` of a piece whose first span is the contour's span a."""
+    return ori_at(a + np.asarray(j), t)
 
 
 def _seg_distance(X, A, D):
@@ -111,10 +123,12 @@ def _seg_distance(X, A, D):
     return np.linalg.norm(X - (A + t[..., None] * D), axis=-1)
 
 
-def span_deviation(P: np.ndarray, O: np.ndarray | None, pieces, breaks):
+def span_deviation(P: np.ndarray, O: np.ndarray | None, pieces, breaks, ori_at=None):
     """Per span (M-1,): the largest distance (mm) of the pieces' spline from the programmed
     polyline P (its chord and the neighbouring two), and the largest angle (rad) of its tool axis
-    from the programmed orientations' chords O (M, 3), at CORNER_SUB points inside the span."""
+    from the programmed orientations (the chords between the unit axes O (M, 3); or, where
+    ``ori_at`` gives the programmed interpolation, from that at the same fraction of the span, as
+    the tool axis where the tip is), at CORNER_SUB points inside the span."""
     M = len(P)
     dev, dev_o = np.zeros(M - 1), np.zeros(M - 1)
     t = (np.arange(CORNER_SUB) + 0.5) / CORNER_SUB
@@ -131,7 +145,12 @@ def span_deviation(P: np.ndarray, O: np.ndarray | None, pieces, breaks):
         for off in (-1, 0, 1):
             j = np.clip(np.arange(a, a + n) + off, 0, M - 2)
             best = np.minimum(best, _seg_distance(X, P[j][:, None, :], (P[j + 1] - P[j])[:, None, :]))
-            if Y is not None:   # the chord between unit vectors: the angle to second order
+            if Y is not None and ori_at is not None:
+                if off == 0:            # the programmed axis where the tip is: at the same fraction
+                    jj = np.arange(a, a + n)
+                    Q = ori_at(np.repeat(jj, CORNER_SUB), np.tile(t, n)).reshape(n, CORNER_SUB, 3)
+                    best_o = np.linalg.norm(Y - Q, axis=2)
+            elif Y is not None:   # the chord between unit vectors: the angle to second order
                 best_o = np.minimum(best_o, _seg_distance(Y, O[j][:, None, :], (O[j + 1] - O[j])[:, None, :]))
         dev[a:a + n] = best.max(axis=1)
         if Y is not None:
@@ -164,7 +183,7 @@ def _uneven(P: np.ndarray) -> np.ndarray:
 
 
 def corner_breaks(P: np.ndarray, O: np.ndarray | None, tol_mm, tol_rad: float = np.inf,
-                  path: str = "", line0: int = 0) -> list[int]:
+                  path: str = "", line0: int = 0, ori_at=None) -> list[int]:
     """The knots (indices into P (M, 3), both ends included) where a contour's reference breaks.
 
     Where a spline through the programmed points would leave the programmed polyline by more than
@@ -192,7 +211,7 @@ def corner_breaks(P: np.ndarray, O: np.ndarray | None, tol_mm, tol_rad: float = 
     forced = (sharp & (turn > CORNER_BREAK_DEG) & (short >= CORNER_BREAK_MIN_MM)) | (turn >= REVERSAL_DEG)
     breaks = sorted({0, M - 1, *np.nonzero(forced)[0].tolist()})
     for _ in range(CORNER_ROUNDS):
-        dev, dev_o = span_deviation(P, O, piece_splines(P, O, breaks, path, line0), breaks)
+        dev, dev_o = span_deviation(P, O, piece_splines(P, O, breaks, path, line0, ori_at), breaks, ori_at)
         have = set(breaks)
         sharp = _sharp(turn, uneven, breaks)
         new = set()
@@ -238,11 +257,12 @@ class CornerPlan:
 
 
 def corner_plan(P: np.ndarray, O: np.ndarray | None, code: np.ndarray, default_mm: float,
-                tol_rad: float = np.inf, path: str = "", line0: int = 0) -> CornerPlan:
+                tol_rad: float = np.inf, path: str = "", line0: int = 0, ori_at=None) -> CornerPlan:
     """:class:`CornerPlan` of a contour's knots P (M, 3), O (M, 3) or None, under the path-control
-    codes ``code`` (M,) of the blocks arriving at each knot (see :func:`effective_tolerance`)."""
+    codes ``code`` (M,) of the blocks arriving at each knot (see :func:`effective_tolerance`);
+    ``ori_at(j, t)`` the programmed tool axis at fractions t of spans j (see :func:`piece_splines`)."""
     eff = effective_tolerance(P, code, default_mm)
-    breaks = corner_breaks(P, O, eff, tol_rad, path, line0)
+    breaks = corner_breaks(P, O, eff, tol_rad, path, line0, ori_at)
     turn = np.radians(turn_deg(P))
     chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
     stops, reach, tols = [], [], []
@@ -288,30 +308,58 @@ BLEND_CHECK = 33
 BLEND_ROUNDS = 6
 
 
-def _fitted_blend(pa, pb, d: float, tol: float, P3: np.ndarray, o_corner) -> tuple[float, CornerBlend]:
-    """The blend at the corner P3[1] between the programmed lines P3[0]–P3[1]–P3[2], its reach shrunk
-    until it leaves the lines by at most ``tol`` mm: (reach mm, blend)."""
+def _foot(X, a, b):
+    """Fractions (N,) of the feet of points X (N, 3) on the segment a–b, and their distances (N,)."""
+    d = b - a
+    t = np.clip((X - a) @ d / max(float(d @ d), 1e-300), 0.0, 1.0)
+    return t, np.linalg.norm(X - (a + t[:, None] * d), axis=1)
+
+
+def _blend_deviation(bl: CornerBlend, P3, O3, c: int, ori_at):
+    """How far blend ``bl`` leaves the corner's two programmed lines P3 (3, 3): the tip (mm), and its
+    tool axis from the programmed one at the tip's foot (rad; 0 without axes): ``ori_at`` where
+    given, else the normalised chord between the programmed axes O3 (3, 3)."""
+    X, Y = bl.at(np.linspace(0.0, bl.length, BLEND_CHECK))
+    t1, d1 = _foot(X, P3[0], P3[1])
+    t2, d2 = _foot(X, P3[1], P3[2])
+    dev = float(np.minimum(d1, d2).max())
+    if Y is None:
+        return dev, 0.0
+    first = d1 <= d2
+    if ori_at is not None:
+        Q = np.where(first[:, None], ori_at(np.full(len(X), c - 1), t1), ori_at(np.full(len(X), c), t2))
+    else:
+        Q = np.where(first[:, None], O3[0] + t1[:, None] * (O3[1] - O3[0]), O3[1] + t2[:, None] * (O3[2] - O3[1]))
+        Q = Q / np.linalg.norm(Q, axis=1)[:, None]
+    return dev, float(np.arccos(np.clip(np.einsum("ij,ij->i", Y, Q), -1.0, 1.0)).max())
+
+
+def _fitted_blend(pa, pb, d: float, tol: float, tol_rad: float, P3: np.ndarray, O3, c: int,
+                  ori_at) -> tuple[float, CornerBlend]:
+    """The blend at the corner P3[1] (knot c) between the programmed lines P3[0]–P3[1]–P3[2], its
+    reach shrunk until it leaves the lines by at most ``tol`` mm and the programmed tool axis by at
+    most ``tol_rad``: (reach mm, blend)."""
     for _ in range(BLEND_ROUNDS):
-        bl = _blend(pa, pb, d, o_corner)
-        X = bl.at(np.linspace(0.0, bl.length, BLEND_CHECK))[0]
-        dev = float(np.minimum(_seg_distance(X, P3[0], P3[1] - P3[0]),
-                               _seg_distance(X, P3[1], P3[2] - P3[1])).max())
-        if dev <= tol:
+        bl = _blend(pa, pb, d, None if O3 is None else O3[1])
+        dev, dev_o = _blend_deviation(bl, P3, O3, c, ori_at)
+        if dev <= tol and dev_o <= tol_rad:
             break
-        d *= 0.99 * tol / dev
+        d *= 0.99 * min(tol / max(dev, 1e-300), tol_rad / max(dev_o, 1e-300), 1.0)
     return d, bl
 
 
-def blended_section(P, O, a: int, b: int, plan: CornerPlan, path: str, line0: int):
+def blended_section(P, O, a: int, b: int, plan: CornerPlan, path: str, line0: int, ori_at=None,
+                    tol_rad: float = np.inf):
     """The path of knots a..b (a section of ``plan`` travelled without a stop): the spline through
     them, or a :class:`~cnc_ilc.path.BlendedPath` of pieces and blends at the plan's corners."""
     inner = [(c, d, t) for c, s, d, t in zip(plan.breaks[1:-1], plan.stops, plan.reach_mm, plan.tol_mm,
                                              strict=True) if a < c < b and not s]
-    if not inner:
-        return PathSpline.through(P[a:b + 1], None if O is None else O[a:b + 1], path, line0)
     cuts = [a] + [c for c, _, _ in inner] + [b]
-    pieces = piece_splines(P, O, cuts, path, line0)
-    fitted = [_fitted_blend(pieces[i], pieces[i + 1], d, t, P[c - 1:c + 2], None if O is None else O[c])
+    pieces = piece_splines(P, O, cuts, path, line0, ori_at)
+    if not inner:
+        return pieces[0]
+    fitted = [_fitted_blend(pieces[i], pieces[i + 1], d, t, tol_rad, P[c - 1:c + 2],
+                            None if O is None else O[c - 1:c + 2], c, ori_at)
               for i, (c, d, t) in enumerate(inner)]
     reach = [0.0] + [d for d, _ in fitted] + [0.0]
     segs, off, s_knots, corners = [], [0.0], [0.0], []
@@ -332,8 +380,9 @@ def blended_section(P, O, a: int, b: int, plan: CornerPlan, path: str, line0: in
                        np.asarray(P[a:b + 1], float), pieces[0].ori, tuple(corners))
 
 
-def corner_path(P, O, plan: CornerPlan, path: str, line0: int):
+def corner_path(P, O, plan: CornerPlan, path: str, line0: int, ori_at=None, tol_rad: float = np.inf):
     """The whole contour's path under ``plan``: one section's path, or a
-    :class:`~cnc_ilc.path.JoinedPath` of sections that stop where they meet."""
-    secs = [blended_section(P, O, a, b, plan, path, line0) for a, b in plan.sections]
+    :class:`~cnc_ilc.path.JoinedPath` of sections that stop where they meet; each blend within the
+    plan's tolerance of the tip and ``tol_rad`` of the programmed tool axis."""
+    secs = [blended_section(P, O, a, b, plan, path, line0, ori_at, tol_rad) for a, b in plan.sections]
     return secs[0] if len(secs) == 1 else JoinedPath.join(secs)

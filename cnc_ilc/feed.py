@@ -561,14 +561,31 @@ def _contour_path(program, k: int, cfg: Config, machine: Machine):
         eff = effective_tolerance(ck.P, ck.code, cfg.feed.path_tolerance)
         return ck, CornerPlan([0, len(ck.P) - 1], [], [], [], eff), PathSpline.through(
             ck.P, ck.O, program.path, ck.line0)
+    ori_at = _programmed_axis(program, ck, machine)
     cp = corner_plan(ck.P, ck.O, ck.code, cfg.feed.path_tolerance, cfg.feed.path_tolerance_o,
-                     program.path, ck.line0)
-    path = corner_path(ck.P, ck.O, cp, program.path, ck.line0)
+                     program.path, ck.line0, ori_at)
+    tol_o = cfg.feed.path_tolerance_o
+    path = corner_path(ck.P, ck.O, cp, program.path, ck.line0, ori_at, tol_o)
     slow = _slow_blends(path, cp, ck, cfg, machine)
     if slow:
         cp = cp.stopping_at(slow)
-        path = corner_path(ck.P, ck.O, cp, program.path, ck.line0)
+        path = corner_path(ck.P, ck.O, cp, program.path, ck.line0, ori_at, tol_o)
     return ck, cp, path
+
+
+def _programmed_axis(program, ck: ContourKnots, machine: Machine):
+    """In ``tcp`` mode on a five-axis machine, ``ori_at(j, t)``: the tool axis (N, 3) a controller
+    interpolates at fractions t (N,) of spans j (N,), its rotary angles linearly (LinuxCNC after
+    M428); else None (the axis of ``axis`` mode follows the joints, and the spline's axis is kept)."""
+    q = ck.qj[ck.keep]
+    if program.coords != "tcp" or q.shape[1] < 5:
+        return None
+    b, c = q[:, 3], q[:, 4]
+
+    def ori_at(j, t):
+        j = np.broadcast_to(np.asarray(j, int), np.shape(t))
+        return machine.tool_axis(b[j] + t * (b[j + 1] - b[j]), c[j] + t * (c[j + 1] - c[j]))
+    return ori_at
 
 
 #: a corner blend whose speed limit is below this share of its programmed feed stops instead: a

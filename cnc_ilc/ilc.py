@@ -476,12 +476,18 @@ def _run_knots(ref, st, cfg, a: int, b: int, min_chord: float):
 CORNER_CLEARANCE = 2.2
 
 
+#: a learned program keeps its knots this far (mm) from a corner where the original stops: its
+#: chords there then stay long enough (CORNER_BREAK_MIN_MM) for the corner to stop the learned
+#: program too (model-silc's knots, 0.5 µm apart where the reference creeps into a stop, hid it)
+STOP_CLEARANCE_MM = 0.01
+
+
 def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: float) -> LearnedKnots:
     """The knots of a learned contour, piece by piece between the corners where the original stops
     (:func:`piece_ranges`), which stay knots so that the learned program stops there too.
 
-    A corner the original blends is written as its programmed corner moved by the correction at
-    the blend's middle, with no knot within :data:`CORNER_CLEARANCE` reaches of it: the learned
+    A corner the original blends is written as its programmed corner moved by the mean of the
+    corrections where the blend meets its lines, with no knot within :data:`CORNER_CLEARANCE` reaches of it: the learned
     program then has the corner the controller blends again, with the same tolerance, as it did the
     original's (a program cannot command a blend's shape, only the corner it rounds)."""
     blends = _blend_marks(ref)
@@ -499,14 +505,21 @@ def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: fl
                 r = _run_knots(ref, st, cfg, part[1], part[2], min_chord)
                 new = list(zip(*r, strict=True))
                 fx = [False] * len(new)
+                # a stop's corner is kept, clear of knots (the contour's own ends: no clearance)
+                stop = STOP_CLEARANCE_MM / CORNER_CLEARANCE
                 if part[1] == i0:
-                    fx[0] = 0.0                  # a stop's corner: kept, with no clearance
+                    fx[0] = stop if i0 > 0 else 0.0
                 if part[2] == i1:
-                    fx[-1] = 0.0
+                    fx[-1] = stop if i1 < len(ref.s) - 1 else 0.0
             else:
                 _, b0, b1, m, c, s0 = part
-                # its arc length the blend's start: the corner ends the block that arrives there
-                new = [(c + st.P[m] - ref.P[m], st.O[m], s0, c, ref.O[m])]
+                # moved as the lines either side are, by the mean of the corrections where the blend
+                # meets them (the blend's own shape cannot be commanded: a corner moved by the
+                # correction inside it winds up where that error does not go); its arc length the
+                # blend's start (the corner ends the block that arrives there)
+                corr = 0.5 * (st.P[b0] - ref.P[b0] + st.P[b1] - ref.P[b1])
+                corr_o = 0.5 * (st.O[b0] - ref.O[b0] + st.O[b1] - ref.O[b1])
+                new = [(c + corr, ref.O[m] + corr_o, s0, c, ref.O[m])]
                 fx = [max(np.linalg.norm(c - ref.P[b0]), np.linalg.norm(c - ref.P[b1]), 0.5 * min_chord)]
             if rows and part[0] == "run":   # a stop's or the run's first knot is the last one before
                 new, fx = new[1:], fx[1:]

@@ -47,7 +47,8 @@ class InspectReport:
     warnings: list = field(default_factory=list)
     reference_deviation_mm: float = 0.0
     reference_deviation_deg: float = 0.0
-    path_tolerance_mm: float = 0.0
+    path_tolerance_mm: float = 0.0     # feed.path_tolerance_mm: the blending tolerance of no G61/G64
+    path_tolerance_deg: float = 0.0    # feed.path_tolerance_deg
 
     def to_dict(self) -> dict:
         return {
@@ -60,7 +61,8 @@ class InspectReport:
             "peak_acceleration": self.peak_acceleration,
             "reference_deviation_mm": self.reference_deviation_mm,
             "reference_deviation_deg": self.reference_deviation_deg,
-            "path_tolerance_mm": self.path_tolerance_mm, "warnings": self.warnings,
+            "path_tolerance_mm": self.path_tolerance_mm, "path_tolerance_deg": self.path_tolerance_deg,
+            "warnings": self.warnings,
         }
 
     def to_text(self) -> str:
@@ -72,7 +74,8 @@ class InspectReport:
             f"tip path     {self.tip_path_length_mm:.4f} mm",
             f"cycle time   {self.cycle_time_s:.3f} s",
             f"deviation    {self.reference_deviation_mm:.4f} mm, {self.reference_deviation_deg:.4f} deg "
-            f"(the reference from the programmed path; tolerance {self.path_tolerance_mm:g} mm)",
+            f"(the reference from the programmed path; tolerance {self.path_tolerance_mm:g} mm, "
+            f"{self.path_tolerance_deg:g} deg, or the program's G64 P)",
             "",
             "axis        min          max     peak vel     peak acc",
         ]
@@ -384,4 +387,5 @@ def inspect_report(program: Program, sums: list[ContourSummary], rapid_time_s: f
         peak_acceleration={n: float(apk[j] * sc[n]) for j, n in enumerate(names)},
         warnings=warnings, reference_deviation_mm=float(dev_mm),
         reference_deviation_deg=float(math.degrees(dev_rad)), path_tolerance_mm=cfg.feed.path_tolerance,
+        path_tolerance_deg=float(math.degrees(cfg.feed.path_tolerance_o)),
     )

@@ -25,6 +25,8 @@ from .rows import row_norm
 #: Gauss–Legendre rule for the arc-length integral, per sub-interval
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
 _SUB = 4        # least sub-intervals per span in the arc-length table
+#: samples a span of a programmed tool-axis path (``PathSpline.through``'s ``ori_at``)
+ORI_SUB = 16
 _SUB_MM = 0.05  # longest sub-interval, mm: keeps the inverse map u(s) accurate to ~1e-9 relative
 
 
@@ -159,7 +161,7 @@ class PathSpline:
 
     @classmethod
     def through(cls, P: np.ndarray, O: np.ndarray | None = None, path: str = "",
-                line_no: int = 0) -> PathSpline:
+                line_no: int = 0, ori_at=None) -> PathSpline:
         """Build the spline through knots.
 
         Parameters
@@ -168,6 +170,9 @@ class PathSpline:
             Tool-tip knots, in workpiece frame; consecutive duplicates must be removed.
         O : ndarray (M, 3), optional
             Unit tool axes at the knots, in workpiece frame.
+        ori_at : callable, optional
+            ``ori_at(j, t)``: the programmed tool axis (N, 3) at fractions t (N,) of span j; the
+            tool axis then follows it (sampled ORI_SUB times a span) instead of the spline through O.
         """
         P = np.asarray(P, float)
         chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
@@ -177,7 +182,13 @@ class PathSpline:
         d1, d2 = knot_derivatives(u, P)
         pos = quintic_hermite(u, P, d1, d2)                               # [Z] eq 2–3
         ori = None
-        if O is not None:
+        if O is not None and ori_at is not None:
+            t = np.arange(ORI_SUB) / ORI_SUB
+            uf = np.concatenate([u[j] + chord[j] * t for j in range(len(chord))] + [u[-1:]])
+            Of = np.vstack([ori_at(j, t) for j in range(len(chord))] + [np.asarray(O, float)[-1:]])
+            e1, e2 = knot_derivatives(uf, Of)
+            ori = quintic_hermite(uf, Of, e1, e2)
+        elif O is not None:
             O = np.asarray(O, float)
             e1, e2 = knot_derivatives(u, O)
             ori = quintic_hermite(u, O, e1, e2)

@@ -266,10 +266,10 @@ def test_feed_corners_spline_is_the_one_spline_through_every_point(mill):
 # --------------------------------------------------------------------------- learning at corners
 def test_learning_on_the_blended_square_falls_every_iteration(mill, tmp_path):
     """The square with G64 blends (no mode): a learned program writes each blended corner as the
-    programmed corner moved by the correction at the blend's middle, with no knot within the
-    blend's reach, so the controller blends it again with the same tolerance. ε_p RMS falls at
-    every iteration (measured 0.458, 0.361, 0.325, 0.307 µm: the blend's own shape cannot be
-    commanded, only its corner)."""
+    programmed corner moved with its lines (the mean correction where the blend meets them), with
+    no knot within the blend's reach, so the controller blends it again with the same tolerance.
+    ε_p RMS falls at every iteration (measured 0.458, 0.365, 0.340, 0.330 µm: the blend's own shape
+    cannot be commanded, only its corner)."""
     from cnc_ilc.compensate import compensate
 
     cfg, _ = mill
@@ -287,6 +287,7 @@ def test_learning_on_the_blended_square_falls_every_iteration(mill, tmp_path):
 
 
 def test_learning_on_the_square_with_exact_stops_falls_every_iteration(mill, tmp_path):
+    """G61: measured 0.302, 0.130, 0.076, 0.050 µm (silc)."""
     from cnc_ilc.compensate import compensate
 
     cfg, _ = mill
@@ -296,6 +297,25 @@ def test_learning_on_the_square_with_exact_stops_falls_every_iteration(mill, tmp
     r = [it.metrics.eps_p_rms_um for it in res.iterations]
     assert r[3] < r[2] < r[1] < r[0]
     assert r[3] < 0.5 * r[0]
+
+
+def test_the_model_law_keeps_the_stops_of_a_g61_square(mill, tmp_path):
+    """model-silc's knots come 0.5 µm apart where the reference creeps into a stop; without a
+    clearance around the stop corner the learned program's corners were hidden among them, not
+    stopped, and its run rose to 7.6 µm. With it: measured 0.302, 0.026, 0.024, 0.026 µm, and every
+    learned program stops at the three corners."""
+    from cnc_ilc.compensate import compensate
+    from cnc_ilc.feed import _contour_path
+
+    cfg, machine = mill
+    p = tmp_path / "sq61.nc"
+    p.write_text(SQUARE.format(mode=" G61"))
+    res = compensate(str(p), cfg, method="model-silc", iters=2, out_dir=tmp_path / "out")
+    r = [it.metrics.eps_p_rms_um for it in res.iterations]
+    assert max(r[1:]) < 0.2 * r[0]
+    for out in res.outputs:
+        _ck, cp, _ = _contour_path(read_program(out, cfg.kinematics.axes), 0, cfg, machine)
+        assert sum(cp.stops) == 3, out
 
 
 POCKET = ("G21 G90 G94 G17\nG0 X3 Y0 Z0\nG1 X27 F{f}\nG3 X30 Y3 R3\nG1 Y15\nG3 X25 Y20 R5\nG1 X5\n"
@@ -336,3 +356,45 @@ def test_learned_programs_of_a_smooth_curve_have_no_corners(tmp_path, method):
         prog = read_program(out, cfg.kinematics.axes)
         ck, cp, _ = _contour_path(prog, 0, cfg, machine)
         assert cp.breaks == [0, len(ck.P) - 1], out
+
+
+# --------------------------------------------------------------------------- real programs
+#: every program of ../shared/gcode-wild and tests/programs, with the machine it is for
+REAL = {"boat-xyzbc.ngc": ("xyzbc-trt.yaml", "tcp"), "mill3.ngc": ("micromill.yaml", None)}
+
+
+def _programmed_length(prog, machine) -> float:
+    """The feed moves' programmed length (mm): the polyline of their tool tips (arcs as sampled)."""
+    from cnc_ilc.feed import program_to_pose
+
+    total = 0.0
+    for k in range(len(prog.contours)):
+        q = prog.contour_knot_data(k)[0]
+        P = program_to_pose(prog, machine, q)[0]
+        total += float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+    return total
+
+
+def test_every_real_program_stays_within_its_tolerances():
+    """boat-xyzbc.ngc (tcp, xyzbc-trt) and mill3.ngc: the reference within the tolerance in effect
+    of the programmed path (0.01 mm; the boat measured 0.0099 mm and 0.099°, 46.42 mm and 9.04° on
+    the one spline), and its feed path within 0.5 % of the programmed length (the boat 1925.82 mm;
+    LinuxCNC 1926)."""
+    from cnc_ilc.report import inspect_program
+
+    from .conftest import wild
+
+    found = ({p.name for p in wild("boat-xyzbc.ngc").parent.glob("*.ngc")}
+             | {p.name for p in (SAMPLES.parent / "tests" / "programs").glob("*.ngc")})
+    assert found == set(REAL), "map every program to its machine"
+    for name, (config, coords) in REAL.items():
+        path = wild(name) if name.startswith("boat") else SAMPLES.parent / "tests" / "programs" / name
+        cfg = load_config(CONFIGS / config)
+        machine = Machine(cfg.kinematics)
+        prog = read_program(path, cfg.kinematics.axes, coords or cfg.coords)
+        rep = inspect_program(prog, cfg)
+        assert rep.reference_deviation_mm <= cfg.feed.path_tolerance, name
+        assert np.radians(rep.reference_deviation_deg) <= cfg.feed.path_tolerance_o, name
+        assert not [w for w in rep.warnings if "leaves the programmed" in w], name
+        programmed = _programmed_length(prog, machine)
+        assert abs(rep.tip_path_length_mm - programmed) <= 0.005 * programmed, name

@@ -843,9 +843,9 @@ def test_the_model_based_law_on_the_boat_with_noise(tmp_path):
 def test_the_model_based_law_on_the_boat_with_controller_corners(tmp_path):
     # issue 21: the boat on the controller's corners (its passes blend and stop at their ends, its
     # 0.007 mm moves between passes are corners): a learned program carries each blended corner as
-    # the corner moved by the correction at the blend's middle (the controller re-blends it), so the
-    # blends' own shape is not corrected: measured 2.544, 1.336, 1.204 µm (−53 %; −93 % on the
-    # one spline above). Every run better than the one before, and nothing refused
+    # the corner moved with its lines (the controller re-blends it), so the blends' own shape is not
+    # corrected: measured 2.492, 1.453, 1.302 µm (−48 %; −93 % on the one spline above). Every run
+    # better than the one before, and nothing refused
     sets = ["sim.noise.enabled=true", "sim.noise.std_mm=2e-5", "sim.noise.std_rad=5e-7",
             "sim.noise.force_std=2", "sim.noise.torque_std=0.3", "sim.noise.bandwidth_hz=50"]
     cfg = load_config(CONFIGS / "xyzbc-trt.yaml", sets)
