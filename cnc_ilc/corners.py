@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .gcode.model import PATH_STOP
 from .path import BlendedPath, CornerBlend, JoinedPath, Window, blend_reach
 from .spline import PathSpline, bern
 
@@ -78,8 +79,6 @@ DETECT_SHARE = 0.9
 #: share of a line (``tcFindBlendTolerance``'s ``tolerance_ratio``)
 BLEND_DIST_FRACTION = 0.5
 TOLERANCE_RATIO = 0.25
-#: blending-tolerance code of exact stop (G61, G61.1), as the reader records it
-PATH_STOP = -1.0
 
 
 def turn_deg(P: np.ndarray) -> np.ndarray:

@@ -428,7 +428,7 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
 
 def piece_ranges(ref: ContourRef) -> list[tuple[int, int]]:
     """The sample ranges [i0, i1] (both included) of a reference's pieces: one for a contour that
-    does not stop, one per piece between the corners where it stops (:func:`~cnc_ilc.feed.corner_breaks`)."""
+    does not stop, one per piece between the corners where it stops (:mod:`~cnc_ilc.corners`)."""
     K = len(ref.s)
     off = getattr(ref.spline, "s_off", None)
     if off is None or len(off) <= 2:

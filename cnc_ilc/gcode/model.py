@@ -13,6 +13,10 @@ import numpy as np
 MOTIONS = (None, "rapid", "feed")
 
 
+#: the blending-tolerance code of exact stop (G61, G61.1) in :attr:`Program.path_modes`
+PATH_STOP = -1.0
+
+
 def path_tolerance_at(path_modes, block_idx) -> np.ndarray:
     """The blending tolerance in effect (N,), mm, at blocks ``block_idx`` (N,), from a program's
     path-control changes ``path_modes`` ((block index, tolerance mm), in order): -1 exact stop

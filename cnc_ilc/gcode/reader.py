@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import GcodeError
 from ..units import DEG, is_rotary
 from . import curves
-from .model import Block, CompactBlocks, Contour, Program
+from .model import PATH_STOP, Block, CompactBlocks, Contour, Program
 
 INCH = 25.4
 
@@ -232,10 +232,6 @@ def _set_path_control(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
         tol = PATH_STOP
     st.path_tol_mm = tol
     st.path_modes.append((ln.no - 1, tol))   # one block per source line
-
-
-#: path_tol_mm of exact stop (G61, G61.1)
-PATH_STOP = -1.0
 
 
 def _record(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
