@@ -117,9 +117,16 @@ def _offset_axis(ori_at, a: int, j, t):
     return ori_at(a + np.asarray(j), t)
 
 
-def _seg_distance(X, A, D):
+def _foot(X, A, D):
+    """Fractions t (...) of the feet of points X (..., 3) on the segments A + t D (broadcast), and
+    the points' distances (...) from them."""
     t = np.clip(np.sum((X - A) * D, axis=-1) / np.maximum(np.sum(D * D, axis=-1), 1e-300), 0, 1)
-    return np.linalg.norm(X - (A + t[..., None] * D), axis=-1)
+    return t, np.linalg.norm(X - (A + t[..., None] * D), axis=-1)
+
+
+def _seg_distance(X, A, D):
+    """Distance (...) of points X (..., 3) from the segments A + t D, t in [0, 1]."""
+    return _foot(X, A, D)[1]
 
 
 def span_deviation(P: np.ndarray, O: np.ndarray | None, pieces, breaks, ori_at=None):
@@ -307,20 +314,13 @@ BLEND_CHECK = 33
 BLEND_ROUNDS = 6
 
 
-def _foot(X, a, b):
-    """Fractions (N,) of the feet of points X (N, 3) on the segment a–b, and their distances (N,)."""
-    d = b - a
-    t = np.clip((X - a) @ d / max(float(d @ d), 1e-300), 0.0, 1.0)
-    return t, np.linalg.norm(X - (a + t[:, None] * d), axis=1)
-
-
 def _blend_deviation(bl: CornerBlend, P3, O3, c: int, ori_at):
     """How far blend ``bl`` leaves the corner's two programmed lines P3 (3, 3): the tip (mm), and its
     tool axis from the programmed one at the tip's foot (rad; 0 without axes): ``ori_at`` where
     given, else the normalised chord between the programmed axes O3 (3, 3)."""
     X, Y = bl.at(np.linspace(0.0, bl.length, BLEND_CHECK))
-    t1, d1 = _foot(X, P3[0], P3[1])
-    t2, d2 = _foot(X, P3[1], P3[2])
+    t1, d1 = _foot(X, P3[0], P3[1] - P3[0])
+    t2, d2 = _foot(X, P3[1], P3[2] - P3[1])
     dev = float(np.minimum(d1, d2).max())
     if Y is None:
         return dev, 0.0
