@@ -164,7 +164,7 @@ jobs = int(sys.argv[2]) or default_jobs()
 ks = range(len(p.contours))
 def tasks():
     return ((cfg, [job_of(p, k) for k in ks[i:i + 4]]) for i in range(0, len(ks), 4))
-sum(ordered_map(build, list(tasks())[:2], jobs))          # warm: compile, start the workers
+sum(ordered_map(build, list(tasks())[:4 * jobs], jobs))   # warm: start every worker, load its compiled code
 t = time.perf_counter()
 n = sum(ordered_map(build, tasks(), jobs))
 print(n / (time.perf_counter() - t))

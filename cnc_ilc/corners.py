@@ -309,8 +309,11 @@ def _blend(pa: PathSpline, pb: PathSpline, d: float, o_corner) -> CornerBlend:
 
 
 #: samples of a blend checked against its corner's two lines, and the rounds of shrinking a blend
-#: that leaves them by more than its tolerance (beside a curved piece its legs are not the lines)
-BLEND_CHECK = 33
+#: that leaves them by more than its tolerance (beside a curved piece its legs are not the lines).
+#: The tool axis' worst angle sits where the tip's foot reaches the corner, a kink between samples:
+#: on the boat 33 samples let a blend pass that its servo samples put at 0.112° (tolerance 0.1°);
+#: 65 gave 0.107°, 129 and 257 0.0992°, whatever the arc-length rule (measured)
+BLEND_CHECK = 257
 BLEND_ROUNDS = 6
 
 

@@ -28,6 +28,7 @@ q''·ṡ²; a third of each jerk limit to each of q'·s⃛, 3q''·ṡ·s̈ and q
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass, field
 
@@ -96,7 +97,7 @@ def _edge_fit(x: np.ndarray) -> np.ndarray:
     lhs = t[:, None] ** np.arange(3, -1, -1, dtype=float)[None, :]
     scale = np.sqrt(np.sum(lhs * lhs, axis=0))
     lhs /= scale
-    c = scipy.linalg.lstsq(lhs, x, cond=x.shape[0] * np.finfo(float).eps)[0]
+    c = scipy.linalg.lstsq(lhs, x, cond=x.shape[0] * np.finfo(float).eps, check_finite=False)[0]
     return (c.T / scale).T
 
 
@@ -111,24 +112,67 @@ def _edge_values(c: np.ndarray, deriv: int, t: np.ndarray, h: float) -> np.ndarr
     return y / h**deriv
 
 
+@functools.lru_cache(maxsize=64)
+def _sg_unit(win: int, deriv: int) -> np.ndarray:
+    """``savgol_coeffs(win, 3, deriv=deriv)`` at unit step, kept for the run."""
+    c = savgol_coeffs(win, 3, deriv=deriv)
+    c.flags.writeable = False
+    return c
+
+
+def _sg_kernel(win: int, deriv: int, h: float) -> np.ndarray:
+    """``savgol_coeffs(win, 3, deriv=deriv, delta=h)`` as the unit-step kernel over h**deriv (the
+    coefficients are linear in the right-hand side deriv!/h**deriv; equal to the last bits): scipy's
+    least-squares solve for each contour was a twelfth of the reference-building time."""
+    return _sg_unit(win, deriv) / h**deriv
+
+
 def _sg_derivs(q: np.ndarray, win: int, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """1st–3rd derivatives of q (n, d) sampled at step h by a local cubic least-squares fit.
 
-    Bit for bit ``scipy.signal.savgol_filter(q, win, 3, deriv=k, delta=h, axis=0, mode="interp")``
-    for k = 1, 2, 3 (a test pins them), with each edge fitted once for the three derivatives:
-    scipy fits both edges again for each one, a fifth of the reference-building time.
+    ``scipy.signal.savgol_filter(q, win, 3, deriv=k, delta=h, axis=0, mode="interp")`` for k = 1, 2, 3
+    (the edges bit for bit, the rest to the last bits; a test pins them), with each edge fitted once
+    for the three derivatives: scipy fits both edges again for each one, a fifth of the
+    reference-building time.
     """
     n, half = len(q), win // 2
     lo, hi = _edge_fit(q[:win]), _edge_fit(q[n - win:])
     t_lo = np.arange(0, half, dtype=float)
     t_hi = np.arange(win - half, win, dtype=float)
-    out = []
-    for k in (1, 2, 3):
-        d = convolve1d(q, savgol_coeffs(win, 3, deriv=k, delta=h), axis=0, mode="constant")
+    out = [np.empty(q.shape) for _ in range(3)]
+    _convolve3(np.ascontiguousarray(q, float), _sg_kernel(win, 1, h), _sg_kernel(win, 2, h),
+               _sg_kernel(win, 3, h), *out)
+    for k, d in zip((1, 2, 3), out, strict=True):
         d[:half] = _edge_values(lo, k, t_lo, h)
         d[n - half:] = _edge_values(hi, k, t_hi, h)
-        out.append(d)
     return out[0], out[1], out[2]
+
+
+@numba.njit(cache=True)
+def _convolve3(q, w1, w2, w3, o1, o2, o3):  # pragma: no cover - compiled
+    """The three kernels w (win,) convolved along q (n, d)'s first axis, as
+    ``convolve1d(q, w, axis=0)`` at the rows whose window lies inside q, in one pass over q
+    (scipy's three passes were a sixth of the reference-building time); the edge rows are left
+    to the caller."""
+    n, d = q.shape
+    win = w1.shape[0]
+    half = win // 2
+    col = np.empty(n)
+    for e in range(d):
+        for i in range(n):
+            col[i] = q[i, e]
+        for i in range(half, n - half):
+            a1 = 0.0
+            a2 = 0.0
+            a3 = 0.0
+            for j in range(win):
+                x = col[i + half - j]
+                a1 += w1[j] * x
+                a2 += w2[j] * x
+                a3 += w3[j] * x
+            o1[i, e] = a1
+            o2[i, e] = a2
+            o3[i, e] = a3
 
 
 def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: float):
@@ -145,12 +189,28 @@ def _joint_derivs(spline: PathSpline, machine: Machine, q0: np.ndarray, ds: floa
         return sg, q, d1, d2, d3
     d1, d2, d3 = _sg_derivs(q, win, h)
     # the fit must not hide a real peak of |q'|: keep the larger of fit and difference
-    g = np.gradient(q, h, axis=0)
-    d1 = np.where(np.abs(d1) >= np.abs(g), d1, g)
+    _keep_difference_peaks(d1, np.ascontiguousarray(q, float), h)
     w3 = int(np.ceil(DERIV3_WINDOW_MM / h)) | 1
     if w3 <= len(sg):
         d3 = uniform_filter1d(d3, w3, axis=0, mode="nearest")
     return sg, q, d1, d2, d3
+
+
+@numba.njit(cache=True)
+def _keep_difference_peaks(d1, q, h):  # pragma: no cover - compiled
+    """d1 (n, d) in place: where ``np.gradient(q, h, axis=0)`` is larger in magnitude, that
+    (in numpy's operations, so the same bits), in one pass instead of numpy's five."""
+    n, d = q.shape
+    for i in range(n):
+        for e in range(d):
+            if i == 0:
+                g = (q[1, e] - q[0, e]) / h
+            elif i == n - 1:
+                g = (q[n - 1, e] - q[n - 2, e]) / h
+            else:
+                g = (q[i + 1, e] - q[i - 1, e]) / (2.0 * h)
+            if not abs(d1[i, e]) >= abs(g):
+                d1[i, e] = g
 
 
 #: samples of a blend's own grid (:func:`_fine_limits`)
@@ -246,14 +306,15 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     v_lim = fb[blk]
     fine = _fine_limits(spline, machine, sg, q_g, vmax, amax, jmax)
     # local tangential acceleration limit, and a global jerk limit
+    ad1, ad2, ad3 = np.abs(d1), np.abs(d2), np.abs(d3)
     with np.errstate(divide="ignore"):
-        A_loc = row_min(amax / (2.0 * np.abs(d1)))
-    a1 = np.abs(d1).max(axis=0)
+        A_loc = row_min(amax / (2.0 * ad1))
+    a1 = ad1.max(axis=0)
     J = float(np.min(jmax / (3.0 * np.maximum(a1, 1e-12))))
     with np.errstate(divide="ignore"):
-        v_lim = np.minimum(v_lim, row_min(vmax / np.abs(d1)))
-        v_lim = np.minimum(v_lim, row_min(np.sqrt(amax / (2.0 * np.abs(d2)))))
-        v_lim = np.minimum(v_lim, row_min(np.cbrt(jmax / (3.0 * np.abs(d3)))))
+        v_lim = np.minimum(v_lim, row_min(vmax / ad1))
+        v_lim = np.minimum(v_lim, row_min(np.sqrt(amax / (2.0 * ad2))))
+        v_lim = np.minimum(v_lim, row_min(np.cbrt(jmax / (3.0 * ad3))))
     h = sg[1] - sg[0]
     # the FIR window length needs the largest acceleration the profile may use,
     # and the erosion the distance that window spans: iterate once on both
@@ -262,14 +323,14 @@ def plan_feed(spline: PathSpline, feed_block: np.ndarray, inverse_time: np.ndarr
     A_loc = np.minimum(A_loc, A_cap)
     A = A_cap
     for _ in range(2):
-        Vmax = float(np.minimum(v_lim, row_min(jmax / (9.0 * np.abs(d2) * A + 1e-300))).max())
+        Vmax = float(np.minimum(v_lim, row_min(jmax / (9.0 * ad2 * A + 1e-300))).max())
         n_f = fir_samples(A, J, Ts)
         T_f = n_f * Ts
         w = int(np.ceil(Vmax * T_f / h)) + 1
         A_e = minimum_filter1d(A_loc, size=2 * w + 1, mode="nearest")
         A = float(A_e.max())
     with np.errstate(divide="ignore"):
-        v_lim = np.minimum(v_lim, row_min(jmax / (9.0 * np.abs(d2) * A_e[:, None])))
+        v_lim = np.minimum(v_lim, row_min(jmax / (9.0 * ad2 * A_e[:, None])))
     v_e = minimum_filter1d(v_lim, size=2 * w + 1, mode="nearest")
     if fine:
         v_lim, v_e = _apply_fine(fine, v_lim, v_e, A_e, jmax, T_f, h)

@@ -10,7 +10,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .config import Config
 from .contour import WINDOW_MM
@@ -19,7 +21,7 @@ from .feed import Reference
 from .gcode import Program
 from .machine import Machine
 from .run import RunResult, measure_contour
-from .units import DEG, display_unit, is_rotary
+from .units import display_unit, is_rotary
 
 
 @dataclass
@@ -92,12 +94,14 @@ def check_samples(p, t: np.ndarray, values: np.ndarray) -> None:
 
 @dataclass
 class Log:
-    """A controller log: time (s) and axis positions (mm and rad), optional reference columns."""
+    """A controller log: time (s) and axis positions (mm and rad), optional commanded-position
+    (reference) columns, contour numbers and program lines (1-based), one per sample."""
 
     t: np.ndarray
     q: np.ndarray
     q_ref: np.ndarray | None
     contour: np.ndarray | None
+    line: np.ndarray | None = None
 
 
 def read_log(path: str | Path, cfg: Config) -> Log:
@@ -131,32 +135,19 @@ def read_log(path: str | Path, cfg: Config) -> Log:
     if tab.names is None and tc.time_scale == 1.0 and is_sample_number(col[tc.time]):
         t = col[tc.time] * cfg.feed.servo_period        # halsampler's sample number: one per servo period
     check_samples(p, t, q)
-    ref_names = [f"{a}_ref_{display_unit(a)[0]}" for a in axes]
     q_ref = None
-    if all(n in col for n in ref_names):
-        q_ref = np.column_stack([col[n] * (DEG if is_rotary(a) else 1.0)
-                                 for n, a in zip(ref_names, axes, strict=True)])
+    refs = tc.references or tuple((a, f"{a}_ref_{display_unit(a)[0]}") for a in axes)
+    if all(n in col for _, n in refs):
+        q_ref = np.column_stack([col[n] * (ang if is_rotary(a) else 1.0) for a, n in refs])
+        check_samples(p, t, q_ref)
     contour = col["contour"].astype(int) if "contour" in col else None
-    return Log(t, q, q_ref, contour)
+    line = col[tc.program_line].astype(int) if tc.program_line in col else None
+    return Log(t, q, q_ref, contour, line)
 
 
 def is_sample_number(x: np.ndarray) -> bool:
     """A column of whole numbers counting up by one (halsampler's first column)."""
     return len(x) > 1 and bool(np.all(x == np.round(x))) and bool(np.all(np.diff(x) == 1.0))
-
-
-#: a log's time span may differ from the program's cycle time by at most this factor
-SPAN_FACTOR = 2.0
-
-
-def check_span(path, log: Log, cycle_time_s: float, time_scale: float) -> None:
-    """Refuse a log whose time span disagrees with the program's cycle time by more than a factor
-    of two: its time column is then in other units than seconds (before anything is resampled)."""
-    span = float(log.t[-1] - log.t[0])
-    if cycle_time_s > 0 and not (cycle_time_s / SPAN_FACTOR <= span <= SPAN_FACTOR * cycle_time_s):
-        raise TraceError(f"{path}: the log spans {span:.4g} s but the program's cycle time is {cycle_time_s:.4g} s: "
-                         f"it does not cover the program, or its time column is not in seconds (set "
-                         f"trace.time_scale, now {time_scale:g})")
 
 
 def align_log(log_t, log_q, log_ref, ref_q: np.ndarray, Ts: float, path: str, k: int):
@@ -205,14 +196,45 @@ def measure_log(program: Program, ref: Reference, desired: Reference, path: str,
                 machine: Machine) -> RunResult:
     """Contour errors of a logged run of ``program`` (reference ``ref``) against ``desired``.
 
+    A log written by cncilc for this program (its reference columns are ``ref``'s, sample for
+    sample) is aligned in time, exactly. Any other log is placed on the program by position
+    (:func:`place_on_path`): each sample at the arc length of its commanded position (its
+    reference columns, else its actual position) on the contour's path, the rows of each contour
+    told apart by the ``contour`` column, the program-line column, or else by their order; the
+    approach, the retract, dwells and idle time fall off the path and are trimmed. Its actual
+    positions are then taken at cncilc's reference samples by arc length, so that a controller
+    with another planner, a feed override or a slower machine give the figures of the same path.
+
     Raises
     ------
     TraceError
-        A bad log, a log that does not cover the program, or a multi-contour
-        program whose log has no ``contour`` column.
+        A bad log, a log that does not cover a contour (the fraction covered), or a log whose
+        commanded positions or program lines do not belong to ``program``.
     """
     log = read_log(path, cfg)
-    check_span(path, log, ref.cycle_time_s, cfg.trace.time_scale)
+    if _own_log(log, ref, cfg, program):
+        return _measure_in_time(program, ref, desired, log, path, cfg, machine)
+    runs = []
+    cursor = 0
+    for k, (c, o) in enumerate(zip(ref.contours, desired.contours, strict=True)):
+        off = cfg.joint_offset(program.contour_tool(c.index))       # the machine's joints hold the tool length
+        rows = _contour_rows(log, k, cursor, path, program)
+        probe = (log.q if log.q_ref is None else log.q_ref)[rows] - off
+        pl = place_on_path(machine.fk(probe)[0], c, cfg.trace.path_match)
+        if pl.covered < COVERAGE:
+            what = "commanded" if log.q_ref is not None else "actual"
+            raise TraceError(f"{path}: the log covers {100 * pl.covered:.1f} % of contour {k} of {program.path} "
+                             f"(its {what} positions within trace.path_match_mm = {cfg.trace.path_match:g} mm "
+                             f"of the path): a log of another program, or of part of this one")
+        _check_lines(log, program, c, rows[pl.rows], pl.s_mm, path, k)
+        q_act = resample_by_path(pl.s_mm, log.q[rows][pl.rows] - off, c.s)
+        runs.append(measure_contour(o, q_act, c.q, machine, WINDOW_MM, ran=c))
+        cursor = int(rows[pl.rows[-1]]) + 1
+    return RunResult(program, cfg, desired, runs, 0, list(ref.warnings), from_log=True)
+
+
+def _measure_in_time(program, ref, desired, log, path, cfg, machine) -> RunResult:
+    """A log of cncilc's own timing for ``program``: aligned in time (:func:`align_log`)."""
     n = len(ref.contours)
     if n > 1 and log.contour is None:
         raise TraceError(f"{path}: the program has {n} contours; the log needs a 'contour' "
@@ -227,4 +249,185 @@ def measure_log(program: Program, ref: Reference, desired: Reference, path: str,
         q_act = align_log(log.t[sel], log.q[sel] - off, None if log.q_ref is None else log.q_ref[sel] - off,
                           c.q, Ts, path, k)
         runs.append(measure_contour(o, q_act, c.q, machine, WINDOW_MM, ran=c))
-    return RunResult(program, cfg, desired, runs, 0, list(ref.warnings))
+    return RunResult(program, cfg, desired, runs, 0, list(ref.warnings), from_log=True)
+
+
+#: a log's reference columns are cncilc's own for the program when they equal its reference
+#: samples to this (mm, rad): cncilc writes 12 significant digits
+OWN_LOG_TOL = 1e-6
+#: the least fraction of a contour's length a log must cover
+COVERAGE = 0.99
+
+
+def _own_log(log: Log, ref: Reference, cfg: Config, program: Program) -> bool:
+    """True when the log is cncilc's own of ``program``: reference columns at the servo period
+    that equal the reference's samples, contour by contour, from a row on."""
+    if log.q_ref is None or log.line is not None:
+        return False
+    dt = np.diff(log.t)
+    Ts = cfg.feed.servo_period
+    if not np.allclose(dt, Ts, rtol=1e-6):
+        return False
+    for k, c in enumerate(ref.contours):
+        rows = np.nonzero(log.contour == k)[0] if log.contour is not None else np.arange(len(log.t))
+        off = cfg.joint_offset(program.contour_tool(c.index))
+        r = log.q_ref[rows] - off
+        K = len(c.q)
+        if len(r) < K:
+            return False
+        hit = np.nonzero(np.all(np.abs(r[: len(r) - K + 1] - c.q[0]) <= OWN_LOG_TOL, axis=1))[0]
+        if not any(np.all(np.abs(r[h:h + K] - c.q) <= OWN_LOG_TOL) for h in hit[:50]):
+            return False
+    return True
+
+
+def _contour_rows(log: Log, k: int, cursor: int, path, program: Program) -> np.ndarray:
+    """The log rows that may belong to contour k: those its ``contour`` column names, else every
+    row from ``cursor`` on (the rows after the previous contour's: the walk finds where it starts)."""
+    rows = np.nonzero(log.contour == k)[0] if log.contour is not None else np.arange(cursor, len(log.t))
+    if len(rows) < 4:
+        raise TraceError(f"{path}: no samples for contour {k} of {program.path}")
+    return rows
+
+
+#: the share of a contour's placed samples whose program line must be that of a block at (or
+#: within LINE_REACH spans of) the point where its command is: a controller reports the line of
+#: the move it executes, a blend or its look-ahead a span early or late
+LINE_SHARE = 0.9
+LINE_REACH = 2
+
+
+def _check_lines(log: Log, program: Program, c, rows: np.ndarray, s_mm: np.ndarray, path, k: int) -> None:
+    """Refuse a log whose program lines, over the samples placed on contour k at arc lengths s_mm,
+    are mostly not the lines of the blocks there: a log of another program along the same path
+    (iteration 0's log given for iteration 1's program, whose lines differ)."""
+    if log.line is None:
+        return
+    span_line = np.array([program.blocks[b].line_no if b >= 0 else -1 for b in c.knot_block[1:]])
+    span = np.clip(c.spline.block_of(s_mm), 0, len(span_line) - 1)
+    got = log.line[rows]
+    ok = np.zeros(len(rows), bool)
+    for d in range(-LINE_REACH, LINE_REACH + 1):
+        ok |= span_line[np.clip(span + d, 0, len(span_line) - 1)] == got
+    if ok.mean() < LINE_SHARE:
+        i = int(np.argmin(ok))
+        raise TraceError(f"{path}: the log's program lines do not belong to {program.path}: "
+                         f"{100 * ok.mean():.0f} % of contour {k}'s samples run the line of the block where "
+                         f"they are (sample {int(rows[i]) + 1} runs line {int(got[i])}, the program's block "
+                         f"there is line {int(span_line[span[i]])})")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where a log's samples lie on a contour's path.
+
+    Attributes
+    ----------
+    rows : ndarray (n,) of int
+        The samples placed (indices into the probe given), in order, arc length increasing.
+    s_mm : ndarray (n,), mm
+        Their arc lengths on the contour's reference path, strictly increasing.
+    covered : float
+        The fraction of the contour's length between the first and the last placed sample.
+    """
+
+    rows: np.ndarray
+    s_mm: np.ndarray
+    covered: float
+
+
+def place_on_path(X: np.ndarray, c, tol_mm: float) -> Placement:
+    """Place tool tips X (N, 3) mm, workpiece frame, in log order, on contour ``c``'s path.
+
+    The first sample within ``tol_mm`` of the path starts the walk (the nearest point of the
+    path's start side: a closed contour's end is its start too); each next one takes the foot of
+    its nearest point on the reference's sample polyline, searched forward only from the last
+    foot over twice the distance the tips moved since it (progress is monotone). A sample farther
+    than ``tol_mm`` from the path is not placed (the approach, the retract, a move off the path);
+    of a run of samples at one arc length (standing still) the first is kept, and at the start
+    the last (the pose the contour starts from).
+    """
+    R = np.ascontiguousarray(c.P, float)
+    s = np.ascontiguousarray(c.s, float)
+    X = np.ascontiguousarray(X, float)
+    empty = Placement(np.zeros(0, int), np.zeros(0), 0.0)
+    if len(X) == 0 or len(R) < 2:
+        return empty
+    tree = cKDTree(R)
+    d0, _ = tree.query(X, distance_upper_bound=tol_mm)
+    near = np.nonzero(np.isfinite(d0))[0]
+    if not len(near):
+        return empty
+    i0 = int(near[0])
+    j0 = min(tree.query_ball_point(X[i0], tol_mm))
+    sig = np.full(len(X), np.nan)
+    _walk(X, R, s, tol_mm, i0, max(int(j0) - 1, 0), sig)
+    rows = np.nonzero(np.isfinite(sig))[0]
+    if not len(rows):
+        return empty
+    sg = sig[rows]
+    lead = int(np.searchsorted(sg, sg[0], side="right")) - 1     # the last sample at the start's arc length
+    rows, sg = rows[lead:], sg[lead:]
+    keep = np.concatenate([[True], np.diff(sg) > 0])
+    rows, sg = rows[keep], sg[keep]
+    L = float(s[-1])
+    covered = (float(sg[-1] - sg[0]) / L) if L > 0 else 1.0
+    return Placement(rows, sg, covered)
+
+
+@numba.njit(cache=True)
+def _walk(X, R, s, tol, i0, j0, out):  # pragma: no cover - compiled
+    """:func:`place_on_path`'s walk: out[i] the arc length of X[i]'s foot on the polyline R (K, 3)
+    with arc lengths s (K,), NaN off the path; from sample i0, segment j0."""
+    K = R.shape[0]
+    j = j0
+    moved = 0.0
+    last_s = s[j0]
+    for i in range(i0, X.shape[0]):
+        if i > i0:
+            dx = X[i, 0] - X[i - 1, 0]
+            dy = X[i, 1] - X[i - 1, 1]
+            dz = X[i, 2] - X[i - 1, 2]
+            moved += np.sqrt(dx * dx + dy * dy + dz * dz)
+        reach = last_s + 2.0 * moved + tol
+        best = np.inf
+        bj = j
+        bt = 0.0
+        m = j
+        while m < K - 1 and (m == j or s[m] <= reach):
+            ax = R[m + 1, 0] - R[m, 0]
+            ay = R[m + 1, 1] - R[m, 1]
+            az = R[m + 1, 2] - R[m, 2]
+            px = X[i, 0] - R[m, 0]
+            py = X[i, 1] - R[m, 1]
+            pz = X[i, 2] - R[m, 2]
+            dd = ax * ax + ay * ay + az * az
+            t = 0.0
+            if dd > 0.0:
+                t = (px * ax + py * ay + pz * az) / dd
+                t = min(max(t, 0.0), 1.0)
+            ex = px - t * ax
+            ey = py - t * ay
+            ez = pz - t * az
+            e = ex * ex + ey * ey + ez * ez
+            if e < best:
+                best = e
+                bj = m
+                bt = t
+            m += 1
+        if np.sqrt(best) > tol:
+            continue
+        j = bj
+        sv = s[bj] + bt * (s[bj + 1] - s[bj]) if bt < 1.0 else s[bj + 1]
+        if sv < last_s:
+            sv = last_s
+        out[i] = sv
+        last_s = sv
+        moved = 0.0
+
+
+def resample_by_path(s_log: np.ndarray, q_log: np.ndarray, s_ref: np.ndarray) -> np.ndarray:
+    """The logged joints q_log (n, 5) of samples at arc lengths s_log (n,), strictly increasing,
+    taken at the reference's arc lengths s_ref (K,) by linear interpolation (held at the ends): the
+    actual pose when the command was at each reference sample's point."""
+    return np.column_stack([np.interp(s_ref, s_log, q_log[:, j]) for j in range(q_log.shape[1])])

@@ -222,6 +222,7 @@ class RunResult:
     stats: list[ContourStats] | None = None
     measured_against: str | None = None     # the program whose path ε is measured from (None: its own)
     floor: object | None = None              # a NoiseFloor (:mod:`.floor`), from a second log of the program
+    from_log: bool = False                   # measured from a controller's log: no simulated controller
 
     # ---------------------------------------------------------------- metrics
     def contour_stats(self) -> list[ContourStats]:
@@ -277,8 +278,9 @@ class RunResult:
             f"eps_o [rad] {m['eps_o_max_rad']:9.3e}    {m['eps_o_rms_rad']:9.3e}",
             f"eps_p mean {m['eps_p_mean_um']:.3f} um, std {m['eps_p_std_um']:.3f} um"
             f"{' (signed: + left of travel)' if self.planar else ''}",
-            f"controller {m['controller']}; servo periods with a saturated drive: {m['saturated_samples']}"
-            + (f"; frame cost max {m['frame_cost_max']:.3e}" if "frame_cost_max" in m else ""),
+            *([] if self.from_log else [
+                f"controller {m['controller']}; servo periods with a saturated drive: {m['saturated_samples']}"
+                + (f"; frame cost max {m['frame_cost_max']:.3e}" if "frame_cost_max" in m else "")]),
             "",
             "max tracking error: " + "  ".join(
                 f"{a} {v:.4f} {'deg' if a in 'ABC' else 'mm'}" for a, v in m["tracking_max"].items()),
@@ -381,9 +383,10 @@ def contour_frames(c: ContourRef, cfg: Config) -> np.ndarray | None:
 
     if cfg.kinematics.five_axis or not REGISTRY[cfg.controller.type].kinematics:
         return None
+    from .spline import bern, ppoly
+
     sp = c.spline
-    u = np.clip(sp.u_of_s(np.clip(c.s, 0.0, sp.length)), 0.0, sp.u_knots[-1])
-    from .spline import bern
+    u = np.clip(ppoly(sp.u_of_s, np.clip(c.s, 0.0, sp.length)), 0.0, sp.u_knots[-1])
 
     return frenet_frames(bern(sp.pos.derivative(1), u), bern(sp.pos.derivative(2), u))
 

@@ -22,12 +22,32 @@ from scipy.interpolate import BPoly, CubicHermiteSpline
 from .errors import GcodeError
 from .rows import row_norm
 
-#: Gauss–Legendre rule for the arc-length integral, per sub-interval
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
+#: Gauss–Legendre rule for the arc-length integral, per sub-interval (of at most _SUB_MM): 4 points
+#: integrate a degree-7 polynomial exactly; against 6 points the saddle's length moved by 0.0 mm,
+#: the butterfly's by 6e-14 mm and their joint references by 1e-11 mm at most (measured), for a
+#: third fewer spline evaluations
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
 _SUB = 4        # least sub-intervals per span in the arc-length table
 #: samples a span of a programmed tool-axis path (``PathSpline.through``'s ``ori_at``)
 ORI_SUB = 16
 _SUB_MM = 0.05  # longest sub-interval, mm: keeps the inverse map u(s) accurate to ~1e-9 relative
+
+
+@numba.njit(cache=True, inline="always")
+def _span(x, m, xq, n, i):  # pragma: no cover - compiled
+    """The span (0..m-1) of breaks x that holds query xq[n]: ``searchsorted(x, v, "right") - 1``
+    clipped, by walking on from span i when the queries increase, else by bisection."""
+    v = xq[n]
+    if n > 0 and v >= xq[n - 1]:
+        while i < m - 1 and x[i + 1] <= v:
+            i += 1
+        return i
+    i = np.searchsorted(x, v, side="right") - 1
+    if i < 0:
+        return 0
+    if i > m - 1:
+        return m - 1
+    return i
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -50,15 +70,7 @@ def _bern_eval(c, x, xq, out):  # pragma: no cover - compiled
     i = 0
     for n in range(xq.shape[0]):
         v = xq[n]
-        if n > 0 and v >= xq[n - 1]:
-            while i < m - 1 and x[i + 1] <= v:      # searchsorted(x, v, "right") - 1, walking
-                i += 1
-        else:
-            i = np.searchsorted(x, v, side="right") - 1
-            if i < 0:
-                i = 0
-            elif i > m - 1:
-                i = m - 1
+        i = _span(x, m, xq, n, i)
         if i != i_last:
             for j in range(k + 1):
                 for e in range(d):
@@ -83,6 +95,36 @@ def bern(poly: BPoly, xq) -> np.ndarray:
     xq = np.ascontiguousarray(np.asarray(xq, float).ravel())
     out = np.empty((len(xq), poly.c.shape[2]))
     _bern_eval(np.ascontiguousarray(poly.c, float), np.ascontiguousarray(poly.x, float), xq, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _ppoly_eval(c, x, xq, out):  # pragma: no cover - compiled
+    """Evaluate a scalar piecewise power-basis polynomial (scipy PPoly layout: c (k, m), breaks
+    x (m+1,)) at xq (N,) in scipy's operations (the ascending sum c·z with z = (x − x_i)^kp), so
+    that the result has its bits; span search as in :func:`_bern_eval`."""
+    k = c.shape[0]
+    m = c.shape[1]
+    i = 0
+    for n in range(xq.shape[0]):
+        v = xq[n]
+        i = _span(x, m, xq, n, i)
+        s = v - x[i]
+        res = 0.0
+        z = 1.0
+        for kp in range(k):
+            res = res + c[k - kp - 1, i] * z
+            if kp < k - 1:
+                z *= s
+        out[n] = res
+
+
+def ppoly(poly, xq) -> np.ndarray:
+    """``poly(xq)`` for a scalar scipy PPoly (a CubicHermiteSpline), compiled: bit for bit scipy's
+    (a test pins it), a twentieth of the reference-building time less."""
+    xq = np.ascontiguousarray(np.asarray(xq, float).ravel())
+    out = np.empty(len(xq))
+    _ppoly_eval(np.ascontiguousarray(poly.c, float), np.ascontiguousarray(poly.x, float), xq, out)
     return out
 
 
@@ -217,7 +259,7 @@ class PathSpline:
 
     def at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """Tool tip (N, 3) mm and unit tool axis (N, 3) at arc lengths s (N,) mm."""
-        u = self.u_of_s(np.clip(s, 0.0, self.length))
+        u = ppoly(self.u_of_s, np.clip(s, 0.0, self.length))
         u = np.clip(u, 0.0, self.u_knots[-1])
         P = bern(self.pos, u)
         O = None

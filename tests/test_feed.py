@@ -75,7 +75,7 @@ def test_inverse_time_blocks_take_their_time(cfg, machine):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize("win", [5, 21, 29])
-def test_shared_edge_fit_is_savgol_filter_bit_for_bit(seed, win):
+def test_shared_edge_fit_is_savgol_filter(seed, win):
     from scipy.signal import savgol_filter
 
     from cnc_ilc.feed import _sg_derivs
@@ -84,9 +84,13 @@ def test_shared_edge_fit_is_savgol_filter_bit_for_bit(seed, win):
     q = np.cumsum(rng.normal(size=(int(rng.integers(win, 800)), 5)), axis=0)
     h = float(rng.uniform(0.01, 0.05))
     got = _sg_derivs(q, win, h)
+    half = win // 2
     for k in range(3):
         ref = savgol_filter(q, win, 3, deriv=k + 1, delta=h, axis=0, mode="interp")
-        assert np.array_equal(got[k], ref), k
+        # the edges: the same fit, bit for bit; inside, the unit-step kernel over h**k (last bits)
+        assert np.array_equal(got[k][:half], ref[:half]), k
+        assert np.array_equal(got[k][-half:], ref[-half:]), k
+        np.testing.assert_allclose(got[k], ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -100,3 +104,29 @@ def test_row_reductions_are_numpys_bit_for_bit(seed):
         x[7, d - 1] = np.nan
         x[9, 0] = -np.inf
         assert np.array_equal(row_min(x), np.min(x, axis=1), equal_nan=True)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_ppoly_is_scipys_bit_for_bit(seed):
+    from scipy.interpolate import CubicHermiteSpline
+
+    from cnc_ilc.spline import ppoly
+
+    rng = np.random.default_rng(seed)
+    x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 1.0, 400))])
+    f = CubicHermiteSpline(x, np.cumsum(rng.uniform(0.0, 1.0, 401)), rng.uniform(0.5, 2.0, 401))
+    for xq in (np.sort(rng.uniform(0.0, x[-1], 3000)), rng.uniform(0.0, x[-1], 3000), x):
+        assert np.array_equal(ppoly(f, xq), f(xq))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_difference_peaks_are_numpys_where_bit_for_bit(seed):
+    from cnc_ilc.feed import _keep_difference_peaks
+
+    rng = np.random.default_rng(seed)
+    q = np.cumsum(rng.normal(size=(700, 5)), axis=0)
+    d1 = rng.normal(size=(700, 5)) * 2.0
+    g = np.gradient(q, 0.03, axis=0)
+    want = np.where(np.abs(d1) >= np.abs(g), d1, g)
+    _keep_difference_peaks(d1, q, 0.03)
+    assert np.array_equal(d1, want)

@@ -147,7 +147,7 @@ def _set_field(line, i, value):
     (lambda L: [*L[:10], L[12], *L[10:]], "time is not strictly increasing"),
     (lambda L: [*L[:5], _set_field(L[5], L[0].split(",").index("X_act_mm"), "nan"), *L[6:]],
      "NaN"),
-    (lambda L: L[:2000], "does not cover"),
+    (lambda L: L[:2000], "the log covers"),
 ])
 def test_bad_logs_are_refused(tmp_path, mutate, needle):
     runner = CliRunner()
@@ -631,28 +631,34 @@ def test_learn_reads_the_log_with_log_not_trace(tmp_path):
     assert not (tmp_path / "n.nc").exists()
 
 
-def test_a_headerless_log_with_sample_numbers_runs_at_the_servo_period(tmp_path):
-    # halsampler's first column is the sample number: read as one servo period per sample, and a
-    # log whose span cannot be the program's is refused in one line naming trace.time_scale
+def test_a_headerless_log_is_placed_by_position_whatever_its_time_column(tmp_path):
+    # halsampler's first column is the sample number; the samples are placed on the path by
+    # position, so a wrong time scale changes nothing (issue 22: the time-span check became a
+    # coverage check), and a log of half the program is refused with the fraction it covers
     runner = CliRunner()
     trace = tmp_path / "t.csv"
     sim = json.loads(runner.invoke(main, ["run", SADDLE, "--trace", str(trace), "--quiet", "--json"]).stdout)
     data = np.genfromtxt(trace, delimiter=",", names=True)
     axes = ["X_act_mm", "Y_act_mm", "Z_act_mm", "B_act_deg", "C_act_deg"]
+    rows = np.column_stack([data[a] for a in axes])
     hal = tmp_path / "hal.txt"
     with hal.open("w") as fh:
-        for n, row in enumerate(np.column_stack([data[a] for a in axes])):
+        for n, row in enumerate(rows):
             fh.write(f"{n + 100} " + " ".join(f"{v:.9f}" for v in row) + "\n")
-    got = json.loads(runner.invoke(main, ["run", SADDLE, "--log", str(hal), "--json"]).stdout)
-    assert got["eps_p_rms_um"] == pytest.approx(sim["eps_p_rms_um"], rel=1e-3)
-    res = runner.invoke(main, ["run", SADDLE, "--log", str(hal), "--set", "trace.time_scale=0.5"])
+    for sets in ([], ["--set", "trace.time_scale=0.5"]):
+        res = runner.invoke(main, ["run", SADDLE, "--log", str(hal), "--json", *sets])
+        assert res.exit_code == 0, res.stderr
+        assert json.loads(res.stdout)["eps_p_rms_um"] == pytest.approx(sim["eps_p_rms_um"], rel=1e-3)
+    half = tmp_path / "half.txt"
+    half.write_text("".join(ln + "\n" for ln in hal.read_text().splitlines()[: len(rows) // 2]))
+    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--log", str(half),
+                               "-o", str(tmp_path / "n.nc")])
     assert res.exit_code == 2
-    assert "set trace.time_scale, now 0.5" in res.stderr
+    assert "the log covers" in res.stderr
+    assert "% of contour 0" in res.stderr
+    covered = float(res.stderr.split("the log covers ")[1].split(" %")[0])
+    assert 40.0 < covered < 60.0
     assert res.stderr.count("\n") == 1
-    res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--log", str(hal), "--set",
-                               "trace.time_scale=3", "-o", str(tmp_path / "n.nc")])
-    assert res.exit_code == 2
-    assert "trace.time_scale" in res.stderr
     assert not (tmp_path / "n.nc").exists()
 
 
