@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: venv run test lint samples bench reproduce-table1 reproduce-table2 reproduce-table3 reproduce-zhao reproduce-paper identify-demo clean
+.PHONY: venv run test linuxcnc-deps lint samples bench reproduce-table1 reproduce-table2 reproduce-table3 reproduce-zhao reproduce-paper identify-demo clean
 
 venv: $(STAMP)
 
@@ -17,9 +17,18 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/cncilc compensate gcode_samples/saddle.nc --iters 7
 
+# LinuxCNC 2.9 (Debian packages) for the LinuxCNC tests: installed when this runs as root and it is
+# missing (elsewhere those tests are skipped, saying why; under CI=true they must run)
+linuxcnc-deps:
+	@if [ "$$(id -u)" = 0 ] && ! { command -v linuxcnc >/dev/null && command -v halcompile >/dev/null; }; then \
+	  echo "installing LinuxCNC (linuxcnc-uspace, linuxcnc-uspace-dev)"; \
+	  apt-get update -q >/dev/null && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends linuxcnc-uspace linuxcnc-uspace-dev >/dev/null; \
+	fi
+
 # the whole suite; then the learning tests twice more, as issue 20's machine-independence check:
 # every axis word moved by a seeded 1e-9 mm, and numba's code for a generic CPU (its own cache)
-test: $(STAMP)
+test: $(STAMP) linuxcnc-deps
 	$(BIN)/pytest
 	$(BIN)/pytest -q tests/test_ilc.py tests/test_noise.py --perturb-mm 1e-9 --perturb-seed 1
 	NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(VENV)/numba-generic $(BIN)/pytest -q tests/test_ilc.py tests/test_noise.py

@@ -346,8 +346,12 @@ def _report_run(res, program, trace, plot, as_json) -> None:
 @_model_config_opt
 @_model_set_opt
 @_jobs_opt
+@click.option("--linuxcnc", "lcnc_ini", type=click.Path(exists=True, dir_okay=False), default=None,
+              metavar="MACHINE.ini",
+              help="Run every iteration on this LinuxCNC machine (cncilc linuxcnc config) instead of the "
+                   "simulator; its logs go beside the programs.")
 def compensate(program, config, sets, controller, coords, iters, method, alpha, out_dir, target_um,
-               as_json, plot, quiet, model_config, model_sets, jobs):
+               as_json, plot, quiet, model_config, model_sets, jobs, lcnc_ini):
     """Learn a compensated program by sILC and write one G-code program per iteration.
 
     Iteration K simulates DIR/<stem>.iter<K>.nc, the program with K learning
@@ -365,12 +369,19 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
     from .compensate import compensate as run_compensate
 
     cfg = _config(config, sets, controller)
+    runner = None
+    if lcnc_ini is not None:
+        from pathlib import Path
+
+        from .linuxcnc.loop import LinuxcncRunner
+
+        runner = LinuxcncRunner(Path(lcnc_ini).resolve())
     n = (cfg.ilc.iters if iters is None else iters) + 1
     bar = _Progress(n, "learning", quiet)
     try:
         res = run_compensate(program, cfg, method=method, iters=iters, alpha=alpha,
                              out_dir=out_dir, target_um=target_um, coords=coords, progress=bar,
-                             jobs=jobs, model=_model(config, sets, model_config, model_sets))
+                             jobs=jobs, model=_model(config, sets, model_config, model_sets), runner=runner)
     except LimitError as err:                # refused: the iterations that ran, then the one-line error
         bar.close()
         if err.partial is not None:
@@ -504,10 +515,14 @@ def sweep(spec, scheduler, workers, output, as_json, plot, quiet):
 from .cli_circle import circle_test as _circle_test  # noqa: E402  (the commands use the helpers above)
 from .cli_ident import excite as _excite  # noqa: E402
 from .cli_ident import identify as _identify  # noqa: E402
+from .cli_linuxcnc import config_group as _config_group  # noqa: E402
+from .cli_linuxcnc import linuxcnc as _linuxcnc  # noqa: E402
 
 main.add_command(_excite)
 main.add_command(_identify)
 main.add_command(_circle_test)
+main.add_command(_linuxcnc)
+main.add_command(_config_group)
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -376,9 +376,14 @@ class _Loop:
     best_rms: float = math.inf
     k: int = 0
     halvings: list[str] = field(default_factory=list)
+    #: what runs program k: None, the simulator (:func:`learning_pass`); else a callable of this
+    #: loop that gives the same Pass (LinuxCNC: :class:`cnc_ilc.linuxcnc.loop.LinuxcncRunner`)
+    runner: object | None = None
 
     def run(self) -> Pass:
         """Run program k and learn program k+1 from it."""
+        if self.runner is not None:
+            return self.runner(self)
         # every program but the original was read back and checked as it was written (write_next)
         first = self.k == 0 and self.current is self.original and self.res.floor is None
         return learning_pass(self.method, self.original, self.current, self.cfg, self.machine,
@@ -517,7 +522,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                iters: int | None = None, alpha: float | None = None,
                out_dir: str | Path | None = None, target_um: float | None = None,
                coords: str | None = None, progress=None, jobs: int = 1,
-               model: Config | None = None) -> CompensateResult:
+               model: Config | None = None, runner=None) -> CompensateResult:
     """Learn a compensated program from repeated simulated runs.
 
     Iteration K runs program K (K = 0: the original; K > 0: ``<out_dir>/<stem>.iter<K>.nc``, K
@@ -534,6 +539,8 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         A program would exceed an axis travel or the total correction clamp;
         that program is not written. With ``halve``, α is halved from the best program first, up
         to :data:`LIMIT_HALVINGS` times, and the refusal stands only if no smaller step fits.
+
+    ``runner``: what runs each program instead of the simulator (see :attr:`_Loop.runner`).
     """
     method = method or cfg.ilc.method
     check_model(method, model)
@@ -544,7 +551,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     lp = _Loop(original, cfg, Machine(cfg.kinematics), method, jobs, model,
                Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc"), src,
                file_sha256(src), CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256),
-               alpha, current=original)
+               alpha, current=original, runner=runner)
     res = lp.res
     t0 = time.perf_counter()
     while True:

@@ -216,6 +216,7 @@ def measure_log(program: Program, ref: Reference, desired: Reference, path: str,
         return _measure_in_time(program, ref, desired, log, path, cfg, machine)
     runs = []
     cursor = 0
+    span = []
     for k, (c, o) in enumerate(zip(ref.contours, desired.contours, strict=True)):
         off = cfg.joint_offset(program.contour_tool(c.index))       # the machine's joints hold the tool length
         rows = _contour_rows(log, k, cursor, path, program)
@@ -230,7 +231,9 @@ def measure_log(program: Program, ref: Reference, desired: Reference, path: str,
         q_act = resample_by_path(pl.s_mm, log.q[rows][pl.rows] - off, c.s)
         runs.append(measure_contour(o, q_act, c.q, machine, WINDOW_MM, ran=c))
         cursor = int(rows[pl.rows[-1]]) + 1
-    return RunResult(program, cfg, desired, runs, 0, list(ref.warnings), from_log=True)
+        span += [float(log.t[rows[pl.rows[0]]]), float(log.t[rows[pl.rows[-1]]])]
+    return RunResult(program, cfg, desired, runs, 0, list(ref.warnings), from_log=True,
+                     log_cycle_s=span[-1] - span[0])
 
 
 def _measure_in_time(program, ref, desired, log, path, cfg, machine) -> RunResult:

@@ -223,6 +223,7 @@ class RunResult:
     measured_against: str | None = None     # the program whose path ε is measured from (None: its own)
     floor: object | None = None              # a NoiseFloor (:mod:`.floor`), from a second log of the program
     from_log: bool = False                   # measured from a controller's log: no simulated controller
+    log_cycle_s: float | None = None         # the log's time from the first contour's start to the last's end
 
     # ---------------------------------------------------------------- metrics
     def contour_stats(self) -> list[ContourStats]:
@@ -250,7 +251,8 @@ class RunResult:
     @property
     def metrics(self) -> Metrics:
         """The four metrics of [L] (ε_p in µm, ε_o in rad), axis tracking maxima, cycle time."""
-        return stats_metrics(self.contour_stats(), self.cfg, self.reference.cycle_time_s)
+        cycle = self.reference.cycle_time_s if self.log_cycle_s is None else self.log_cycle_s
+        return stats_metrics(self.contour_stats(), self.cfg, cycle)
 
     def to_dict(self) -> dict:
         d = {"program": self.program.path, "measured_against": self.measured_against or self.program.path,
@@ -284,7 +286,8 @@ class RunResult:
             "",
             "max tracking error: " + "  ".join(
                 f"{a} {v:.4f} {'deg' if a in 'ABC' else 'mm'}" for a, v in m["tracking_max"].items()),
-            f"cycle time {m['cycle_time_s']:.3f} s",
+            f"cycle time {m['cycle_time_s']:.3f} s"
+            + (" (the log's, from the first contour's start to the last one's end)" if self.log_cycle_s else ""),
         ]
         if self.floor is not None:
             rp, ro = self.floor.repeatable(m.eps_p_rms_um, m.eps_o_rms_rad)

@@ -1,0 +1,105 @@
+"""``cncilc linuxcnc config|run`` and ``cncilc config from-ini``: LinuxCNC in the loop."""
+
+from __future__ import annotations
+
+import click
+
+from .cli import _config, _config_opt, _echo_json, _set_opt
+
+
+@click.group("linuxcnc")
+def linuxcnc():
+    """A LinuxCNC machine for a cncilc config, and programs run on it headless.
+
+    \b
+    Examples:
+      cncilc linuxcnc config configs/bc5.yaml -o lcnc-bc5
+      cncilc linuxcnc run gcode_samples/saddle.nc --ini lcnc-bc5/bc5.ini -o saddle-lcnc.csv
+      cncilc run gcode_samples/saddle.nc --log saddle-lcnc.csv
+    """
+
+
+@linuxcnc.command("config")
+@click.argument("config_path", metavar="CONFIG.yaml", type=click.Path(exists=True, dir_okay=False))
+@_set_opt
+@click.option("-o", "--out-dir", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="The directory the machine goes into (created).")
+@click.option("--hal-only", is_flag=True, help="Write only cncilc-sampler.hal, the sampler part, for your own machine.")
+@click.option("--json", "as_json", is_flag=True, help="Print the files written as JSON.")
+def config_cmd(config_path, sets, out_dir, hal_only, as_json):
+    """Write a LinuxCNC machine for CONFIG.yaml: INI, HAL, drives and the sampler.
+
+    The kinematics are the config's (trivkins; xyzbc-trt-kins / xyzac-trt-kins with its geometry,
+    switched to TCP by M428 and back by M429), the joint and axis limits and the servo period its
+    own, and each joint's drive is cncilc_drive, cncilc's cascade position loop and axis plant,
+    compiled with halcompile (package linuxcnc-uspace-dev) unless --hal-only.
+    """
+    from .linuxcnc.machine import drive_module, write_machine
+
+    cfg = _config(config_path, sets)
+    wm = write_machine(cfg, out_dir, hal_only=hal_only)
+    if not hal_only:
+        drive_module()
+    files = {"sampler_hal": str(wm.sampler_hal), "columns": list(wm.columns)}
+    if not hal_only:
+        files = {"ini": str(wm.ini), "hal": str(wm.hal), **files}
+    if as_json:
+        _echo_json(files)
+    else:
+        for k, v in files.items():
+            click.echo(f"{k:12s} {', '.join(v) if isinstance(v, list) else v}")
+
+
+@linuxcnc.command("run")
+@click.argument("program", type=click.Path(exists=True, dir_okay=False))
+@click.option("--ini", "ini", required=True, type=click.Path(exists=True, dir_okay=False),
+              help="The LinuxCNC machine (an INI written by cncilc linuxcnc config).")
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+              help="The log to write (CSV: t_s, program_line, <AXIS>_ref_*, <AXIS>_act_*).")
+@click.option("--timeout", "timeout_s", type=click.FloatRange(1, 86400), default=3600.0, show_default=True,
+              help="The longest the program may run, s.")
+@click.option("--json", "as_json", is_flag=True, help="Print the run's figures as JSON.")
+def run_cmd(program, ini, output, timeout_s, as_json):
+    """Run PROGRAM on LinuxCNC headless and write its log at the servo rate.
+
+    Starts LinuxCNC, resets the estop, turns the machine on, homes, runs the program, waits for
+    it, writes the log and shuts LinuxCNC down. LinuxCNC's errors (soft limits, the interpreter)
+    are one line, exit 2, nothing written.
+    """
+    from .linuxcnc.runner import run_program
+
+    r = run_program(program, ini, output, timeout_s, protect=(program, ini))
+    out = {"log": str(r.log), "rows": r.rows, "program_s": round(r.program_s, 3), "wall_s": round(r.wall_s, 3),
+           "overhead_s": round(r.wall_s - r.program_s, 3)}
+    if as_json:
+        _echo_json(out)
+    else:
+        click.echo(f"wrote {r.log} ({r.rows} rows); program {r.program_s:.3f} s, "
+                   f"LinuxCNC start and stop {r.wall_s - r.program_s:.3f} s")
+
+
+@click.group("config")
+def config_group():
+    """Machine configs: one from a LinuxCNC INI."""
+
+
+@config_group.command("from-ini")
+@click.argument("ini", type=click.Path(exists=True, dir_okay=False))
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+              help="The cncilc config to write (YAML).")
+def from_ini(ini, output):
+    """Read a LinuxCNC INI (kinematics and its parameters, joint and axis limits, servo period)
+    into a cncilc config.
+
+    \b
+    Example:
+      cncilc config from-ini my-mill.ini -o my-mill.yaml
+    """
+    from .io import write_atomic
+    from .linuxcnc.ini import config_from_ini
+
+    write_atomic(output, config_from_ini(ini), protect=(ini,))
+    click.echo(f"wrote {output}")
+
+
+del _config_opt
