@@ -342,8 +342,10 @@ class Placement:
 def place_on_path(X: np.ndarray, c, tol_mm: float) -> Placement:
     """Place tool tips X (N, 3) mm, workpiece frame, in log order, on contour ``c``'s path.
 
-    The first sample within ``tol_mm`` of the path starts the walk (the nearest point of the
-    path's start side: a closed contour's end is its start too); each next one takes the foot of
+    The first sample within ``tol_mm`` of the path's start point starts the walk (of a path that
+    ends where it starts, the approach may pass its end first: measured on the butterfly), or, in
+    a log that never reaches the start, the first within ``tol_mm`` of the path (the coverage then
+    tells); each next one takes the foot of
     its nearest point on the reference's sample polyline, searched forward only from the last
     foot over twice the distance the tips moved since it (progress is monotone). A sample farther
     than ``tol_mm`` from the path is not placed (the approach, the retract, a move off the path);
@@ -356,15 +358,19 @@ def place_on_path(X: np.ndarray, c, tol_mm: float) -> Placement:
     empty = Placement(np.zeros(0, int), np.zeros(0), 0.0)
     if len(X) == 0 or len(R) < 2:
         return empty
-    tree = cKDTree(R)
-    d0, _ = tree.query(X, distance_upper_bound=tol_mm)
-    near = np.nonzero(np.isfinite(d0))[0]
-    if not len(near):
-        return empty
-    i0 = int(near[0])
-    j0 = min(tree.query_ball_point(X[i0], tol_mm))
+    at_start = np.nonzero(np.linalg.norm(X - R[0], axis=1) <= tol_mm)[0]
+    if len(at_start):           # the contour starts where the machine first reaches its start point
+        i0, j0 = int(at_start[0]), 0
+    else:                       # a log of part of the contour: from where it first meets the path
+        tree = cKDTree(R)
+        d0, _ = tree.query(X, distance_upper_bound=tol_mm)
+        near = np.nonzero(np.isfinite(d0))[0]
+        if not len(near):
+            return empty
+        i0 = int(near[0])
+        j0 = max(min(tree.query_ball_point(X[i0], tol_mm)) - 1, 0)
     sig = np.full(len(X), np.nan)
-    _walk(X, R, s, tol_mm, i0, max(int(j0) - 1, 0), sig)
+    _walk(X, R, s, tol_mm, i0, j0, sig)
     rows = np.nonzero(np.isfinite(sig))[0]
     if not len(rows):
         return empty

@@ -255,8 +255,13 @@ class RunResult:
         return stats_metrics(self.contour_stats(), self.cfg, cycle)
 
     def to_dict(self) -> dict:
+        m = dict(self.metrics)
+        if self.from_log:               # what the log holds: no simulated controller or drives
+            for k in ("controller", "saturated_samples", "frame_cost_max"):
+                m.pop(k, None)
+            m["measured_from"] = "log"
         d = {"program": self.program.path, "measured_against": self.measured_against or self.program.path,
-             **self.metrics,
+             **m,
              "tracking_units": {a: display_unit(a)[0] for a in self.cfg.axis_names},
              "config": self.cfg.source, "config_sha256": self.cfg.sha256,
              "warnings": self.warnings}

@@ -192,6 +192,10 @@ def test_linuxcnc_errors_are_one_line_and_nothing_is_written(xyz3, tmp_path):
                                     "-o", str(log)])
     _refused(res, "LinuxCNC did not start the program")
     assert not log.exists()
+    res = CliRunner().invoke(main, ["linuxcnc", "run", str(d / "square.ngc"), "--ini", str(ini), "-o", str(log),
+                                    "--timeout", "1"])
+    _refused(res, "timed out after 1 s running the program")      # the square takes 2.4 s
+    assert not log.exists()
     from cnc_ilc.linuxcnc.runner import _wait_for_shutdown, running_linuxcnc
 
     _wait_for_shutdown()                             # rtapi_app outlives the script by about 1.7 s
@@ -230,3 +234,36 @@ def test_compensate_on_linuxcnc_learns_from_its_logs(lcnc, tmp_path):
     assert rms[-1] < 0.5 * rms[0], rms
     for k in range(4):
         assert (out / f"saddle.iter{k}.linuxcnc.csv").exists()
+
+
+def _tcp_pass(path: Path) -> Path:
+    """A five-axis pass in TCP coordinates (M428): the tip along a wave, B tilting to −15°, C
+    turning 40°, 80 blocks at F600; M429 back to identity kinematics at the end."""
+    t = np.linspace(0.0, 1.0, 80)
+    X, Y, Z = -20 + 40 * t, 8 * np.sin(np.pi * t), -2 + 1.5 * np.sin(2 * np.pi * t)
+    B, C = -15 * np.sin(np.pi * t), 40 * t
+    pt = [f"X{x:.4f} Y{y:.4f} Z{z:.4f} B{b:.4f} C{c:.4f}" for x, y, z, b, c in zip(X, Y, Z, B, C, strict=True)]
+    lines = ["%", "M428 (TCP: xyzbc-trt-kins)", "G21 G90 G94 G17 G40",
+             f"G0 X{X[0]:.4f} Y{Y[0]:.4f} Z{Z[0] + 5:.4f} B{B[0]:.4f} C{C[0]:.4f}", f"G0 Z{Z[0]:.4f}",
+             f"G1 {pt[1]} F600", *pt[2:], "G0 Z10", "M429 (identity)", "M2", "%"]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_tcp_program_runs_logs_and_learns_on_the_xyzbc_trt_machine(lcnc, tmp_path):
+    """M428 on the machine written for configs/xyzbc-trt.yaml (xyzbc-trt-kins, TCP): run, log,
+    learn once from LinuxCNC's log, run the learned program: ε_p RMS falls."""
+    cfg = str(Path("configs/xyzbc-trt.yaml").resolve())
+    _ok(CliRunner().invoke(main, ["linuxcnc", "config", cfg, "-o", str(tmp_path / "m")]))
+    ini = tmp_path / "m" / "xyzbc-trt.ini"
+    prog = _tcp_pass(tmp_path / "pass.ngc")
+    log0, log1, nxt = tmp_path / "l0.csv", tmp_path / "l1.csv", tmp_path / "pass.iter1.nc"
+    _ok(CliRunner().invoke(main, ["linuxcnc", "run", str(prog), "--ini", str(ini), "-o", str(log0)]))
+    r0 = json.loads(_ok(CliRunner().invoke(main, ["run", str(prog), "-c", cfg, "--log", str(log0),
+                                                  "--json"])).stdout)
+    _ok(CliRunner().invoke(main, ["learn", str(prog), "--current", str(prog), "--log", str(log0), "-c", cfg,
+                                  "-o", str(nxt)]))
+    _ok(CliRunner().invoke(main, ["linuxcnc", "run", str(nxt), "--ini", str(ini), "-o", str(log1)]))
+    r1 = json.loads(_ok(CliRunner().invoke(main, ["run", str(nxt), "-c", cfg, "--log", str(log1),
+                                                  "--original", str(prog), "--json"])).stdout)
+    assert r1["eps_p_rms_um"] < r0["eps_p_rms_um"], (r0["eps_p_rms_um"], r1["eps_p_rms_um"])

@@ -47,7 +47,7 @@ def _controller_log(path, data, lines=None, idle=300):
     post_a = np.vstack([np.repeat(act[-1:], idle, 0), act[-1:] + up * ramp])
     R, A = np.vstack([pre_r, ref, post_r]), np.vstack([pre_a, act, post_a])
     cols = ["t_s", *REF, *ACT]
-    body = [np.arange(len(R)) * 0.001, *R.T, *A.T]
+    body = [np.arange(len(R)) * 0.002, *R.T, *A.T]          # bc5's 2 ms servo period
     if lines is not None:
         ln = np.concatenate([np.full(len(pre_r), lines[0]), lines, np.full(len(post_r), lines[-1] + 1)])
         cols.insert(1, "program_line")
@@ -146,6 +146,14 @@ def test_a_report_from_a_log_has_no_simulated_controller_line(slow, tmp_path):
     assert "controller " not in res.stdout
     sim = CliRunner().invoke(main, ["run", SADDLE])
     assert "saturated drive" in sim.stdout
+    got = _log_json(SADDLE, "--log", str(log))
+    assert "controller" not in got
+    assert "saturated_samples" not in got
+    assert got["measured_from"] == "log"
+    # the log's time along the contour (its commanded path from start to end), not cncilc's plan
+    moving = float(np.count_nonzero(data["s_mm"] < data["s_mm"].max()) * 0.002)
+    assert got["cycle_time_s"] == pytest.approx(moving, rel=0.01)
+    assert got["cycle_time_s"] > 2.4 * _log_json(SADDLE)["cycle_time_s"]
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
@@ -171,3 +179,24 @@ def test_placement_is_monotone_and_on_the_path(seed):
     assert 0 not in pl.rows
     assert len(X) - 1 not in pl.rows
     assert np.max(np.abs(pl.s_mm - np.interp(X[pl.rows, 0], P[:, 0], s))) < 0.05
+
+
+def test_a_closed_contour_is_placed_from_its_start_though_the_approach_meets_its_end_first():
+    """The butterfly on LinuxCNC: its path ends where it starts, and the approach rapid comes in
+    along the path's last stretch, so the first log sample near the path is near its end. The walk
+    must start where the machine reaches the start point (before: 3.3 % covered, refused)."""
+    from types import SimpleNamespace
+
+    from cnc_ilc.logs import place_on_path
+
+    a = np.linspace(0.0, 2 * np.pi, 4001)
+    P = np.column_stack([10 * np.cos(a), 10 * np.sin(a), np.zeros_like(a)])   # closed, start = end
+    s = 10 * a
+    # the approach: along the circle's last 0.2 rad (just outside it, 5 um), then once around
+    b = np.linspace(2 * np.pi - 0.2, 2 * np.pi, 300)
+    app = np.column_stack([10.005 * np.cos(b), 10.005 * np.sin(b), np.zeros_like(b)])
+    X = np.vstack([app, P[::2]])
+    pl = place_on_path(X, SimpleNamespace(P=P, s=s), 0.01)
+    assert pl.covered > 0.99
+    assert pl.s_mm[0] < 0.05
+    assert pl.rows[0] >= len(app) - 1

@@ -170,7 +170,9 @@ def hal_text(cfg: Config) -> tuple[str, str, tuple[str, ...]]:
             "loadrt [EMCMOT]EMCMOT servo_period_nsec=[EMCMOT]SERVO_PERIOD num_joints=[KINS]JOINTS",
             "addf motion-command-handler servo-thread", "addf motion-controller servo-thread", *kins_setp]
     if cfg.kinematics.five_axis:
-        head += ["net :kinstype-select <= motion.analog-out-03 => motion.switchkins-type"]
+        kname = kins_line(cfg)[0].split()[0]
+        head += ["net :kinstype-select <= motion.analog-out-03 => motion.switchkins-type",
+                 f"net :tool-offset motion.tooloffset.z => {kname}.tool-offset"]
     io = ["net estop-loop iocontrol.0.user-enable-out iocontrol.0.emc-enable-in",
           "net tool-prep-loop iocontrol.0.tool-prepare iocontrol.0.tool-prepared",
           "net tool-change-loop iocontrol.0.tool-change iocontrol.0.tool-changed"]
