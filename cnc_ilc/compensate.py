@@ -547,6 +547,10 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     iters = cfg.ilc.iters if iters is None else iters
     alpha = cfg.ilc.alpha if alpha is None else alpha
     src = Path(program_path)
+    if runner is None and cfg.feed.planner == "linuxcnc":
+        from .linuxcnc.loop import PredictedRunner
+
+        runner = PredictedRunner()
     original = read_program(src, cfg.kinematics.axes, coords or cfg.coords, home=cfg.home)
     lp = _Loop(original, cfg, Machine(cfg.kinematics), method, jobs, model,
                Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc"), src,

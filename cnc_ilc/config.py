@@ -258,6 +258,13 @@ class FeedCfg:
     #: feed.corners: "controller" (stops and blends at corners, as G61/G64 say) or "spline" (one spline
     #: through every programmed point, as [Z] §1.1.2 and the results before issue 21)
     corners: str = "controller"
+    #: feed.planner: whose trajectory planner makes the reference (one of :data:`PLANNERS`)
+    planner: str = "cncilc"
+
+
+#: the trajectory planners ``feed.planner`` names: cncilc's own (a spline through the program, fed
+#: under jerk limits) and LinuxCNC 2.9's, restated (:mod:`cnc_ilc.linuxcnc.tp`)
+PLANNERS = ("cncilc", "linuxcnc")
 
 
 @dataclass(frozen=True)
@@ -548,6 +555,7 @@ def _feed(fd: _Section) -> FeedCfg:
         path_tolerance=fd.num("path_tolerance_mm", 0.01, lo=0, hi=10.0, lo_open=True),
         path_tolerance_o=math.radians(fd.num("path_tolerance_deg", 0.1, lo=0, hi=10.0, lo_open=True)),
         corners=fd.choice("corners", ("controller", "spline"), "controller"),
+        planner=fd.choice("planner", PLANNERS, "cncilc"),
     )
     fd.done()
     return feed

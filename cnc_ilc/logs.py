@@ -102,6 +102,7 @@ class Log:
     q_ref: np.ndarray | None
     contour: np.ndarray | None
     line: np.ndarray | None = None
+    saturated: np.ndarray | None = None     # per sample: a drive at its limit (a simulated log's)
 
 
 def read_log(path: str | Path, cfg: Config) -> Log:
@@ -211,7 +212,12 @@ def measure_log(program: Program, ref: Reference, desired: Reference, path: str,
         A bad log, a log that does not cover a contour (the fraction covered), or a log whose
         commanded positions or program lines do not belong to ``program``.
     """
-    log = read_log(path, cfg)
+    return measure_log_data(program, ref, desired, read_log(path, cfg), path, cfg, machine)
+
+
+def measure_log_data(program: Program, ref: Reference, desired: Reference, log: Log, path: str,
+                     cfg: Config, machine: Machine) -> RunResult:
+    """:func:`measure_log` of a log already read (``path`` names it in errors)."""
     if _own_log(log, ref, cfg, program):
         return _measure_in_time(program, ref, desired, log, path, cfg, machine)
     runs = []
@@ -230,6 +236,8 @@ def measure_log(program: Program, ref: Reference, desired: Reference, path: str,
         _check_lines(log, program, c, rows[pl.rows], pl.s_mm, path, k)
         q_act = resample_by_path(pl.s_mm, log.q[rows][pl.rows] - off, c.s)
         runs.append(measure_contour(o, q_act, c.q, machine, WINDOW_MM, ran=c))
+        if log.saturated is not None:
+            runs[-1].saturated = log.saturated[rows[pl.rows[0]]:rows[pl.rows[-1]] + 1]
         cursor = int(rows[pl.rows[-1]]) + 1
         span += [float(log.t[rows[pl.rows[0]]]), float(log.t[rows[pl.rows[-1]]])]
     return RunResult(program, cfg, desired, runs, 0, list(ref.warnings), from_log=True,

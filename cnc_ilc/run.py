@@ -224,6 +224,7 @@ class RunResult:
     floor: object | None = None              # a NoiseFloor (:mod:`.floor`), from a second log of the program
     from_log: bool = False                   # measured from a controller's log: no simulated controller
     log_cycle_s: float | None = None         # the log's time from the first contour's start to the last's end
+    planner: str = "cncilc"                  # whose planner timed the run (feed.planner)
 
     # ---------------------------------------------------------------- metrics
     def contour_stats(self) -> list[ContourStats]:
@@ -260,6 +261,8 @@ class RunResult:
             for k in ("controller", "saturated_samples", "frame_cost_max"):
                 m.pop(k, None)
             m["measured_from"] = "log"
+        if self.planner != "cncilc":
+            m["planner"] = self.planner
         d = {"program": self.program.path, "measured_against": self.measured_against or self.program.path,
              **m,
              "tracking_units": {a: display_unit(a)[0] for a in self.cfg.axis_names},
@@ -271,6 +274,9 @@ class RunResult:
             d.update({"noise_floor": self.floor.to_dict(), "eps_p_repeatable_um": rp,
                       "eps_o_repeatable_rad": ro})
         return d
+
+    def _cycle_whose(self) -> str:
+        return "the log's" if self.from_log else f"{self.planner}'s planner"
 
     def to_text(self) -> str:
         m = self.metrics
@@ -292,7 +298,8 @@ class RunResult:
             "max tracking error: " + "  ".join(
                 f"{a} {v:.4f} {'deg' if a in 'ABC' else 'mm'}" for a, v in m["tracking_max"].items()),
             f"cycle time {m['cycle_time_s']:.3f} s"
-            + (" (the log's, from the first contour's start to the last one's end)" if self.log_cycle_s else ""),
+            + (f" ({self._cycle_whose()}, from the first contour's start to the last one's end)"
+               if self.log_cycle_s else ""),
         ]
         if self.floor is not None:
             rp, ro = self.floor.repeatable(m.eps_p_rms_um, m.eps_o_rms_rad)
@@ -421,6 +428,10 @@ def run_program(program: Program, cfg: Config, machine: Machine | None = None,
     """
     machine = machine or Machine(cfg.kinematics)
     ref = ref or build_reference(program, cfg, machine)
+    if cfg.feed.planner == "linuxcnc" and ref.contours:
+        from .linuxcnc.planned import predicted_run
+
+        return predicted_run(program, cfg, machine, ref, original, progress)
     if not ref.contours:
         from .errors import GcodeError
 

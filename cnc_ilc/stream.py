@@ -186,6 +186,29 @@ def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool, desired
     return job.k, contour_stats(run, cfg), rows, steps, warn, float(c.t[-1])
 
 
+def _whole_program(program, cfg, machine, progress, trace, original) -> RunResult:
+    """A run that is not split by contour (``feed.planner: linuxcnc`` simulates the whole program
+    as LinuxCNC runs it): in memory, its trace written at the end."""
+    from .feed import build_reference
+    from .run import run_program
+
+    orig = None if original is None else build_reference(original, cfg, machine)
+    res = run_program(program, cfg, machine, progress=progress, original=orig)
+    res.measured_against = original.path if original is not None else program.path
+    if trace is not None:
+        Ts = cfg.feed.servo_period
+        with atomic_output(trace, (program.path,), suffix=".csv") as tmp, \
+                open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(",".join(res.trace_columns()) + "\n")
+            t0 = 0.0
+            for i, c in enumerate(res.contours):
+                rows = _trace_rows(c, cfg, cfg.joint_offset(program.contour_tool(c.ref.index)))
+                block = np.column_stack([np.full(len(rows), i), rows[:, :1] + t0, rows[:, 1:]])
+                np.savetxt(fh, block, fmt=["%d"] + ["%.12g"] * (block.shape[1] - 1), delimiter=",")
+                t0 += rows[-1, 0] + Ts
+    return res
+
+
 def _worker(task):
     from .parallel import machine_for
 
@@ -297,6 +320,8 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
     check_travel(program, cfg, machine)
     if original is not None:
         check_contour_pairs(program.path, len(program.contours), original.path, len(original.contours))
+    if cfg.feed.planner == "linuxcnc":
+        return _whole_program(program, cfg, machine, progress, trace, original)
     acc = StreamedRun(program, cfg)
     result = acc.result
     result.measured_against = original.path if original is not None else program.path

@@ -9,46 +9,49 @@ same laws, clamps and checks.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import LimitError
 
 
-@dataclass(frozen=True)
-class LinuxcncRunner:
-    """Runs each iteration on the LinuxCNC machine ``ini`` (written by ``cncilc linuxcnc config``)."""
+class LogRunner:
+    """One iteration of ``compensate`` from a run measured as a log: the program run (by
+    :meth:`measured`), measured against the original by position, and program K+1 learned from it
+    by the same laws, clamps and checks as the simulator's :func:`~cnc_ilc.compensate.learning_pass`.
+    The original's reference is the same at every iteration: it is built once."""
 
-    ini: Path
-    timeout_s: float = 3600.0
+    def __init__(self):
+        self._orig: tuple | None = None          # (original program, its reference)
 
-    def log_path(self, lp) -> Path:
-        """Where iteration K's log goes: beside its program."""
-        return lp.out_dir / f"{lp.src.stem}.iter{lp.k}.linuxcnc.csv"
+    def original_reference(self, lp):
+        from ..feed import build_reference
+
+        if self._orig is None or self._orig[0] is not lp.original:
+            self._orig = (lp.original, build_reference(lp.original, lp.cfg, lp.machine))
+        return self._orig[1]
+
+    def measured(self, lp, cur_ref, orig_ref):
+        """The :class:`~cnc_ilc.run.RunResult` of program ``lp.current``, against ``orig_ref``."""
+        raise NotImplementedError
 
     def __call__(self, lp):
-        """Program ``lp.current`` (iteration ``lp.k``) run on LinuxCNC, measured, learned from: a
+        """Program ``lp.current`` (iteration ``lp.k``) run, measured, learned from: a
         :class:`~cnc_ilc.compensate.Pass` like the simulator's."""
         from ..compensate import Pass, TextSpool, learned_state_contour
         from ..feed import build_reference
         from ..ilc import contour_text, update_contour
         from ..laws import LearnContext
         from ..limits import check_contour_pairs, check_travel
-        from ..logs import measure_log
         from ..run import contour_stats
         from ..stream import StreamedRun, job_of
-        from .runner import run_program
 
         cfg, machine, method = lp.cfg, lp.machine, lp.method
         if lp.current is lp.original:
             check_travel(lp.current, cfg, machine)
         check_contour_pairs(lp.current.path, len(lp.current.contours), lp.original.path, len(lp.original.contours))
-        lp.out_dir.mkdir(parents=True, exist_ok=True)
-        log = self.log_path(lp)
-        run_program(lp.current.path, self.ini, log, self.timeout_s, protect=(lp.src,))
-        orig_ref = build_reference(lp.original, cfg, machine)
-        cur_ref = build_reference(lp.current, cfg, machine)
-        run = measure_log(lp.current, cur_ref, orig_ref, str(log), cfg, machine)
+        orig_ref = self.original_reference(lp)
+        cur_ref = orig_ref if lp.current is lp.original else build_reference(lp.current, cfg, machine)
+        run = self.measured(lp, cur_ref, orig_ref)
         what = f"iteration {lp.k} ({method})"
         acc = StreamedRun(lp.current, cfg)
         texts = TextSpool()
@@ -60,8 +63,39 @@ class LinuxcncRunner:
                 texts.add(o.index, contour_text(method, lp.original, o, state, cfg, machine, what))
             except LimitError as exc:
                 error = error or exc
-            acc.add(contour_stats(rc, cfg), 0, [], float(c.t[-1]))
+            acc.add(contour_stats(rc, cfg), run.sim_steps if c is cur_ref.contours[0] else 0, [], float(c.t[-1]))
         res = acc.finish()
         res.warnings = list(run.warnings)
-        res.from_log = True
+        res.from_log, res.planner, res.log_cycle_s = run.from_log, run.planner, run.log_cycle_s
         return Pass(res, texts, error)
+
+
+class LinuxcncRunner(LogRunner):
+    """Runs each iteration on the LinuxCNC machine ``ini`` (written by ``cncilc linuxcnc config``)."""
+
+    def __init__(self, ini: Path, timeout_s: float = 3600.0):
+        super().__init__()
+        self.ini, self.timeout_s = ini, timeout_s
+
+    def log_path(self, lp) -> Path:
+        """Where iteration K's log goes: beside its program."""
+        return lp.out_dir / f"{lp.src.stem}.iter{lp.k}.linuxcnc.csv"
+
+    def measured(self, lp, cur_ref, orig_ref):
+        from ..logs import measure_log
+        from .runner import run_program
+
+        lp.out_dir.mkdir(parents=True, exist_ok=True)
+        log = self.log_path(lp)
+        run_program(lp.current.path, self.ini, log, self.timeout_s, protect=(lp.src,))
+        return measure_log(lp.current, cur_ref, orig_ref, str(log), lp.cfg, lp.machine)
+
+
+class PredictedRunner(LogRunner):
+    """``feed.planner: linuxcnc`` in ``compensate``: each iteration run as LinuxCNC would run it,
+    predicted (:func:`.planned.predicted_run`), in the simulator."""
+
+    def measured(self, lp, cur_ref, orig_ref):
+        from .planned import predicted_run
+
+        return predicted_run(lp.current, lp.cfg, lp.machine, cur_ref, orig_ref)

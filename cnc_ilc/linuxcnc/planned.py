@@ -1,0 +1,36 @@
+"""``feed.planner: linuxcnc``: a run predicted as LinuxCNC would make it.
+
+LinuxCNC's planner, restated (:func:`.canon.predict`), gives the joints LinuxCNC commands for the
+program; cncilc's plant and controller follow them from rest at the machine's home (the
+``cncilc_drive`` of ``cncilc linuxcnc config`` steps the same equations); and the result is
+measured as a LinuxCNC log of it would be (:func:`cnc_ilc.logs.measure_log_data`): placed on the
+program's path by its commanded positions, against the path cncilc plans for the program. So
+``run`` predicts what ``linuxcnc run`` then ``run --log`` measure, and ``compensate`` learns in
+the simulator as ``compensate --linuxcnc`` learns on LinuxCNC.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .canon import predict
+
+
+def predicted_run(program, cfg, machine, ref, desired, progress=None):
+    """The :class:`~cnc_ilc.run.RunResult` of ``program`` run on the LinuxCNC machine for ``cfg``,
+    predicted, measured against ``desired`` (the program's own reference ``ref`` by default)."""
+    from ..logs import Log, measure_log_data
+    from ..servo.loop import run_key, simulate
+
+    pred = predict(program, cfg)
+    key = run_key(program.iteration, 0) if cfg.sim.noise else None
+    sim = simulate(np.ascontiguousarray(pred.q), cfg, progress=progress, run_key=key)
+    n = len(sim.q_act)
+    Ts = cfg.feed.servo_period
+    line = np.concatenate([pred.line, np.zeros(n - len(pred.line), int)])    # idle after the end
+    log = Log(np.arange(n) * Ts, sim.q_act, sim.q_ref, None, line, sim.saturated)
+    res = measure_log_data(program, ref, desired or ref, log, program.path, cfg, machine)
+    res.from_log = False
+    res.sim_steps = sim.steps
+    res.planner = "linuxcnc"
+    return res
