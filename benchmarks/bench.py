@@ -244,6 +244,25 @@ def bench_long(out: dict) -> None:
         out["runaway_inspect_s"] = round(time.perf_counter() - t, 3)
 
 
+def bench_linuxcnc_planner(out: dict) -> None:
+    """feed.planner: linuxcnc: the restated LinuxCNC planner's periods a second (in process, the
+    saddle on bc5), and run of the 1-hour program with it (the whole program in memory)."""
+    from cnc_ilc.config import load_config
+    from cnc_ilc.gcode import read_program
+    from cnc_ilc.linuxcnc.canon import predict
+
+    cfg = load_config(None)
+    prog = read_program(ROOT / "gcode_samples" / "saddle.nc", cfg.kinematics.axes)
+    t = time.perf_counter()
+    n = len(predict(prog, cfg).t)
+    out["linuxcnc_planner_periods_per_s"] = round(n / (time.perf_counter() - t), 0)
+    with tempfile.TemporaryDirectory() as d:
+        one = Path(d) / "saddle_1h.nc"
+        long_program(1.0, one)
+        out["run_1h_linuxcnc_planner_s"], out["run_1h_linuxcnc_planner_rss_mb"] = _time_rss(
+            ["run", str(one), "--quiet", "--set", "feed.planner=linuxcnc"])
+
+
 def main():
     from cnc_ilc import __version__
 
@@ -285,6 +304,7 @@ def main():
         except subprocess.CalledProcessError:
             out["compensate_saddle_7_s"] = None
     bench_long(out)
+    bench_linuxcnc_planner(out)
     print(json.dumps(out, indent=2))
 
 

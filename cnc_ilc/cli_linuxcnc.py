@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .cli import _config, _config_opt, _echo_json, _set_opt
+from .cli import _config, _config_opt, _echo_json, _load, _set_opt
 
 
 @click.group("linuxcnc")
@@ -76,6 +76,42 @@ def run_cmd(program, ini, output, timeout_s, as_json):
     else:
         click.echo(f"wrote {r.log} ({r.rows} rows); program {r.program_s:.3f} s, "
                    f"LinuxCNC start and stop {r.wall_s - r.program_s:.3f} s")
+
+
+@linuxcnc.command("predict")
+@click.argument("program", type=click.Path(exists=True, dir_okay=False))
+@_config_opt
+@_set_opt
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+              help="The CSV to write: t_s, program_line, <AXIS>_ref_* (LinuxCNC's log columns).")
+@click.option("--json", "as_json", is_flag=True, help="Print the prediction's figures as JSON.")
+def predict_cmd(program, config, sets, output, as_json):
+    """Write what LinuxCNC commands for PROGRAM on the machine `linuxcnc config` writes for the
+    config: its joints' motor-pos-cmd at every servo period, from the first move on, by LinuxCNC
+    2.9's trajectory planner restated (feed.planner: linuxcnc). Compare it with a log of
+    `linuxcnc run`: the two agree period for period, but for the task's latency of one to three
+    periods after a dwell or an M code, which varies from run to run.
+    """
+    import numpy as np
+
+    from .io import atomic_output
+    from .linuxcnc.canon import predict
+    from .units import display_scale, display_unit
+
+    cfg, prog = _load(config, program, None, sets)
+    pred = predict(prog, cfg)
+    names = cfg.axis_names
+    cols = ["t_s", "program_line", *[f"{a}_ref_{display_unit(a)[0]}" for a in names]]
+    body = np.column_stack([pred.t, pred.line, pred.q * display_scale(names)])
+    with atomic_output(output, (program,)) as tmp:
+        np.savetxt(tmp, body, delimiter=",", header=",".join(cols), comments="",
+                   fmt=["%.6f", "%d"] + ["%.9f"] * len(names))
+    out = {"prediction": str(output), "rows": len(body), "cycle_time_s": round(pred.cycle_time_s, 6)}
+    if as_json:
+        _echo_json(out)
+    else:
+        click.echo(f"wrote {output} ({len(body)} rows); LinuxCNC's planner takes {pred.cycle_time_s:.3f} s "
+                   f"from the first move to the last")
 
 
 @click.group("config")

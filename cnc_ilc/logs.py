@@ -306,6 +306,10 @@ def _contour_rows(log: Log, k: int, cursor: int, path, program: Program) -> np.n
 #: the move it executes, a blend or its look-ahead a span early or late
 LINE_SHARE = 0.9
 LINE_REACH = 2
+#: ... or of a block up to this many spans ahead: under G64 P (or Q) LinuxCNC's canon merges up to
+#: 101 nearly collinear blocks into one move (emccanon.cc's see_segment, at most 100 chained points)
+#: and reports the last one's line while it runs
+LINE_MERGE = 101
 
 
 def _check_lines(log: Log, program: Program, c, rows: np.ndarray, s_mm: np.ndarray, path, k: int) -> None:
@@ -318,7 +322,7 @@ def _check_lines(log: Log, program: Program, c, rows: np.ndarray, s_mm: np.ndarr
     span = np.clip(c.spline.block_of(s_mm), 0, len(span_line) - 1)
     got = log.line[rows]
     ok = np.zeros(len(rows), bool)
-    for d in range(-LINE_REACH, LINE_REACH + 1):
+    for d in range(-LINE_REACH, LINE_MERGE + 1):
         ok |= span_line[np.clip(span + d, 0, len(span_line) - 1)] == got
     if ok.mean() < LINE_SHARE:
         i = int(np.argmin(ok))

@@ -120,3 +120,21 @@ def _perturbed_reader(request):
     reader._axis_target = perturbed
     yield
     reader._axis_target = plain
+
+
+def three_axis_config(directory: Path) -> Path:
+    """bc5's X, Y, Z as a three-axis (trivkins) machine, noise off: ``directory``/xyz3.yaml."""
+    import yaml
+
+    from cnc_ilc.config import default_config_text, parse_config
+
+    raw = yaml.safe_load(default_config_text())
+    raw["name"] = "xyz3 (bc5's linear axes)"
+    raw["kinematics"] = {"type": "xyz"}
+    raw["axes"] = {a: raw["axes"][a] for a in "XYZ"}
+    raw["sim"]["noise"]["enabled"] = False
+    raw["trace"]["columns"] = {a: f"{a}_act_mm" for a in "XYZ"}
+    p = directory / "xyz3.yaml"
+    p.write_text(yaml.safe_dump(raw, sort_keys=False))
+    parse_config(p.read_text(), str(p))
+    return p

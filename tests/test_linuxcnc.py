@@ -13,13 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from click.testing import CliRunner
 
 from cnc_ilc.cli import main
-from cnc_ilc.config import default_config_text, load_config, parse_config
+from cnc_ilc.config import load_config, parse_config
 
-from .conftest import SAMPLES
+from .conftest import SAMPLES, three_axis_config
 
 SQUARE = "G21 G90 G94\nG0 X0 Y0 Z0\nG1 X10 Y0 F1000\nX10 Y10\nX0 Y10\nX0 Y0\nM2\n"
 TRT = Path("/usr/share/doc/linuxcnc/examples/sample-configs/sim/axis/vismach/5axis/table-rotary-tilting")
@@ -47,17 +46,7 @@ def lcnc():
 
 
 def _three_axis(tmp_path) -> Path:
-    """bc5's X, Y, Z on a three-axis (trivkins) machine, noise off."""
-    raw = yaml.safe_load(default_config_text())
-    raw["name"] = "xyz3 (bc5's linear axes)"
-    raw["kinematics"] = {"type": "xyz"}
-    raw["axes"] = {a: raw["axes"][a] for a in "XYZ"}
-    raw["sim"]["noise"]["enabled"] = False
-    raw["trace"]["columns"] = {a: f"{a}_act_mm" for a in "XYZ"}
-    p = tmp_path / "xyz3.yaml"
-    p.write_text(yaml.safe_dump(raw, sort_keys=False))
-    parse_config(p.read_text(), str(p))
-    return p
+    return three_axis_config(tmp_path)
 
 
 def _ok(res):
@@ -325,3 +314,96 @@ def test_a_log_from_a_slower_linuxcnc_machine_is_measured_by_position(lcnc, tmp_
     act = m.fk(np.column_stack([d[f"{a}_act_{'deg' if a in 'BC' else 'mm'}"] for a in "XYZBC"]) * sc)[0][on]
     rms_um = 1e3 * float(np.sqrt(np.mean(_tip_distance_to_polyline(act, ref.P) ** 2)))
     assert got["eps_p_rms_um"] == pytest.approx(rms_um, rel=0.05), (got["eps_p_rms_um"], rms_um)
+
+
+# ----------------------------------------------------------------- the restated planner (part 3)
+def _motion_runs(line: np.ndarray, q: np.ndarray) -> list[tuple[int, int]]:
+    """(first row that moves, end row) of each stretch where motion.program-line is not 0: LinuxCNC's
+    task waits between them (a dwell, an M code), for one to three periods more than the dwell, a
+    latency that varies from run to run; each is aligned at its own first move."""
+    out, k, n = [], 0, len(line)
+    while k < n:
+        if line[k] == 0:
+            k += 1
+            continue
+        j = k
+        while j < n and line[j] != 0:
+            j += 1
+        moved = np.nonzero(np.any(q[k:j] != q[k - 1], axis=1))[0] if k > 0 else np.array([0])
+        if len(moved):
+            out.append((k + int(moved[0]), j))
+        k = j
+    return out
+
+
+def _against_linuxcnc(prog: Path, cfg: Path, ini: Path, tmp: Path, sets=()) -> dict:
+    """Run ``prog`` on LinuxCNC and predict it: the commanded joints' largest and RMS difference
+    (linear joints, µm; rotary, deg) over the motion runs, the two cycle times (first move to last,
+    s), and ε_p RMS of ``run --log`` on LinuxCNC's log and of ``run`` with feed.planner: linuxcnc."""
+    log, pred = tmp / f"{prog.stem}.lcnc.csv", tmp / f"{prog.stem}.pred.csv"
+    _ok(CliRunner().invoke(main, ["linuxcnc", "run", str(prog), "--ini", str(ini), "-o", str(log)]))
+    _ok(CliRunner().invoke(main, ["linuxcnc", "predict", str(prog), "-c", str(cfg), "-o", str(pred)]))
+    a, b = (np.genfromtxt(f, delimiter=",", names=True) for f in (log, pred))
+    refs = [n for n in a.dtype.names if "_ref_" in n]
+    qa, qb = (np.column_stack([x[n] for n in refs]) for x in (a, b))
+    ra, rb = _motion_runs(a["program_line"], qa), _motion_runs(b["program_line"], qb)
+    assert len(ra) == len(rb) > 0, (ra, rb)
+    lin = [i for i, n in enumerate(refs) if n.endswith("_mm")]
+    rot = [i for i, n in enumerate(refs) if n.endswith("_deg")]
+    d_lin, d_rot = [], []
+    for (i, j), (k, m) in zip(ra, rb, strict=True):
+        n = min(j - i, m - k)
+        d = qa[i:i + n] - qb[k:k + n]
+        d_lin.append(np.linalg.norm(d[:, lin], axis=1) * 1e3)
+        d_rot.append(np.abs(d[:, rot]).max(axis=1) if rot else np.zeros(n))
+    e, r = np.concatenate(d_lin), np.concatenate(d_rot)
+    mv = np.nonzero(np.any(np.diff(qa, axis=0) != 0, axis=1))[0]
+    got = {"max_um": float(e.max()), "rms_um": float(np.sqrt(np.mean(e ** 2))), "rot_max_deg": float(r.max()),
+           "T_linuxcnc": float((mv[-1] - mv[0] + 1) * (a["t_s"][1] - a["t_s"][0])),
+           "T_pred": float(b["t_s"][-1])}
+    sets = [x for s in sets for x in ("--set", s)]
+    for key, extra in (("eps_linuxcnc", ["--log", str(log)]), ("eps_pred", ["--set", "feed.planner=linuxcnc", *sets])):
+        res = _ok(CliRunner().invoke(main, ["run", str(prog), "-c", str(cfg), *extra, "--json"]))
+        got[key] = json.loads(res.stdout)["eps_p_rms_um"]
+    return got
+
+
+def _assert_predicts(got: dict) -> None:
+    """Issue 22's figures: joints within 5 µm RMS and 10 µm max, cycle time within 1 %, ε_p RMS
+    within 10 %."""
+    assert got["rms_um"] <= 5.0, got
+    assert got["max_um"] <= 10.0, got
+    assert got["rot_max_deg"] <= 1e-3, got
+    assert abs(got["T_pred"] - got["T_linuxcnc"]) <= 0.01 * got["T_linuxcnc"], got
+    assert abs(got["eps_pred"] - got["eps_linuxcnc"]) <= 0.10 * got["eps_linuxcnc"], got
+
+
+@pytest.mark.parametrize(("name", "text"), [
+    ("sq-g61", SQUARE.replace("G21 G90 G94\n", "G21 G90 G94\nG61\n")),
+    ("sq-g64p", SQUARE.replace("G21 G90 G94\n", "G21 G90 G94\nG64 P0.01\n")),
+    ("mill3", None)])
+def test_the_restated_planner_commands_what_linuxcnc_commands_on_three_axes(xyz3, tmp_path, name, text):
+    """feed.planner: linuxcnc against LinuxCNC on the three-axis machine: the square under G61 and
+    G64 P0.01, and mill3 (arcs, a helix, dwells, a tool change, G28). Measured: the commanded
+    joints agree to the log's 1e-6 mm in every motion run (max 0.0008 µm); cycle times 2.442 s
+    against 2.444 s (squares) and 20.734 s against 20.740 s (mill3); ε_p RMS 0.951 / 0.952,
+    1.370 / 1.371 and 0.695 / 0.695 µm."""
+    _d, cfg, ini, _sq = xyz3
+    prog = tmp_path / f"{name}.ngc"
+    prog.write_text(text if text is not None else Path("tests/programs/mill3.ngc").read_text())
+    _assert_predicts(_against_linuxcnc(prog, cfg, ini, tmp_path))
+
+
+def test_the_restated_planner_commands_what_linuxcnc_commands_on_bc5(lcnc, tmp_path):
+    """feed.planner: linuxcnc against LinuxCNC on bc5's machine: the saddle (XYZBC lines, every join
+    a parabolic blend, 30.6 s where cncilc plans 16.6 s) and the G64 P0.01 square. Measured: the
+    joints agree to the log's 1e-6 (max 0.0008 µm, B and C to 5e-7 deg); the saddle's cycle time
+    30.580 s both; ε_p RMS predicted 3.315 µm against LinuxCNC's 3.314 (noise off: the drive has
+    none)."""
+    m = tmp_path / "m"
+    cfg = Path("cnc_ilc/data/bc5.yaml").resolve()
+    _ok(CliRunner().invoke(main, ["linuxcnc", "config", str(cfg), "-o", str(m)]))
+    sq = tmp_path / "sq-g64p.ngc"
+    sq.write_text(SQUARE.replace("G21 G90 G94\n", "G21 G90 G94\nG64 P0.01\n"))
+    for prog in (SAMPLES / "saddle.nc", sq):
+        _assert_predicts(_against_linuxcnc(prog, cfg, m / "bc5.ini", tmp_path, ("sim.noise.enabled=false",)))

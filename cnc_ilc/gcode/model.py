@@ -61,6 +61,10 @@ class Block:
         A G04 dwell on this line, s (it ends the contour).
     tool : int
         The tool whose length offset is in effect (G43 Hn; 0: none, G49).
+    arc : tuple or None
+        A G02/G03 as written: (plane ``"G17"``/``"G18"``/``"G19"``, centre (first, second in-plane
+        coordinate, mm, program coordinates), LinuxCNC's rotation: +P counterclockwise, −P clockwise).
+        None for any other block, and in :class:`CompactBlocks`.
     """
 
     line_no: int
@@ -73,6 +77,7 @@ class Block:
     via: tuple[tuple[float, ...], ...] = ()
     dwell_s: float = 0.0
     tool: int = 0
+    arc: tuple | None = None
 
 
 class CompactBlocks(Sequence):

@@ -166,6 +166,7 @@ class Line:
     via: list[tuple[float, ...]] = field(default_factory=list)
     dwell_s: float = 0.0
     machine_coords: bool = False       # G53 on this line
+    arc: tuple | None = None           # a G02/G03: (plane, centre (2,), rotation), see Block.arc
 
 
 @dataclass(frozen=True)
@@ -460,8 +461,10 @@ def _move_arc(st: ModalState, ln: Line, ctx: Ctx) -> None:
                           curves.RADIUS_TOL_MM if st.units_mm else curves.RADIUS_TOL_INCH_MM)
     try:
         pts, frac = curves.arc_points(spec)
+        c2 = curves.arc_angles(spec)[0]
     except curves.ArcError as exc:
         raise ctx.err(ln, str(exc)) from None
+    ln.arc = (st.plane, (float(c2[0]), float(c2[1])), -spec.turns if spec.cw else spec.turns)
     s, e = np.array(start), np.array(end)
     rows = s + frac[:, None] * (e - s)                 # the other axes: linear in the angle
     rows[:, i0], rows[:, i1] = pts[:, 0], pts[:, 1]
@@ -633,7 +636,7 @@ def read_line(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:
     feed = ln.motion == "feed"
     b = Block(no, raw, ln.motion, tuple(st.pos), st.feed if feed else float("nan"),
               st.inverse_time if feed else False, tuple(ln.codes), tuple(ln.via), ln.dwell_s,
-              int(st.length_offset or 0))
+              int(st.length_offset or 0), ln.arc)
     if feed and st.inverse_time:
         st.feed = float("nan")            # G93: F is required on every feed move
     return b

@@ -17,9 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, GcodeError
 from ..gcode import CompactBlocks, read_program
-from .tp import EXACT, PARABOLIC, STOP, Planner, TpConfig
+from ..gcode.curves import PLANES
+from .tp import EXACT, PARABOLIC, STOP, NotRestatedError, Planner, TpConfig
 
 #: LinuxCNC's nine axes, in its order
 AXES9 = "XYZABCUVW"
@@ -87,23 +88,24 @@ class Canon:
         return d, cart, ang
 
     def _limit(self, p, limits):
-        """(value, cart, ang): the velocity or acceleration the axes allow along the move."""
+        """(value, tmax, cart, ang): the velocity or acceleration the axes allow along the move,
+        and the time (s) its slowest axis needs at its limit (the ``tmax`` of VelData, AccelData)."""
         d, cart, ang = self._deltas(p)
         idx = {(True, False): (0, 1, 2, 6, 7, 8), (False, True): (3, 4, 5)}.get((cart, ang), range(9))
         if not cart and not ang:
-            return None, cart, ang
+            return None, 0.0, cart, ang
         tmax = max((d[i] / limits[i] if d[i] else 0.0) for i in idx)
         if cart:
             dtot = math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2) if (d[0] or d[1] or d[2]) \
                 else math.sqrt(d[6] ** 2 + d[7] ** 2 + d[8] ** 2)
         else:
             dtot = math.sqrt(d[3] ** 2 + d[4] ** 2 + d[5] ** 2)
-        return (dtot / tmax if tmax > 0 else None), cart, ang
+        return (dtot / tmax if tmax > 0 else None), tmax, cart, ang
 
     def traverse(self, p, line):                                   # STRAIGHT_TRAVERSE
         self.flush()
-        vel, _, _ = self._limit(p, self.cfg.vmax)
-        acc, _, _ = self._limit(p, self.cfg.amax)
+        vel = self._limit(p, self.cfg.vmax)[0]
+        acc = self._limit(p, self.cfg.amax)[0]
         if vel and acc:
             self._send(p, vel, vel, acc, True, line)
         self.end = list(p)
@@ -139,20 +141,77 @@ class Canon:
         if not self.chain:
             return
         p, line, feed_per_s = self.chain[-1]
-        vel_lim, cart, ang = self._limit(p, self.cfg.vmax)
+        vel_lim, _, cart, ang = self._limit(p, self.cfg.vmax)
         vel = vel_lim if vel_lim is not None else feed_per_s
         if cart or ang:
             vel = min(vel, feed_per_s)          # linear feed (angular feed = linear in LinuxCNC 2.9)
-        acc, _, _ = self._limit(p, self.cfg.amax)
+        acc = self._limit(p, self.cfg.amax)[0]
         if vel and acc:
             self._send(p, vel, vel_lim if vel_lim is not None else vel, acc, False, line)
         self.end = list(p)
         self.chain = []
 
-    def _send(self, p, vel, ini_maxvel, acc, traverse, line):
-        atspeed = False
+    def arc(self, p, center3, plane_axes, rotation, line, feed_per_s):   # ARC_FEED
+        """An arc to ``p`` (9,) about ``center3`` (3,) in the plane of axes ``plane_axes`` (first,
+        second, normal: indices 0-2), ``rotation`` turns (+ CCW, − CW), at ``feed_per_s``."""
+        i0, i1, iz = plane_axes
+        if self.chain and self.chain[-1][2] != feed_per_s:
+            self.flush()
+        if (i0, i1) == (0, 1) and self.continuous and self.naivecam > 0:
+            lx, ly, lz = (self.chain[-1][0] if self.chain else self.end)[:3]
+            dev, mx, my = _chord_deviation(lx, ly, p[0], p[1], center3[0], center3[1], rotation)
+            if dev < self.naivecam:
+                e = self.end
+                mid = [mx, my, (lz + p[2]) / 2, *[(e[i] + p[i]) / 2 for i in range(3, 9)]]
+                self.feed(tuple(mid), line, feed_per_s)
+                self.feed(tuple(p), line, feed_per_s)
+                return
+        self.flush()
+        s3, e3, c3 = self.end[:3], p[:3], center3
+        normal = [0.0, 0.0, 0.0]
+        normal[iz] = 1.0
+        ux, uy = [0.0] * 3, [0.0] * 3
+        ux[i0], uy[i1] = 1.0, 1.0
+        er = [e3[k] - c3[k] for k in range(3)]
+        sr = [s3[k] - c3[k] for k in range(3)]
+        pe1, pe2 = sum(er[k] * ux[k] for k in range(3)), sum(er[k] * uy[k] for k in range(3))
+        ps1, ps2 = sum(sr[k] * ux[k] for k in range(3)), sum(sr[k] * uy[k] for k in range(3))
+        th0, th1 = math.atan2(ps2, ps1), math.atan2(pe2, pe1)
+        r0, r1 = math.hypot(ps1, ps2), math.hypot(pe1, pe2)
+        if rotation < 0:
+            if th1 + 1e-12 >= th0:
+                th1 -= 2.0 * math.pi
+        elif th1 - 1e-12 <= th0:
+            th1 += 2.0 * math.pi
+        full = rotation - 1 if rotation > 1 else (rotation + 1 if rotation < -1 else 0)
+        full_angle = th1 - th0 + 2.0 * math.pi * full
+        spiral = r1 - r0
+        dr = spiral / abs(full_angle)
+        r_min = min(r0, r1)
+        r_eff = math.sqrt(dr * dr + r_min * r_min)
+        v_axes = min(self.cfg.vmax[i0], self.cfg.vmax[i1])
+        a_axes = min(self.cfg.amax[i0], self.cfg.amax[i1])
+        v_planar = min(math.sqrt(a_axes * math.sqrt(3.0) / 2.0 * r_eff), v_axes)
+        spiral_len = math.hypot(r_min * abs(full_angle), spiral)
+        axis_len = sum((e3[k] - s3[k]) * normal[k] for k in range(3))
+        total = math.hypot(spiral_len, axis_len)
+        v_max = total / max(self._limit(p, self.cfg.vmax)[1], spiral_len / v_planar)
+        a_max = total / max(self._limit(p, self.cfg.amax)[1], spiral_len / a_axes)
+        vel = min(feed_per_s, v_max)
+        turn = rotation - 1 if rotation > 0 else rotation
+        if vel and a_max:
+            atspeed = self._atspeed(False)
+            self.cmds.append(("arc", (tuple(p), tuple(c3), tuple(normal), turn, vel, v_max, a_max, atspeed, line)))
+        self.end = list(p)
+
+    def _atspeed(self, traverse) -> bool:
         if self.atspeed_next_feed and not traverse:               # command.c: issue_atspeed
-            atspeed, self.atspeed_next_feed = True, False
+            self.atspeed_next_feed = False
+            return True
+        return False
+
+    def _send(self, p, vel, ini_maxvel, acc, traverse, line):
+        atspeed = self._atspeed(traverse)
         self.cmds.append(("line", (tuple(p), vel, ini_maxvel, acc, traverse, atspeed, line)))
 
     def set_mode(self, code: str, tol_mm: float):                  # SET_MOTION_CONTROL_MODE
@@ -167,6 +226,20 @@ class Canon:
             self.continuous = True
             self.cmds.append(("term", (PARABOLIC, tol_mm)))
             self.naivecam = tol_mm               # SET_NAIVECAM_TOLERANCE: Q, else P
+
+
+def _chord_deviation(sx, sy, ex, ey, cx, cy, rotation):
+    """emccanon's chord_deviation: (how far the arc's chord leaves it, its midpoint x, y)."""
+    th1, th2 = math.atan2(sy - cy, sx - cx), math.atan2(ey - cy, ex - cx)
+    r = math.hypot(sy - cy, sx - cx)
+    for _ in range(2):
+        dth = th2 - th1
+        if rotation < 0 and dth >= -1e-5:
+            th2 -= 2 * math.pi
+        elif rotation >= 0 and dth <= 1e-5:
+            th2 += 2 * math.pi
+    mid = (th2 + th1) / 2
+    return r * (1 - math.cos(abs(th2 - th1) / 2)), cx + r * math.cos(mid), cy + r * math.sin(mid)
 
 
 def _pos9(names, q, rotary) -> tuple:
@@ -185,6 +258,22 @@ def _g93_rate(start, end, f_inv_s) -> float:
         length = math.sqrt(d[6] ** 2 + d[7] ** 2 + d[8] ** 2)
     else:
         length = math.sqrt(d[3] ** 2 + d[4] ** 2 + d[5] ** 2)
+    return max(0.1, length * f_inv_s * 60.0) / 60.0
+
+
+def _g93_arc_rate(start, end, c3, ax, rotation, f_inv_s) -> float:
+    """inverse_time_rate_arc: the feed, units/s, of a G93 arc (its length by find_arc_length)."""
+    i0, i1, iz = ax
+    r = math.hypot(start[i0] - c3[i0], start[i1] - c3[i1])
+    t0 = math.atan2(start[i1] - c3[i1], start[i0] - c3[i0])
+    t1 = math.atan2(end[i1] - c3[i1], end[i0] - c3[i0])
+    if rotation < 0:
+        sweep = (t0 - t1) % (2 * math.pi) or 2 * math.pi
+        sweep += 2 * math.pi * (-rotation - 1)
+    else:
+        sweep = (t1 - t0) % (2 * math.pi) or 2 * math.pi
+        sweep += 2 * math.pi * (rotation - 1)
+    length = math.hypot(r * sweep, end[iz] - start[iz])
     return max(0.1, length * f_inv_s * 60.0) / 60.0
 
 
@@ -211,8 +300,8 @@ def task_commands(program, cfg, tcfg: TpConfig) -> list:
     :meth:`.tp.Planner.add_line`), ("term", (cond, tolerance mm)), and ("sync", dwell s) where the
     task waits for motion to finish (a dwell, spindle, coolant, tool change, pause)."""
     if program.coords != "axis":
-        raise ConfigError("feed.planner: linuxcnc predicts axis-coordinate programs; "
-                          f"{program.path} is a TCP program")
+        raise ConfigError(f"feed.planner: linuxcnc predicts programs in axis coordinates; {program.path} is read "
+                          "in tcp coordinates (its tool tip is not LinuxCNC's axes without M428)")
     if isinstance(program.blocks, CompactBlocks):       # kept without codes: read them again
         program = read_program(program.path, cfg.kinematics.axes, program.coords, home=cfg.home)
     names = [a.name for a in cfg.axes]
@@ -241,10 +330,19 @@ def task_commands(program, cfg, tcfg: TpConfig) -> list:
                 canon.traverse(_pos9(names, np.asarray(v, float) + off, rotary), b.line_no)
             canon.traverse(p, b.line_no)
             continue
-        if b.via:
-            raise ConfigError(f"feed.planner: linuxcnc: {program.path}:{b.line_no}: arcs and curves are not "
-                              "restated from LinuxCNC's planner yet; use feed.planner: cncilc")
         start = tuple(canon.chain[-1][0]) if canon.chain else tuple(canon.end)
+        if b.arc is not None:
+            plane, c2, rot = b.arc
+            ax = [AXES9.index(a) for a in PLANES[plane]]
+            c3 = list(p[:3])
+            c3[ax[0]], c3[ax[1]] = c2[0] + off[names.index(PLANES[plane][0])], \
+                c2[1] + off[names.index(PLANES[plane][1])]
+            f = _g93_arc_rate(start, p, c3, ax, rot, b.feed) if b.inverse_time else b.feed
+            canon.arc(p, tuple(c3), ax, rot, b.line_no, f)
+            continue
+        if b.via:
+            raise GcodeError(program.path, b.line_no, "feed.planner: linuxcnc: G5 and NURBS curves are not "
+                                                      "restated from LinuxCNC's planner (use feed.planner: cncilc)")
         f = _g93_rate(start, p, b.feed) if b.inverse_time else b.feed
         canon.feed(p, b.line_no, f)
     canon.flush()
@@ -265,24 +363,30 @@ def predict(program, cfg) -> Prediction:
     """
     tcfg = tp_config(cfg)
     cmds = task_commands(program, cfg, tcfg)
+    try:
+        return _run_task(cmds, tcfg, cfg)
+    except NotRestatedError as exc:
+        raise GcodeError(program.path, exc.line, f"feed.planner: linuxcnc: LinuxCNC makes {exc.what}; "
+                                                 "the restated planner does not have it (use feed.planner: "
+                                                 "cncilc)") from None
+
+
+def _run_task(cmds, tcfg: TpConfig, cfg) -> Prediction:
+    """Motion fed ``cmds`` one a period, its planner run until the last segment ends."""
     tp = Planner(tcfg)
     rest = np.asarray(tp.pos, float)
     rows, lines = [], []
+    handlers = {"line": tp.add_line, "arc": tp.add_circle, "term": tp.set_term, "noop": lambda: None}
     i, wait = 0, 0
     while i < len(cmds) or not tp.done():
         if wait > 0:
             wait -= 1
         elif i < len(cmds):
             kind, arg = cmds[i]
-            if kind == "line":
-                tp.add_line(*arg)
+            if kind != "sync":
+                handlers[kind](*(arg or ()))
                 i += 1
-            elif kind == "term":
-                tp.set_term(*arg)
-                i += 1
-            elif kind == "noop":
-                i += 1
-            elif tp.done():
+            elif tp.done():                  # the task waits for motion, then for the dwell
                 wait = round(arg / tcfg.cycle_s)
                 i += 1
         line = tp.run_cycle()

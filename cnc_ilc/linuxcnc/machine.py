@@ -163,14 +163,14 @@ def sampler_lines(n_joints: int) -> tuple[list[str], tuple[str, ...]]:
 
 def hal_text(cfg: Config) -> tuple[str, str, tuple[str, ...]]:
     """The machine's HAL file, its sampler part alone, and the sampler's columns."""
-    _, kins_setp = kins_line(cfg)
+    kins, kins_setp = kins_line(cfg)
     n = len(cfg.axes)
     smp, cols = sampler_lines(n)
     head = ["# written by cncilc linuxcnc config", "loadrt [KINS]KINEMATICS",
             "loadrt [EMCMOT]EMCMOT servo_period_nsec=[EMCMOT]SERVO_PERIOD num_joints=[KINS]JOINTS",
             "addf motion-command-handler servo-thread", "addf motion-controller servo-thread", *kins_setp]
     if cfg.kinematics.five_axis:
-        kname = kins_line(cfg)[0].split()[0]
+        kname = kins.split()[0]
         head += ["net :kinstype-select <= motion.analog-out-03 => motion.switchkins-type",
                  f"net :tool-offset motion.tooloffset.z => {kname}.tool-offset"]
     io = ["net estop-loop iocontrol.0.user-enable-out iocontrol.0.emc-enable-in",

@@ -25,10 +25,14 @@ def predicted_run(program, cfg, machine, ref, desired, progress=None):
     pred = predict(program, cfg)
     key = run_key(program.iteration, 0) if cfg.sim.noise else None
     sim = simulate(np.ascontiguousarray(pred.q), cfg, progress=progress, run_key=key)
-    n = len(sim.q_act)
+    # LinuxCNC's sampler reads each period's motor-pos-fb after the drive has stepped on that
+    # period's motor-pos-cmd (motion, the drives, then the sampler, in one servo thread); cncilc's
+    # loop reads the encoder before the step: its next row is what LinuxCNC logs beside the command
+    q_act, q_ref, sat = sim.q_act[1:], sim.q_ref[:-1], sim.saturated[:-1]
+    n = len(q_act)
     Ts = cfg.feed.servo_period
-    line = np.concatenate([pred.line, np.zeros(n - len(pred.line), int)])    # idle after the end
-    log = Log(np.arange(n) * Ts, sim.q_act, sim.q_ref, None, line, sim.saturated)
+    line = np.concatenate([pred.line, np.zeros(max(n - len(pred.line), 0), int)])[:n]   # idle: 0
+    log = Log(np.arange(n) * Ts, q_act, q_ref, None, line, sat)
     res = measure_log_data(program, ref, desired or ref, log, program.path, cfg, machine)
     res.from_log = False
     res.sim_steps = sim.steps

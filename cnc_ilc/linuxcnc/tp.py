@@ -34,11 +34,14 @@ TP_VEL_EPSILON = 1e-8
 TP_POS_EPSILON = 1e-12
 TP_TIME_EPSILON = 1e-12
 TP_ANGLE_EPSILON = 1e-6
+TP_ANGLE_EPSILON_SQ = TP_ANGLE_EPSILON * TP_ANGLE_EPSILON
 TP_MIN_ARC_ANGLE = 1e-3
 TP_MIN_ARC_LENGTH = 1e-6
 BLEND_ACC_RATIO_TANGENTIAL = 0.5
 BLEND_ACC_RATIO_NORMAL = math.sqrt(1.0 - BLEND_ACC_RATIO_TANGENTIAL ** 2)
 CART_FUZZ = 1e-8
+DOUBLE_FUZZ = 2.2204460492503131e-16
+CIRCLE_FUZZ = 1e-6
 ARC_MIN_RADIUS = 1e-12
 ARC_MIN_ANGLE = 1e-6
 # tpChooseBestBlend's enum
@@ -74,6 +77,14 @@ class TpConfig:
     @property
     def valid(self) -> tuple:
         return tuple(v > 0 for v in self.vmax)
+
+
+class NotRestatedError(ValueError):
+    """A move or join of LinuxCNC's planner that this restatement does not have, at ``line``."""
+
+    def __init__(self, line: int, what: str):
+        super().__init__(what)
+        self.line, self.what = line, what
 
 
 def _unit(v):
@@ -131,6 +142,114 @@ class CartLine:
         return _add(self.start, _mul(self.uvec, len_))
 
 
+def _proj(v, n):                                                  # pmCartCartProj
+    return _mul(n, _dot(v, n) / _dot(n, n))
+
+
+def _plane_proj(v, n):                                            # pmCartPlaneProj
+    return _sub(v, _proj(v, n))
+
+
+def _mag(v):
+    return math.sqrt(_dot(v, v))
+
+
+@dataclass
+class Circle:
+    """PmCircle (``pmCircleInit``, ``pmCirclePoint``) and its SpiralArcLengthFit
+    (``findSpiralArcLengthFit``, ``pmCircleAngleFromProgress``)."""
+
+    center: tuple
+    normal: tuple
+    rtan: tuple
+    rperp: tuple
+    rhelix: tuple
+    radius: float
+    angle: float
+    spiral: float
+    b0: float = 0.0
+    b1: float = 0.0
+    total_planar_length: float = 0.0
+    spiral_in: bool = False
+
+    @classmethod
+    def init(cls, start, end, center, normal, turn) -> Circle:
+        v = _proj(_sub(start, center), normal)
+        c = _add(v, center)
+        nrm, _ = _unit(normal)
+        if turn < 0:
+            turn = -1 - turn
+            nrm = _mul(nrm, -1.0)
+        radius = _mag(_sub(start, c))
+        rtan = _sub(start, c)
+        rperp = _cross(nrm, rtan)
+        rhelix = _sub(end, c)
+        r_end = _plane_proj(rhelix, nrm)
+        spiral = _mag(r_end) - radius
+        rhelix = _sub(rhelix, r_end)
+        r_end = _mul(_unit(r_end)[0], radius)
+        if _mag(r_end) == 0.0:
+            r_end = _add(r_end, _mul(nrm, DOUBLE_FUZZ))
+        dot = _dot(rtan, r_end) / (radius * radius)
+        angle = 0.0 if dot > 1.0 else (math.pi if dot < -1.0 else math.acos(dot))
+        if _dot(_cross(rtan, r_end), nrm) < DOUBLE_FUZZ:
+            angle = 2.0 * math.pi - angle
+        if _mag(_sub(_plane_proj(start, normal), _plane_proj(end, normal))) < CART_FUZZ:
+            angle = 2.0 * math.pi
+        if turn > 0:
+            angle += turn * 2.0 * math.pi
+        if angle == 0:
+            angle += CIRCLE_FUZZ / 2
+        circ = cls(c, nrm, rtan, rperp, rhelix, radius, angle, spiral)
+        circ.fit()
+        return circ
+
+    def fit(self):                                                # findSpiralArcLengthFit
+        coef = self.spiral / self.angle
+        r_min = self.radius
+        self.spiral_in = self.spiral < 0.0
+        if self.spiral_in:
+            coef *= -1.0
+            r_min += self.spiral
+        slope0 = math.sqrt(r_min * r_min + coef * coef)
+        slope1 = math.sqrt((r_min + coef * self.angle) ** 2 + coef * coef)
+        self.b0 = (slope1 - slope0) / (2.0 * self.angle)
+        self.b1 = slope0
+        self.total_planar_length = self.b0 * self.angle ** 2 + self.b1 * self.angle
+
+    def target(self) -> float:                                    # pmCircle9Target
+        return math.sqrt(self.total_planar_length ** 2 + _dot(self.rhelix, self.rhelix))
+
+    def angle_from_progress(self, progress) -> float:             # pmCircleAngleFromProgress
+        t = progress / self.target()
+        if self.spiral_in:
+            t = 1.0 - t
+        C = -t * self.total_planar_length
+        disc = self.b1 * self.b1 - 4.0 * self.b0 * C
+        out = (2.0 * C) / (-self.b1 - math.sqrt(disc))
+        return self.angle - out if self.spiral_in else out
+
+    def point(self, angle):                                       # pmCirclePoint
+        p = _add(_mul(self.rtan, math.cos(angle)), _mul(self.rperp, math.sin(angle)))
+        scale = angle / self.angle
+        p = _add(p, _mul(_unit(p)[0], scale * self.spiral))
+        p = _add(p, _mul(self.rhelix, scale))
+        return _add(self.center, p)
+
+    def tangent(self, angle):                                     # pmCircleTangentVector
+        radius = _sub(self.point(angle), self.center)
+        u = _add(_cross(self.normal, radius), _mul(self.rhelix, 1.0 / self.angle))
+        u = _add(u, _mul(_unit(radius)[0], self.spiral / self.angle))
+        return _unit(u)[0]
+
+    def effective_min_radius(self):                               # pmCircleEffectiveMinRadius
+        dr = self.spiral / self.angle
+        h2 = _dot(self.rhelix, self.rhelix)
+        n_inner = dr * dr + self.radius * self.radius
+        r_spiral = math.sqrt(n_inner ** 3) / (n_inner + dr * dr)
+        return h2 / r_spiral + r_spiral
+
+
 @dataclass
 class SphericalArc:
     """The blend arc of ``spherical_arc.c`` (``arcInitFromPoints``, ``arcPoint``)."""
@@ -169,6 +288,7 @@ class Tc:
     abc: CartLine | None = None
     uvw: CartLine | None = None
     arc: SphericalArc | None = None
+    circle: Circle | None = None
     arc_abc: tuple = (0.0, 0.0, 0.0)
     arc_uvw: tuple = (0.0, 0.0, 0.0)
     target: float = 0.0
@@ -210,18 +330,46 @@ class Tc:
             xyz = self.xyz.point(p * self.xyz.tmag / self.target)
             uvw = self.uvw.point(p * self.uvw.tmag / self.target)
             abc = self.abc.point(p * self.abc.tmag / self.target)
+        elif self.motion_type == CIRCULAR:
+            xyz = self.circle.point(self.circle.angle_from_progress(p))
+            abc = self.abc.point(p * self.abc.tmag / self.target)
+            uvw = self.uvw.point(p * self.uvw.tmag / self.target)
         else:
             xyz, abc, uvw = self.arc.point(p), self.arc_abc, self.arc_uvw
         return (*xyz, *abc, *uvw)
 
-    def end_tangent(self):
+    def end_tangent(self):                                         # tcGetEndTangentUnitVector
+        if self.motion_type == CIRCULAR:
+            return self.circle.tangent(self.circle.angle)
         return self.xyz.uvec if self.motion_type == LINEAR else None
 
-    def start_tangent(self):
+    def start_tangent(self):                                       # tcGetStartTangentUnitVector
+        if self.motion_type == CIRCULAR:
+            return self.circle.tangent(0.0)
         return self.xyz.uvec if self.motion_type == LINEAR else None
+
+    def start_accel_unit(self):                                    # tcGetStartAccelUnitVector
+        if self.motion_type == LINEAR:
+            return self.xyz.uvec
+        if self.motion_type == CIRCULAR:                           # tcCircleStartAccelUnitVector
+            c = self.circle
+            start = c.point(0.0)
+            tan = _unit(_cross(c.normal, _sub(start, c.center)))[0]
+            perp = _unit(_sub(c.center, start))[0]
+            out = _add(_mul(tan, self.overall_max_accel()), _mul(perp, (0.5 * self.reqvel) ** 2 / c.radius))
+            return _unit(out)[0]
+        return self.arc.u_tan           # LinuxCNC leaves the vector unset (used only with a tolerance)
+
+    def end_accel_unit(self):                                      # tcGetEndAccelUnitVector
+        if self.motion_type == LINEAR:
+            return self.xyz.uvec
+        if self.motion_type == CIRCULAR:                           # tcCircleEndAccelUnitVector
+            c = self.circle
+            return _unit(_cross(c.normal, _sub(c.point(c.angle), c.center)))[0]
+        return self.arc.u_tan
 
     def rotary(self) -> bool:                                      # tcRotaryMotionCheck
-        if self.motion_type == LINEAR:
+        if self.motion_type in (LINEAR, CIRCULAR):
             return not (self.abc.tmag_zero and self.uvw.tmag_zero)
         return self.motion_type == SPHERICAL
 
@@ -254,6 +402,15 @@ class Tc:
         if self.finalized:
             return
         self.clamp_velocity_by_length()
+        if self.motion_type == CIRCULAR:                           # tcUpdateCircleAccRatio
+            a_max = self.overall_max_accel()                       # pmCircleActualMaxVel
+            cutoff = BLEND_ACC_RATIO_NORMAL * a_max
+            r_eff = self.circle.effective_min_radius()
+            a_n_vmax = self.maxvel ** 2 / max(r_eff, DOUBLE_FUZZ)
+            if a_n_vmax > cutoff:
+                self.maxvel, self.acc_ratio_tan = math.sqrt(cutoff * r_eff), BLEND_ACC_RATIO_TANGENTIAL
+            else:
+                self.acc_ratio_tan = math.sqrt(1.0 - (a_n_vmax / a_max) ** 2)
         self.finalized = True
 
     def can_consume(self):                                         # tcCanConsume
@@ -346,19 +503,42 @@ class Planner:
     def set_term(self, cond: int, tolerance: float):
         self.term_cond, self.tolerance = cond, tolerance
 
-    def add_line(self, end, vel, ini_maxvel, acc, traverse: bool, atspeed: bool, line_no: int) -> bool:
-        """tpAddLine: False for a zero-length line (LinuxCNC ignores it)."""
-        start = self.goal
-        tc = Tc(LINEAR, traverse, self.cfg.cycle_s, line_no, atspeed=atspeed)
+    def _new_tc(self, motion_type, traverse, vel, ini_maxvel, acc, atspeed, line_no) -> Tc:
+        tc = Tc(motion_type, traverse, self.cfg.cycle_s, line_no, atspeed=atspeed)
         set_term_cond(tc, None, self.term_cond)                    # tcSetupState
         tc.tolerance = self.tolerance
         tc.maxaccel, tc.maxvel, tc.reqvel = acc, ini_maxvel, vel   # tcSetupMotion
+        return tc
+
+    def add_line(self, end, vel, ini_maxvel, acc, traverse: bool, atspeed: bool, line_no: int) -> bool:
+        """tpAddLine: False for a zero-length line (LinuxCNC ignores it)."""
+        start = self.goal
+        tc = self._new_tc(LINEAR, traverse, vel, ini_maxvel, acc, atspeed, line_no)
         tc.xyz = CartLine.init(start[0:3], end[0:3])
         tc.abc = CartLine.init(start[3:6], end[3:6])
         tc.uvw = CartLine.init(start[6:9], end[6:9])
         tc.target = self._line9_target(tc)
         if tc.target < TP_POS_EPSILON:
             return False
+        self._queue_new(tc)
+        return True
+
+    def add_circle(self, end, center, normal, turn, vel, ini_maxvel, acc, atspeed: bool, line_no: int) -> bool:
+        """tpAddCircle: an arc or helix about ``center`` (3,) with axis ``normal`` (3,), ``turn``
+        extra turns (negative: clockwise), to ``end`` (9,)."""
+        start = self.goal
+        tc = self._new_tc(CIRCULAR, False, vel, ini_maxvel, acc, atspeed, line_no)
+        tc.circle = Circle.init(start[0:3], end[0:3], center, normal, turn)
+        tc.abc = CartLine.init(start[3:6], end[3:6])
+        tc.uvw = CartLine.init(start[6:9], end[6:9])
+        tc.target = tc.circle.target()
+        if tc.target < TP_POS_EPSILON:
+            return False
+        self._queue_new(tc)
+        return True
+
+    def _queue_new(self, tc: Tc):
+        """The common tail of tpAddLine and tpAddCircle."""
         tc.nominal_length = tc.target
         tc.clamp_velocity_by_length()
         prev = self.queue[-1] if self.queue else None
@@ -371,7 +551,6 @@ class Planner:
                 set_term_cond(prev, tc, STOP)
         self._enqueue(tc)
         self._optimize()
-        return True
 
     @staticmethod
     def _line9_target(tc: Tc) -> float:                            # pmLine9Target
@@ -405,6 +584,8 @@ class Planner:
         diff = _sub(_mul(tt, a_inst), _mul(pt, a_inst))
         scale = [abs(diff[i] / self.acc_bound[i]) if self.acc_bound[i] != 0 else 0.0 for i in range(3)]
         acc_scale_max = max(scale)
+        if CIRCULAR in (prev.motion_type, tc.motion_type):
+            acc_scale_max /= BLEND_ACC_RATIO_TANGENTIAL
         kink = max(min(self.cfg.kink_ratio, 0.7071), 0.001)
         if acc_scale_max < kink:
             set_term_cond(prev, tc, TANGENT)
@@ -419,7 +600,11 @@ class Planner:
             return
         if self._setup_tangent(prev, tc) != "no_action":
             return
-        blend = self._line_line_blend(prev, tc) if self._blend_arc_type(prev, tc) else None
+        kind = self._blend_arc_type(prev, tc)
+        blend = self._line_line_blend(prev, tc) if kind == "line-line" else None
+        if kind not in (None, "line-line") and self._arc_blend_coplanar(prev, tc):
+            raise NotRestatedError(tc.line_no, "a blend arc between a line and an arc, or two arcs, at a "
+                                              "corner that is not tangent")
         if blend is not None:
             self.queue.append(blend)                               # tpAddSegmentToQueue, same id
             self.goal = blend.pos(blend.target)
@@ -427,12 +612,29 @@ class Planner:
             self._choose_best_blend(prev, tc, None)
 
     @staticmethod
-    def _blend_arc_type(prev: Tc, tc: Tc) -> bool:                 # tpCheckBlendArcType (lines only)
+    def _blend_arc_type(prev: Tc, tc: Tc) -> str | None:           # tpCheckBlendArcType
         if prev.term_cond != PARABOLIC or tc.rotary() or prev.rotary():
-            return False
+            return None
         if tc.finalized or prev.finalized:
+            return None
+        names = {LINEAR: "line", CIRCULAR: "arc"}
+        if prev.motion_type not in names or tc.motion_type not in names:
+            return None
+        return f"{names[prev.motion_type]}-{names[tc.motion_type]}"
+
+    @staticmethod
+    def _arc_blend_coplanar(prev: Tc, tc: Tc) -> bool:
+        """Whether LinuxCNC's line-arc, arc-line or arc-arc blend could be made: its arcs lie in
+        the plane of the two tangents at the corner (pmUnitCartsColinear of the binormal and each
+        circle's normal); where they do not, LinuxCNC falls back to a parabolic or tangent join."""
+        b = _cross(prev.end_tangent(), tc.start_tangent())
+        if _mag(b) < TP_ANGLE_EPSILON:
             return False
-        return prev.motion_type == LINEAR and tc.motion_type == LINEAR
+        b = _unit(b)[0]
+        for seg in (prev, tc):
+            if seg.motion_type == CIRCULAR and 2.0 - 2.0 * abs(_dot(b, seg.circle.normal)) >= TP_ANGLE_EPSILON_SQ:
+                return False
+        return True
 
     def _choose_best_blend(self, prev: Tc, tc: Tc, blend: Tc | None) -> int:   # tpChooseBestBlend
         if prev.term_cond in (EXACT, STOP):
@@ -799,8 +1001,7 @@ class Planner:
         t_blend = min(t_max, max(v_this / acc_this, v_next / acc_next))
         b_this = min(v_this, t_blend * acc_this)
         b_next = min(v_next, t_blend * acc_next)
-        u1 = tc.xyz.uvec if tc.motion_type == LINEAR else tc.arc.u_tan
-        u2 = nexttc.xyz.uvec if nexttc.motion_type == LINEAR else nexttc.arc.u_tan
+        u1, u2 = tc.end_accel_unit(), nexttc.start_accel_unit()
         theta = _intersection_angle(u1, u2)
         cos_theta = math.cos(theta)
         if tc.tolerance > 0 and cos_theta > math.cos(math.pi / 2.0 - TP_MIN_ARC_ANGLE):

@@ -1,0 +1,180 @@
+"""``feed.planner: linuxcnc``: LinuxCNC 2.9's trajectory planner restated (issue 22, part 3).
+
+What it must do without LinuxCNC: a straight move is LinuxCNC's trapezoid, exact stop reaches each
+corner, G64 P blends stay within P, motion's joint interpolator is its 1-4-1 way point, and what it
+does not restate is refused in one line. That it commands what LinuxCNC commands is tested against
+LinuxCNC itself in ``test_linuxcnc.py``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cnc_ilc.cli import main
+from cnc_ilc.config import load_config
+from cnc_ilc.errors import ConfigError, GcodeError
+from cnc_ilc.gcode import read_program
+from cnc_ilc.linuxcnc.canon import _interpolated, predict
+
+from .conftest import three_axis_config
+
+SQUARE = "G21 G90 G94\n{mode}\nG1 X10 Y0 F1000\nX10 Y10\nX0 Y10\nX0 Y0\nM2\n"
+CORNERS = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0], [0, 0, 0]], float)
+
+
+@pytest.fixture(scope="module")
+def xyz3(tmp_path_factory):
+    """bc5's X, Y, Z on a three-axis machine (X, Y: 500 mm/s, 2000 mm/s²), noise off."""
+    return three_axis_config(tmp_path_factory.mktemp("xyz3"))
+
+
+def _predict(cfg_path, text, tmp_path, name="p.ngc"):
+    cfg = load_config(str(cfg_path))
+    p = tmp_path / name
+    p.write_text(text)
+    return predict(read_program(p, cfg.kinematics.axes), cfg), cfg
+
+
+def _dist_to_polyline(P: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """Distance (N,) of points P (N, 3) from the polyline through C (M, 3)."""
+    best = np.full(len(P), np.inf)
+    for a, b in itertools.pairwise(C):
+        d = b - a
+        t = np.clip((P - a) @ d / (d @ d), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(P - (a + t[:, None] * d), axis=1))
+    return best
+
+
+def test_a_straight_move_is_linuxcncs_trapezoid(xyz3, tmp_path):
+    """G1 X10 F1000 from rest to rest: the speed never passes F (16.67 mm/s), the acceleration
+    never passes X's 2000 mm/s² (tcUpdateDistFromAccel's trapezoidal integration of a velocity
+    held to maxaccel), the move ends exactly at X10, and takes the continuous trapezoid's time
+    L/v + v/a = 0.60833 s to within three servo periods (LinuxCNC's discrete end)."""
+    pr, cfg = _predict(xyz3, "G21 G90 G94\nG61\nG1 X10 F1000\nM2\n", tmp_path)
+    Ts = cfg.feed.servo_period
+    x = pr.q[:, 0]
+    v = np.diff(np.concatenate([[0.0], x])) / Ts
+    a = np.diff(v) / Ts
+    assert v.max() <= 1000 / 60 * (1 + 1e-9)
+    assert np.abs(a).max() <= 2000 * (1 + 1e-9)
+    assert v.max() > 1000 / 60 * (1 - 1e-6)                  # it cruises at F
+    assert x[-1] == pytest.approx(10.0, abs=1e-12)
+    assert np.all(pr.q[:, 1:] == 0.0)
+    T = 10 / (1000 / 60) + (1000 / 60) / 2000
+    assert abs(pr.cycle_time_s - T) <= 3 * Ts, pr.cycle_time_s
+
+
+@pytest.mark.parametrize("mode", ["G61", "G61.1"])
+def test_exact_stop_reaches_every_corner(xyz3, tmp_path, mode):
+    """G61 (LinuxCNC's exact path) and G61.1 (exact stop): the planner stops at each corner and
+    starts the next line from rest the period after; the joints, through motion's 1-4-1
+    interpolator, pass within a sixth of the last step in and the first step out (each at most
+    a·Ts²/2 = 4 µm) of the corner, as
+    LinuxCNC's motor-pos-cmd do, and never leave the programmed lines by more."""
+    pr, _ = _predict(xyz3, SQUARE.format(mode=mode), tmp_path)
+    step = 2000 * 0.002 ** 2 / 2
+    for c in CORNERS[1:]:
+        assert np.linalg.norm(pr.q - c, axis=1).min() <= step / 3 + 1e-12, c
+    assert _dist_to_polyline(pr.q, CORNERS).max() <= step / 3 + 1e-12
+    assert np.linalg.norm(pr.q[-1] - CORNERS[-1]) < 1e-12
+
+
+def test_a_g64_p_blend_stays_within_p_and_keeps_moving(xyz3, tmp_path):
+    """G64 P0.01: LinuxCNC's blend arcs (tpCreateLineLineBlend) cut each inner corner by no more
+    than P, the motion does not stop there, and the square takes less time than under G61."""
+    pr, cfg = _predict(xyz3, SQUARE.format(mode="G64 P0.01"), tmp_path)
+    stop, _ = _predict(xyz3, SQUARE.format(mode="G61"), tmp_path, "s.ngc")
+    dev = _dist_to_polyline(pr.q, CORNERS)
+    assert dev.max() <= 0.01 + 1e-9
+    assert dev.max() > 0.001                                  # the corners are cut, not stopped at
+    Ts = cfg.feed.servo_period
+    for c in CORNERS[1:4]:
+        k = int(np.argmin(np.linalg.norm(pr.q - c, axis=1)))
+        assert np.linalg.norm(pr.q[k + 1] - pr.q[k]) / Ts > 1.0, c     # mm/s at the corner
+    assert pr.cycle_time_s < stop.cycle_time_s
+
+
+def test_motions_joint_interpolator_is_the_1_4_1_way_point():
+    """cubic.c at interpolation rate 1: each output is (x0 + 4 x1 + x2) / 6 of the planner's last
+    points, so a step of the planner reaches the joints as 1/6, 5/6, 1."""
+    out = _interpolated(np.ones((1, 9)), np.zeros(9))
+    assert np.allclose(out[:, 0], [1 / 6, 5 / 6, 1.0], rtol=0, atol=1e-15)
+
+
+def test_arcs_follow_linuxcncs_circle(xyz3, tmp_path):
+    """A G3 quarter circle R10 at F600 between tangent G1s under G64: every commanded point of the
+    arc lies on the circle but for motion's 1-4-1 way point, which sits inside it by r·θ²/6 with θ
+    = F·Ts/r the angle of a period (6.7 nm); the tangent joins do not stop."""
+    text = "G21 G90 G94\nG64\nG1 X0 Y-10 F600\nX10\nG3 X20 Y0 I0 J10\nG1 Y10\nM2\n"
+    pr, cfg = _predict(xyz3, text, tmp_path)
+    on_arc = (pr.q[:, 0] > 10 + 1e-6) & (pr.q[:, 1] < -1e-6)
+    r = np.hypot(pr.q[on_arc, 0] - 10, pr.q[on_arc, 1])
+    theta = 10.0 * cfg.feed.servo_period / 10.0
+    assert on_arc.sum() > 50
+    assert r.max() <= 10 + 1e-9
+    assert r.min() >= 10 - 10 * theta ** 2 / 6 - 1e-9
+    k = int(np.argmin(np.linalg.norm(pr.q - [20, 0, 0], axis=1)))
+    assert np.linalg.norm(pr.q[k + 1] - pr.q[k]) / cfg.feed.servo_period > 5.0
+
+
+def test_what_is_not_restated_is_refused_in_one_line(xyz3, tmp_path):
+    cfg = load_config(str(xyz3))
+    p = tmp_path / "corner.ngc"                               # a line meeting an arc at 90° under G64
+    p.write_text("G21 G90 G94\nG64\nG1 X10 Y0 F600\nG3 X20 Y0 I5 J0\nM2\n")
+    with pytest.raises(GcodeError, match=r"corner.ngc:4: .*blend arc between a line and an arc"):
+        predict(read_program(p, cfg.kinematics.axes), cfg)
+    g5 = tmp_path / "g5.ngc"
+    g5.write_text("G21 G90 G94\nG1 X1 F600\nG5 I1 J1 P-1 Q1 X5 Y5\nM2\n")
+    with pytest.raises(GcodeError, match=r"g5.ngc:3: .*G5 and NURBS"):
+        predict(read_program(g5, cfg.kinematics.axes), cfg)
+    trt = load_config("configs/xyzbc-trt.yaml")
+    with pytest.raises(ConfigError, match="in tcp coordinates"):
+        predict(read_program(p, trt.kinematics.axes, "tcp"), trt)
+    with pytest.raises(ConfigError, match=r"feed.planner: 'lcnc' is not allowed; one of cncilc, linuxcnc"):
+        load_config(str(xyz3), ["feed.planner=lcnc"])
+
+
+def test_run_and_predict_with_the_linuxcnc_planner(xyz3, tmp_path):
+    """``run --set feed.planner=linuxcnc`` simulates the whole program on LinuxCNC's commands and
+    says so; ``linuxcnc predict`` writes them as LinuxCNC's log columns, and the two agree on the
+    cycle time."""
+    sq = tmp_path / "sq.ngc"
+    sq.write_text(SQUARE.format(mode="G61"))
+    res = CliRunner().invoke(main, ["run", str(sq), "-c", str(xyz3), "--set", "feed.planner=linuxcnc", "--json"])
+    assert res.exit_code == 0, res.stderr
+    got = json.loads(res.stdout)
+    assert got["planner"] == "linuxcnc"
+    text = CliRunner().invoke(main, ["run", str(sq), "-c", str(xyz3), "--set", "feed.planner=linuxcnc"])
+    assert "linuxcnc's planner" in text.stdout
+    out = tmp_path / "pred.csv"
+    res = CliRunner().invoke(main, ["linuxcnc", "predict", str(sq), "-c", str(xyz3), "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.stderr
+    d = np.genfromtxt(out, delimiter=",", names=True)
+    assert d.dtype.names == ("t_s", "program_line", "X_ref_mm", "Y_ref_mm", "Z_ref_mm")
+    assert sorted(set(d["program_line"].astype(int)) - {0}) == [3, 4, 5, 6]
+    # the run's cycle time runs from the first contour sample to the last; the prediction's from
+    # the first move to the settled end: within two servo periods
+    assert abs(got["cycle_time_s"] - json.loads(res.stdout)["cycle_time_s"]) <= 2 * 0.002 + 1e-9
+
+
+def test_compensate_learns_on_the_predicted_linuxcnc(xyz3, tmp_path):
+    """compensate with feed.planner: linuxcnc runs every iteration as LinuxCNC would (the same
+    one-step interface as --linuxcnc): ε_p RMS falls at every iteration on the G61.1 square
+    (measured 0.952, 0.791, 0.617, 0.519 µm). Under G61 (exact path) LinuxCNC joins the learned
+    program's nearly collinear blocks by its kink rule and stops at the others, and the same law
+    diverges at iteration 2 (0.951, 0.758, 0.863): LinuxCNC's own behaviour, left as measured."""
+    sq = tmp_path / "sq.ngc"
+    sq.write_text(SQUARE.format(mode="G61.1"))
+    res = CliRunner().invoke(main, ["compensate", str(sq), "-c", str(xyz3), "--set", "feed.planner=linuxcnc",
+                                    "--iters", "3", "--out-dir", str(tmp_path / "c"), "--quiet", "--json"])
+    assert res.exit_code == 0, res.stderr
+    rms = [it["eps_p_rms_um"] for it in json.loads(res.stdout)["iterations"]]
+    assert len(rms) == 4
+    assert all(b < a for a, b in itertools.pairwise(rms)), rms
+    assert not math.isnan(rms[-1])
