@@ -226,8 +226,7 @@ def measure_log_data(program: Program, ref: Reference, desired: Reference, log: 
     for k, (c, o) in enumerate(zip(ref.contours, desired.contours, strict=True)):
         off = cfg.joint_offset(program.contour_tool(c.index))       # the machine's joints hold the tool length
         rows = _contour_rows(log, k, cursor, path, program)
-        probe = (log.q if log.q_ref is None else log.q_ref)[rows] - off
-        pl = place_on_path(machine.fk(probe)[0], c, cfg.trace.path_match)
+        rows, pl = _placed(log, rows, program, c, machine, off, cfg.trace.path_match)
         if pl.covered < COVERAGE:
             what = "commanded" if log.q_ref is not None else "actual"
             raise TraceError(f"{path}: the log covers {100 * pl.covered:.1f} % of contour {k} of {program.path} "
@@ -290,6 +289,22 @@ def _own_log(log: Log, ref: Reference, cfg: Config, program: Program) -> bool:
         if not any(np.all(np.abs(r[h:h + K] - c.q) <= OWN_LOG_TOL) for h in hit[:50]):
             return False
     return True
+
+
+def _placed(log: Log, rows: np.ndarray, program: Program, c, machine: Machine, off, tol_mm: float):
+    """(rows, placement) of contour ``c`` in the log: by the program-line column first, where the
+    log has one and the rows running the contour's own lines cover it (a move before the contour
+    that runs along its path, as a rapid turning C back a whole turn does, is then not taken for
+    it); else by position over ``rows`` (and the line check then judges the lines)."""
+    probe_of = log.q if log.q_ref is None else log.q_ref
+    if log.line is not None:
+        own = np.array(sorted({program.blocks[b].line_no for b in program.contours[c.index].blocks}))
+        mine = rows[np.isin(log.line[rows], own)]
+        if len(mine) >= 4:
+            pl = place_on_path(machine.fk(probe_of[mine] - off)[0], c, tol_mm)
+            if pl.covered >= COVERAGE:
+                return mine, pl
+    return rows, place_on_path(machine.fk(probe_of[rows] - off)[0], c, tol_mm)
 
 
 def _contour_rows(log: Log, k: int, cursor: int, path, program: Program) -> np.ndarray:

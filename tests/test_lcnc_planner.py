@@ -178,3 +178,22 @@ def test_compensate_learns_on_the_predicted_linuxcnc(xyz3, tmp_path):
     assert len(rms) == 4
     assert all(b < a for a, b in itertools.pairwise(rms)), rms
     assert not math.isnan(rms[-1])
+
+
+def test_a_rapid_along_the_path_is_not_taken_for_the_contour(tmp_path):
+    """The saddle twice: between the laps a G0 turns C back a whole turn, which carries the tool
+    tip along the saddle's own path. The predicted run's log is placed by its program lines first
+    (LinuxCNC's motion.program-line), so the rapid is not taken for the second contour (by position
+    alone it was, and the line check refused the run). Both laps measure alike: the same path, each
+    started from rest after its approach (measured 3.315 and 3.04 µm RMS)."""
+    from cnc_ilc.machine import Machine
+    from cnc_ilc.run import run_program
+
+    from .conftest import saddle_contours
+
+    cfg = load_config(None, ["feed.planner=linuxcnc", "sim.noise.enabled=false"])
+    prog = read_program(saddle_contours(tmp_path / "s2.nc", 2), cfg.kinematics.axes)
+    res = run_program(prog, cfg, Machine(cfg.kinematics))
+    rms = [float(np.sqrt(np.mean((c.err.eps_p[:c.n_des] * 1e3) ** 2))) for c in res.contours]
+    assert len(rms) == 2
+    assert 0.5 < rms[1] / rms[0] < 2.0, rms

@@ -13,6 +13,7 @@ restated planner does not have yet, and a TCP program.
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -375,7 +376,8 @@ def _run_task(cmds, tcfg: TpConfig, cfg) -> Prediction:
     """Motion fed ``cmds`` one a period, its planner run until the last segment ends."""
     tp = Planner(tcfg)
     rest = np.asarray(tp.pos, float)
-    rows, lines = [], []
+    rows, lines = array("d"), array("q")          # flat: 8 bytes a value, for hour-long programs
+    start = list(rest)
     handlers = {"line": tp.add_line, "arc": tp.add_circle, "term": tp.set_term, "noop": lambda: None}
     i, wait = 0, 0
     while i < len(cmds) or not tp.done():
@@ -390,11 +392,11 @@ def _run_task(cmds, tcfg: TpConfig, cfg) -> Prediction:
                 wait = round(arg / tcfg.cycle_s)
                 i += 1
         line = tp.run_cycle()
-        if rows or tp.current != list(rest):
-            rows.append(tuple(tp.current))
+        if lines or tp.current != start:
+            rows.extend(tp.current)
             lines.append(line)
-    q = _interpolated(np.array(rows, float).reshape(-1, 9), rest)
-    lines = np.concatenate([lines, [0, 0]]) if lines else np.zeros(0, int)     # idle: line 0
+    q = _interpolated(np.frombuffer(rows, float).reshape(-1, 9), rest)
+    lines = np.concatenate([np.frombuffer(lines, np.int64), [0, 0]]) if lines else np.zeros(0, int)  # idle: 0
     cols = [AXES9.index(n) for n in names_of(cfg)]
     out = q[:, cols]
     for j, a in enumerate(cfg.axes):
