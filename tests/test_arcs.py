@@ -255,3 +255,32 @@ def test_nurbs_refusals(mill, text, needle):
     cfg, _ = mill
     with pytest.raises(GcodeError, match=needle):
         parse_text("G21 G90 G17\nG0 X0 Y0 Z0\nF600\n" + text + "M30\n", "t.nc", cfg.kinematics.axes)
+
+
+def test_a_full_circle_by_its_centre_alone_as_linuxcnc_draws_it(mill):
+    """`g17 g02 i.5 j.5` (LinuxCNC's 3dtest.ngc): no end-point words, so the arc ends where it
+    starts, a full turn of radius √0.5 about start + (0.5, 0.5): the tip path is 2π√0.5 mm long,
+    every sample on that circle; an R-format arc still needs its end point."""
+    from cnc_ilc.errors import GcodeError
+
+    _prog, c = _contour("G21 G90 G94\nG1 X0 Y0 Z0 F600\nG17 G02 I.5 J.5\nM2\n", mill)
+    r = math.sqrt(0.5)
+    assert c.spline.length == pytest.approx(2 * math.pi * r, rel=1e-4)
+    d = np.hypot(c.P[:, 0] - 0.5, c.P[:, 1] - 0.5)
+    assert np.abs(d - r).max() < 1e-3
+    with pytest.raises(GcodeError, match="R-format arc cannot be a full circle"):
+        _contour("G21 G90 G94\nG1 X0 Y0 Z0 F600\nG2 R1\nM2\n", mill)
+
+
+def test_g05_is_not_modal_the_next_axis_words_move_as_before_it(mill):
+    """LinuxCNC 2.9 (measured with rs274): after a G05 line, a line of axis words moves in the
+    motion mode in effect before the G05 (here G01: a straight line from (5, 5) to (6, 6)); two G05
+    lines in a row still mirror the first's P Q for the second's I J."""
+    prog, c = _contour("G21 G90 G94\nG1 X1 Y0 Z0 F600\nG5 I1 J1 P-1 Q1 X5 Y5\nX6 Y6\nM2\n", mill)
+    last = prog.blocks[3]
+    assert last.motion == "feed"
+    assert last.via == ()
+    assert last.target[:2] == (6.0, 6.0)
+    _prog, c2 = _contour("G21 G90 G17\nG0 X0 Y0 Z0\nG5 X20 Y0 I5 J10 P-5 Q10 F600\nG5 X40 Y0 P-5 Q-10\nM30\n",
+                         mill)
+    assert c2.spline.length > 40.0

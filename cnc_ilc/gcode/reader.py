@@ -140,6 +140,7 @@ class ModalState:
     spindle: str | None = None
     ended: bool = False
     g5_last: tuple[float, float] | None = None   # the previous G05's end control offset (P, Q)
+    g5_before: str | None = None       # the motion mode a G05 line found (G05 is not modal in LinuxCNC 2.9)
     nurbs: list | None = None          # an open G05.2 block: control points (x, y, weight), mm
     nurbs_order: int = 3
     f_word: str | None = None          # the last F word as written (the writer restores it)
@@ -247,6 +248,8 @@ def _dwell(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
 
 
 def _set_motion(st: ModalState, ln: Line, ctx: Ctx, code: str) -> None:
+    if code == "G5":
+        st.g5_before = st.motion if st.motion != "G5" else st.g5_before
     st.motion = code
 
 
@@ -553,14 +556,15 @@ def _execute(st: ModalState, ln: Line, ctx: Ctx) -> None:
         if st.motion is None:
             raise ctx.err(ln, "axis words with no motion mode (G00/G01) in effect")
         _MOVES[st.motion](st, ln, ctx)           # (in a G05.2 block: a control point, no motion)
-    elif any(g in ("G2", "G3", "G5") for g in w.g) and ("I" in w.params or "J" in w.params
-                                                      or "K" in w.params):
-        raise ctx.err(ln, "an arc needs its end point's axis words (a full circle repeats the start)")
+    elif any(g in ("G2", "G3") for g in w.g) and any(k in w.params for k in "IJKR"):
+        _MOVES[st.motion](st, ln, ctx)           # a full circle by its centre alone, as LinuxCNC draws it
     unused = sorted(set(w.params) - w.used - set("STN"))
     if unused:
         raise ctx.err(ln, f"word {unused[0]} is not used by any code on this line")
     if ln.motion == "feed" and st.motion != "G5":
         st.g5_last = None
+    if st.motion == "G5":                        # G05 is not modal in LinuxCNC 2.9 (measured with rs274):
+        st.motion = st.g5_before                 # the next line of axis words moves as before it
     if ln.target is not None:
         st.pos = list(ln.target)
 
