@@ -16,6 +16,7 @@ def linuxcnc():
       cncilc linuxcnc config configs/bc5.yaml -o lcnc-bc5
       cncilc linuxcnc run gcode_samples/saddle.nc --ini lcnc-bc5/bc5.ini -o saddle-lcnc.csv
       cncilc run gcode_samples/saddle.nc --log saddle-lcnc.csv
+      cncilc linuxcnc predict gcode_samples/saddle.nc -o saddle-pred.csv
     """
 
 

@@ -276,7 +276,7 @@ def test_g05_is_not_modal_the_next_axis_words_move_as_before_it(mill):
     """LinuxCNC 2.9 (measured with rs274): after a G05 line, a line of axis words moves in the
     motion mode in effect before the G05 (here G01: a straight line from (5, 5) to (6, 6)); two G05
     lines in a row still mirror the first's P Q for the second's I J."""
-    prog, c = _contour("G21 G90 G94\nG1 X1 Y0 Z0 F600\nG5 I1 J1 P-1 Q1 X5 Y5\nX6 Y6\nM2\n", mill)
+    prog, _c = _contour("G21 G90 G94\nG1 X1 Y0 Z0 F600\nG5 I1 J1 P-1 Q1 X5 Y5\nX6 Y6\nM2\n", mill)
     last = prog.blocks[3]
     assert last.motion == "feed"
     assert last.via == ()
