@@ -71,24 +71,28 @@ class TextSpool(Mapping):
 
     def __init__(self):
         self._fh = tempfile.TemporaryFile(prefix="cncilc-")  # noqa: SIM115 - owned, see close()
-        self._at: dict[int, tuple[int, bool, bool]] = {}
+        self._at: dict[int, tuple[int, bool, bool, bool]] = {}
 
     def add(self, k: int, text: ContourText) -> None:
         self._fh.seek(0, 2)
         has_target = text.target_tip is not None
-        self._at[k] = (self._fh.tell(), bool(text.inverse_time), has_target)
-        arrays = (text.q, text.feed, *((text.target_tip, text.target_axis) if has_target else ()))
+        has_start = text.start_q is not None
+        self._at[k] = (self._fh.tell(), bool(text.inverse_time), has_target, has_start)
+        arrays = (text.q, text.feed, *((text.target_tip, text.target_axis) if has_target else ()),
+                  *((text.start_q,) if has_start else ()))
         for a in arrays:
             np.save(self._fh, np.asarray(a, float), allow_pickle=False)
 
     def __getitem__(self, k: int) -> ContourText:
-        at, inv, has_target = self._at[k]
+        at, inv, has_target, has_start = self._at[k]
         self._fh.seek(at)
         q, feed = (np.load(self._fh, allow_pickle=False) for _ in range(2))
-        if not has_target:
-            return ContourText(q, feed, inv)
-        tP, tO = (np.load(self._fh, allow_pickle=False) for _ in range(2))
-        return ContourText(q, feed, inv, tP, tO)
+        tP = tO = start = None
+        if has_target:
+            tP, tO = (np.load(self._fh, allow_pickle=False) for _ in range(2))
+        if has_start:
+            start = np.load(self._fh, allow_pickle=False)
+        return ContourText(q, feed, inv, tP, tO, start)
 
     def __iter__(self):
         return iter(self._at)
@@ -492,7 +496,7 @@ class _Loop:
         """
         from .limits import check_written_travel
 
-        head = header_lines(self.original.path, self.cfg, self.method, self.alpha, self.k,
+        head = header_lines(self.original.path, for_run(self.cfg, ps.run), self.method, self.alpha, self.k,
                             ps.run.metrics, self.src_sha)
         out = self.out_dir / f"{self.src.stem}.iter{self.k + 1}.nc"     # the program iteration k+1 runs
         written = []
@@ -642,6 +646,21 @@ def _curve(run: RunResult):
     return s, ep, eo
 
 
+def for_run(cfg: Config, run: RunResult) -> Config:
+    """The config of a learning step from ``run``. A run that includes each contour's approach (a
+    controller's log placed by position: a real machine's, LinuxCNC's, or a predicted one) learns
+    the contours' starts under ``ilc.start: auto`` (a contour starts there before the axes settle;
+    cncilc's simulator, and its own traces, start contours settled), and reduces the learned path
+    to ``ilc.controller_reduce_tol_*`` instead of ``ilc.reduce_tol_*`` (a controller re-times dense
+    programs)."""
+    if not run.with_approach:
+        return cfg
+    il = cfg.ilc
+    return dataclasses.replace(cfg, ilc=dataclasses.replace(
+        il, start="learned" if il.start == "auto" else il.start, reduce_tol_um=il.controller_reduce_tol_um,
+        reduce_tol_o_rad=il.controller_reduce_tol_o_rad))
+
+
 def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, out_path: str,
           method: str | None = None, alpha: float | None = None, coords: str | None = None,
           iteration: int | None = None, model: Config | None = None,
@@ -671,7 +690,7 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
         run.floor = logs_floor(run, measure_log(current, cur_ref, orig_ref, second_log, cfg, machine),
                                trace_path, second_log)
     k = iteration if iteration is not None else _iteration_of(current_path)
-    nxt = next_program(method, original, orig_ref, cur_ref, run, cfg, machine, alpha, k, model)
+    nxt = next_program(method, original, orig_ref, cur_ref, run, for_run(cfg, run), machine, alpha, k, model)
     text = nxt.text
     written = parse_text(text, str(out_path), cfg.kinematics.axes, co, compact_blocks=True, home=cfg.home)
     check_written_travel(written, cfg, machine)       # its words as rounded

@@ -325,6 +325,15 @@ class IlcCfg:
     reduce_tol_um: float
     reduce_tol_o_rad: float
     floor_stop: bool = True   # stop once a run is at the noise floor (:mod:`cnc_ilc.floor`)
+    #: ilc.start: whether a learned program moves its contours' starts (the approach's end) by the
+    #: correction learned there: "fixed" (never), "learned" (always), "auto" (when the runs include
+    #: the approach, as LinuxCNC's do, real or predicted; cncilc's simulator starts contours settled)
+    start: str = "auto"
+    #: the knot tolerances of a program learned from a controller's runs (runs that include the
+    #: approach), mm and rad: LinuxCNC re-times denser learned programs (the saddle's learned runs
+    #: took 52-62 s at reduce_tol_um's 0.05 µm, 33-35 s at 0.5 µm)
+    controller_reduce_tol_um: float = 0.5
+    controller_reduce_tol_o_rad: float = 5e-6
 
 
 @dataclass(frozen=True)
@@ -607,6 +616,9 @@ def _ilc(il: _Section) -> IlcCfg:
         reduce_tol_um=il.num("reduce_tol_um", 0.05, lo=0, hi=100),
         reduce_tol_o_rad=il.num("reduce_tol_o_rad", 5e-7, lo=0, hi=0.01),
         floor_stop=il.flag("floor_stop", True),
+        start=il.choice("start", ("auto", "fixed", "learned"), "auto"),
+        controller_reduce_tol_um=il.num("controller_reduce_tol_um", 0.5, lo=0, hi=100),
+        controller_reduce_tol_o_rad=il.num("controller_reduce_tol_o_rad", 5e-6, lo=0, hi=0.01),
     )
     il.done()
     return ilc

@@ -414,7 +414,7 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     """
     _check_correction(program, ref, st.P, st.O, cfg, what)
     kn = _learned_knots(ref, st, cfg, min_chord)
-    # the contour start stays where the rapid put it
+    # the knots after the start (the start stays where the rapid put it, unless ilc.start learns it)
     Pk, Ok, sk, tP, tO = kn.P[1:], kn.O[1:], kn.s[1:], kn.target_tip[1:], kn.target_axis[1:]
     Ok = Ok / np.linalg.norm(Ok, axis=1)[:, None]
     q = machine.ik(Pk, Ok, q_prev=ref.knots_q[0])
@@ -422,8 +422,12 @@ def silc_contour_text(program: Program, ref: ContourRef, st: ContourState, cfg: 
     q = _pulled_in(program, machine, q, Pk, Ok, tP, tO, cfg)
     _check_travel(program, ref, q, sk, cfg, what)
     qprog = pose_to_program(program, machine, q)
+    start_q = None
+    if cfg.ilc.start == "learned":          # the start moved by its learned correction (ilc.start)
+        O0 = kn.O[:1] / np.linalg.norm(kn.O[:1], axis=1)[:, None]
+        start_q = pose_to_program(program, machine, machine.ik(kn.P[:1], O0, q_prev=ref.knots_q[0]))[0]
     # feed of the original block each new block ends in
-    return ContourText(qprog, _original_speed(ref, sk), False, tP, tO)
+    return ContourText(qprog, _original_speed(ref, sk), False, tP, tO, start_q)
 
 
 def piece_ranges(ref: ContourRef) -> list[tuple[int, int]]:

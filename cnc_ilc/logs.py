@@ -240,7 +240,7 @@ def measure_log_data(program: Program, ref: Reference, desired: Reference, log: 
         cursor = int(rows[pl.rows[-1]]) + 1
         span += [float(log.t[rows[pl.rows[0]]]), float(log.t[rows[pl.rows[-1]]])]
     return RunResult(program, cfg, desired, runs, 0, list(ref.warnings), from_log=True,
-                     log_cycle_s=span[-1] - span[0])
+                     log_cycle_s=span[-1] - span[0], with_approach=True)
 
 
 def _measure_in_time(program, ref, desired, log, path, cfg, machine) -> RunResult:

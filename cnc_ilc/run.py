@@ -225,6 +225,7 @@ class RunResult:
     from_log: bool = False                   # measured from a controller's log: no simulated controller
     log_cycle_s: float | None = None         # the log's time from the first contour's start to the last's end
     planner: str = "cncilc"                  # whose planner timed the run (feed.planner)
+    with_approach: bool = False              # the runs include each contour's approach (a controller's log)
 
     # ---------------------------------------------------------------- metrics
     def contour_stats(self) -> list[ContourStats]:

@@ -22,7 +22,7 @@ from cnc_ilc.errors import ConfigError, GcodeError
 from cnc_ilc.gcode import read_program
 from cnc_ilc.linuxcnc.canon import _interpolated, predict
 
-from .conftest import three_axis_config
+from .conftest import SAMPLES, three_axis_config
 
 SQUARE = "G21 G90 G94\n{mode}\nG1 X10 Y0 F1000\nX10 Y10\nX0 Y10\nX0 Y0\nM2\n"
 CORNERS = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0], [0, 0, 0]], float)
@@ -197,3 +197,37 @@ def test_a_rapid_along_the_path_is_not_taken_for_the_contour(tmp_path):
     rms = [float(np.sqrt(np.mean((c.err.eps_p[:c.n_des] * 1e3) ** 2))) for c in res.contours]
     assert len(rms) == 2
     assert 0.5 < rms[1] / rms[0] < 2.0, rms
+
+
+def test_learning_from_runs_that_include_the_approach_learns_the_contour_start(tmp_path):
+    """LinuxCNC ends the approach rapid with its exact stop and starts the contour the next period,
+    the axes still 22 µm behind: the first samples carry the run's ε_p MAX. Learning from such runs
+    (ilc.start: auto) learns the start (a rapid to the learned start is written before the
+    contour), and reduces the learned path to ilc.controller_reduce_tol_* (0.5 µm: LinuxCNC re-times
+    denser programs). On the predicted LinuxCNC, the saddle, sILC, three learned runs: ε_p MAX
+    21.93 → 2.28 µm, RMS 3.315 → 0.572 µm (82.8 %: issue 22 asks 80 %; LinuxCNC itself 82.6 %);
+    with the start fixed 19.68 and 1.127 µm. cncilc's own simulator starts contours settled, and its
+    learned programs keep the original start (no rapid written)."""
+    out, fixed = tmp_path / "a", tmp_path / "f"
+    base = ["compensate", str(SAMPLES / "saddle.nc"), "--set", "feed.planner=linuxcnc", "--set",
+            "sim.noise.enabled=false", "--iters", "3", "--quiet", "--json"]
+    res = CliRunner().invoke(main, [*base, "--out-dir", str(out)])
+    assert res.exit_code == 0, res.stderr
+    its = json.loads(res.stdout)["iterations"]
+    res = CliRunner().invoke(main, [*base, "--out-dir", str(fixed), "--set", "ilc.start=fixed"])
+    assert res.exit_code == 0, res.stderr
+    its_fixed = json.loads(res.stdout)["iterations"]
+    mx, rms = [it["eps_p_max_um"] for it in its], [it["eps_p_rms_um"] for it in its]
+    assert mx[-1] < 0.3 * mx[0], mx
+    assert rms[-1] <= 0.2 * rms[0], rms
+    assert rms[-1] < its_fixed[-1]["eps_p_rms_um"], (rms, its_fixed)
+    assert its_fixed[-1]["eps_p_max_um"] > 0.8 * mx[0]          # a fixed start keeps the transient
+    assert "(cncilc: learned contour start)" in (out / "saddle.iter1.nc").read_text()
+    assert "learned contour start" not in (fixed / "saddle.iter1.nc").read_text()
+    sim = tmp_path / "s"
+    res = CliRunner().invoke(main, ["compensate", str(SAMPLES / "saddle.nc"), "--iters", "1", "--quiet",
+                                    "--out-dir", str(sim)])
+    assert res.exit_code == 0, res.stderr
+    assert "learned contour start" not in (sim / "saddle.iter1.nc").read_text()
+    with pytest.raises(ConfigError, match=r"ilc.start: 'free' is not allowed; one of auto, fixed, learned"):
+        load_config(None, ["ilc.start=free"])

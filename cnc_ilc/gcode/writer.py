@@ -57,6 +57,8 @@ class ContourText:
     target_tip, target_axis : ndarray (M, 3) or None — mm, unit; workpiece frame. The original pose each
         knot corrects, against which the words as written are held to ``ilc.total_clamp_*``
         (:func:`~cnc_ilc.ilc.check_written_corrections`); None: not checked (not a learned text).
+    start_q : ndarray (5,) or None — mm and rad, program coordinates: a learned contour start, reached
+        by a rapid from where the original's approach ends (``ilc.start``); None: the start stays.
     """
 
     q: object
@@ -64,6 +66,7 @@ class ContourText:
     inverse_time: bool
     target_tip: object = None
     target_axis: object = None
+    start_q: object = None
 
 
 def render_program(program: Program, replacements: dict[int, ContourText], header: list[str],
@@ -83,6 +86,8 @@ def _replaced_contour(program: Program, c, rep: ContourText, st: ModalState, ctx
             yield blk.source
     if not st.absolute:
         yield "G90"
+    if rep.start_q is not None:
+        yield format_move(axes, rep.start_q, decimals, st.units_mm, prefix="G0") + " (cncilc: learned contour start)"
     yield "G93" if rep.inverse_time else "G94"
     qs = np.asarray(rep.q)
     fs = np.asarray(rep.feed)

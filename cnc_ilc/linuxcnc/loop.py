@@ -37,7 +37,7 @@ class LogRunner:
     def __call__(self, lp):
         """Program ``lp.current`` (iteration ``lp.k``) run, measured, learned from: a
         :class:`~cnc_ilc.compensate.Pass` like the simulator's."""
-        from ..compensate import Pass, TextSpool, learned_state_contour
+        from ..compensate import Pass, TextSpool, for_run, learned_state_contour
         from ..feed import build_reference
         from ..ilc import contour_text, update_contour
         from ..laws import LearnContext
@@ -53,6 +53,7 @@ class LogRunner:
         cur_ref = orig_ref if lp.current is lp.original else build_reference(lp.current, cfg, machine)
         run = self.measured(lp, cur_ref, orig_ref)
         what = f"iteration {lp.k} ({method})"
+        text_cfg = for_run(cfg, run)      # these runs include each approach: ilc.start auto learns the starts
         acc = StreamedRun(lp.current, cfg)
         texts = TextSpool()
         error = None
@@ -60,13 +61,14 @@ class LogRunner:
             ctx = LearnContext(job_of(lp.original, o.index), o.index, o, machine, (lp.model or cfg).noise_free(), lp.k)
             try:
                 state = update_contour(method, learned_state_contour(method, o, c), rc, cfg, lp.alpha, ctx)
-                texts.add(o.index, contour_text(method, lp.original, o, state, cfg, machine, what))
+                texts.add(o.index, contour_text(method, lp.original, o, state, text_cfg, machine, what))
             except LimitError as exc:
                 error = error or exc
             acc.add(contour_stats(rc, cfg), run.sim_steps if c is cur_ref.contours[0] else 0, [], float(c.t[-1]))
         res = acc.finish()
         res.warnings = list(run.warnings)
         res.from_log, res.planner, res.log_cycle_s = run.from_log, run.planner, run.log_cycle_s
+        res.with_approach = run.with_approach
         return Pass(res, texts, error)
 
 
