@@ -211,9 +211,10 @@ def test_a_second_linuxcnc_is_refused(xyz3, tmp_path):
 
 
 def test_compensate_on_linuxcnc_learns_from_its_logs(lcnc, tmp_path):
-    """bc5's machine on LinuxCNC, the saddle, sILC for 3 iterations on LinuxCNC's logs: ε_p and ε_o
-    RMS fall at every iteration (issue 22 asks 80 % after 3; measured 63.6 % with a 21 µm start
-    transient the laws cannot move, README)."""
+    """bc5's machine on LinuxCNC, the saddle, sILC for 3 iterations on LinuxCNC's logs (the contour
+    start learned, the learned path to ilc.controller_reduce_tol_*): ε_p and ε_o RMS fall at every
+    iteration, ε_p RMS by the 80 % issue 22 asks (measured 3.314 → 1.405 → 0.798 → 0.576 µm,
+    82.6 %; ε_o RMS 1.643e-4 → 3.54e-5 rad, 78.5 %)."""
     m = tmp_path / "m"
     _ok(CliRunner().invoke(main, ["linuxcnc", "config", str(Path("cnc_ilc/data/bc5.yaml").resolve()), "-o", str(m)]))
     out = tmp_path / "c"
@@ -225,7 +226,7 @@ def test_compensate_on_linuxcnc_learns_from_its_logs(lcnc, tmp_path):
     assert len(rms) == 4
     assert all(b < a for a, b in itertools.pairwise(rms)), rms
     assert all(b < a for a, b in itertools.pairwise(ro)), ro
-    assert rms[-1] < 0.5 * rms[0], rms
+    assert rms[-1] <= 0.2 * rms[0], rms
     for k in range(4):
         assert (out / f"saddle.iter{k}.linuxcnc.csv").exists()
 

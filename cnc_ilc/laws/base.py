@@ -47,7 +47,9 @@ class LearnContext:
     ``original`` its :class:`~cnc_ilc.feed.ContourRef`, ``machine`` the kinematics, ``model`` the
     config whose servo loop the law simulates (the machine's own by default, noise off;
     ``--model-config`` / ``--model-set`` make it differ from the plant), ``iteration`` the
-    iteration K whose run the update learns from (0: the original's).
+    iteration K whose run the update learns from (0: the original's). ``program`` and
+    ``program_ref``: the original program and its reference, for a model that runs whole programs
+    (``feed.planner: linuxcnc``, where a contour's run depends on the blocks around it); None otherwise.
     """
 
     job: object
@@ -56,6 +58,8 @@ class LearnContext:
     machine: object
     model: object
     iteration: int = 0
+    program: object = None
+    program_ref: object = None
 
     def job_with(self, text):
         """The contour as program K+1 with ``text``'s blocks would carry it (a ContourJob, for

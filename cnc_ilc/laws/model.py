@@ -122,11 +122,33 @@ def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
     from ..feed import contour_reference
     from ..run import simulate_contour
 
+    if ctx.model.feed.planner == "linuxcnc" and ctx.program is not None:
+        return _predicted_errors(st, ctx)
     text = _text(ctx.job, ctx.original, st, ctx.model, ctx.machine, "model")
     ref = contour_reference(ctx.job_with(text), ctx.k, ctx.model, ctx.machine)
     run, _, _ = simulate_contour(ref, ctx.original, ctx.model, ctx.machine, ctx.k)
     K = run.n_des
     ep, eo = run.err.vectors(run.Pd, run.Od)
+    return ep[:K], eo[:K]
+
+
+def _predicted_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
+    """The model's errors when the model is LinuxCNC's planner restated (``feed.planner: linuxcnc``):
+    the program as it would be written with this contour's blocks for ``st``, run as the LinuxCNC
+    machine would run it (:func:`~cnc_ilc.linuxcnc.planned.predicted_run`: its timing, blends and
+    interpolation of those very blocks), measured against the original."""
+    from ..feed import build_reference
+    from ..gcode import parse_text, render_program
+    from ..linuxcnc.planned import predicted_run
+
+    cfg = ctx.model
+    text = _text(ctx.job, ctx.original, st, cfg, ctx.machine, "model")
+    src = render_program(ctx.program, {ctx.k: text}, [], cfg.decimals)
+    prog = parse_text(src, ctx.program.path, cfg.kinematics.axes, ctx.program.coords, home=cfg.home)
+    run = predicted_run(prog, cfg, ctx.machine, build_reference(prog, cfg, ctx.machine), ctx.program_ref)
+    rc = run.contours[ctx.k]
+    K = rc.n_des
+    ep, eo = rc.err.vectors(rc.Pd, rc.Od)
     return ep[:K], eo[:K]
 
 

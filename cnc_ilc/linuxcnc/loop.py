@@ -57,8 +57,9 @@ class LogRunner:
         acc = StreamedRun(lp.current, cfg)
         texts = TextSpool()
         error = None
+        model = for_run((lp.model or cfg).noise_free(), run)
         for o, c, rc in zip(orig_ref.contours, cur_ref.contours, run.contours, strict=True):
-            ctx = LearnContext(job_of(lp.original, o.index), o.index, o, machine, (lp.model or cfg).noise_free(), lp.k)
+            ctx = LearnContext(job_of(lp.original, o.index), o.index, o, machine, model, lp.k, lp.original, orig_ref)
             try:
                 state = update_contour(method, learned_state_contour(method, o, c), rc, cfg, lp.alpha, ctx)
                 texts.add(o.index, contour_text(method, lp.original, o, state, text_cfg, machine, what))
