@@ -124,8 +124,13 @@ def test_learn_accepts_other_rates_offsets_and_halsampler(cfg, tmp_path):
         for ti, row in zip(tt, np.vstack([pre, q1]), strict=False):
             fh.write(f"{ti:.6f} " + " ".join(f"{v:.7f}" for v in row) + "\n")
     nxt = tmp_path / "next.nc"
+    # a log placed by position is taken for a controller's (its runs include the approach): it would
+    # learn the start and reduce to ilc.controller_reduce_tol_*; this one is cncilc's own run, resampled,
+    # learned as compensate learns it
+    same = ["--set", "ilc.start=fixed", "--set", "ilc.controller_reduce_tol_um=0.05",
+            "--set", "ilc.controller_reduce_tol_o_rad=5e-7"]
     res = runner.invoke(main, ["learn", SADDLE, "--current", SADDLE, "--log", str(hal),
-                               "-o", str(nxt), "--json"])
+                               "-o", str(nxt), "--json", *same])
     assert res.exit_code == 0, res.stderr
     got = json.loads(res.stdout)
     ref = json.loads(runner.invoke(main, ["run", SADDLE, "--json"]).stdout)

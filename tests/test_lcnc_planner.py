@@ -165,13 +165,18 @@ def test_run_and_predict_with_the_linuxcnc_planner(xyz3, tmp_path):
 
 def test_compensate_learns_on_the_predicted_linuxcnc(xyz3, tmp_path):
     """compensate with feed.planner: linuxcnc runs every iteration as LinuxCNC would (the same
-    one-step interface as --linuxcnc): ε_p RMS falls at every iteration on the G61.1 square
-    (measured 0.952, 0.791, 0.617, 0.519 µm). Under G61 (exact path) LinuxCNC joins the learned
-    program's nearly collinear blocks by its kink rule and stops at the others, and the same law
-    diverges at iteration 2 (0.951, 0.758, 0.863): LinuxCNC's own behaviour, left as measured."""
+    one-step interface as --linuxcnc): ε_p RMS falls at every iteration on the G61.1 square with
+    the learned path reduced to 0.05 µm (measured 0.952, 0.790, 0.614, 0.516 µm); with the
+    controller default of 0.5 µm it falls to 0.547 at iteration 2 and rises to 0.792 at 3 (an XY
+    square is not re-timed by LinuxCNC, and the coarser knots cost it; the guard stops such a run).
+    Under G61 (exact path) LinuxCNC joins the learned program's nearly collinear blocks by its kink
+    rule and stops at the others, and the same law diverges at iteration 2 (0.951, 0.758, 0.863):
+    LinuxCNC's own behaviour, left as measured."""
     sq = tmp_path / "sq.ngc"
     sq.write_text(SQUARE.format(mode="G61.1"))
     res = CliRunner().invoke(main, ["compensate", str(sq), "-c", str(xyz3), "--set", "feed.planner=linuxcnc",
+                                    "--set", "ilc.controller_reduce_tol_um=0.05",
+                                    "--set", "ilc.controller_reduce_tol_o_rad=5e-7",
                                     "--iters", "3", "--out-dir", str(tmp_path / "c"), "--quiet", "--json"])
     assert res.exit_code == 0, res.stderr
     rms = [it["eps_p_rms_um"] for it in json.loads(res.stdout)["iterations"]]
