@@ -263,6 +263,24 @@ def bench_linuxcnc_planner(out: dict) -> None:
             ["run", str(one), "--quiet", "--set", "feed.planner=linuxcnc"])
 
 
+def bench_read(out: dict) -> None:
+    """Reading the 1-hour program: the native reader and LinuxCNC's interpreter (a child process,
+    gcode.interpreter: linuxcnc), best of 3 each, in process; issue 23 asks ≤ 2×."""
+    from cnc_ilc.config import load_config
+    from cnc_ilc.linuxcnc.interp import interpreter_missing
+    from cnc_ilc.programs import read
+
+    with tempfile.TemporaryDirectory() as d:
+        one = Path(d) / "saddle_1h.nc"
+        long_program(1.0, one)
+        native = load_config(None)
+        out["read_1h_native_s"] = round(_best(lambda: read(one, native)), 3)
+        if interpreter_missing() is None:
+            lc = load_config(None, ("gcode.interpreter=linuxcnc",))
+            out["read_1h_linuxcnc_s"] = round(_best(lambda: read(one, lc)), 3)
+            out["read_1h_linuxcnc_over_native"] = round(out["read_1h_linuxcnc_s"] / out["read_1h_native_s"], 2)
+
+
 def main():
     from cnc_ilc import __version__
 
@@ -305,6 +323,7 @@ def main():
             out["compensate_saddle_7_s"] = None
     bench_long(out)
     bench_linuxcnc_planner(out)
+    bench_read(out)
     print(json.dumps(out, indent=2))
 
 

@@ -91,10 +91,11 @@ _controller_opt = click.option("--controller", "controller", type=click.Choice(_
                                                   "the config).")
 
 
-def _config(config, sets=(), controller=None):
+def _config(config, sets=(), controller=None, interpreter=None):
     from .config import load_config
 
     sets = tuple(sets) + ((f"controller.type={controller}",) if controller else ())
+    sets += (f"gcode.interpreter={interpreter}",) if interpreter else ()
     return load_config(config, sets)
 
 
@@ -111,17 +112,22 @@ _jobs_opt = click.option("-j", "--jobs", "jobs", type=click.IntRange(1, 1024), d
                          help="Worker processes for the contours (default: all cores); results do not "
                               "depend on it.")
 
+_interpreter_opt = click.option(
+    "--interpreter", type=click.Choice(["native", "linuxcnc"]), default=None,
+    help="Read the program with cncilc's reader (native) or LinuxCNC's own interpreter (linuxcnc: "
+         "O-words, # parameters, cutter compensation, offsets, canned cycles); sets "
+         "gcode.interpreter, default from the config.")
+
 _coords_opt = click.option("--coords", type=click.Choice(["axis", "tcp"]), default=None,
                            help="Read X Y Z as joints (axis) or as the tool tip (tcp); "
                                 "default from the config.")
 
 
-def _load(config, program_path, coords, sets=(), controller=None):
-    from .gcode import read_program
+def _load(config, program_path, coords, sets=(), controller=None, interpreter=None):
+    from .programs import read
 
-    cfg = _config(config, sets, controller)
-    prog = read_program(program_path, cfg.kinematics.axes, coords or cfg.coords, home=cfg.home)
-    return cfg, prog
+    cfg = _config(config, sets, controller, interpreter)
+    return cfg, read(program_path, cfg, coords)
 
 
 def _echo_json(obj) -> None:
@@ -183,9 +189,10 @@ def sample(name, config, sets, feed, step, radius, output):
 @_config_opt
 @_set_opt
 @_coords_opt
+@_interpreter_opt
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 @_jobs_opt
-def inspect(program, config, sets, coords, as_json, jobs):
+def inspect(program, config, sets, coords, interpreter, as_json, jobs):
     """Read a program, map it through the kinematics, and summarise its reference motion.
 
     \b
@@ -195,7 +202,7 @@ def inspect(program, config, sets, coords, as_json, jobs):
     """
     from .report import inspect_program
 
-    cfg, prog = _load(config, program, coords, sets)
+    cfg, prog = _load(config, program, coords, sets, interpreter=interpreter)
     _emit(inspect_program(prog, cfg, jobs=jobs), as_json)
 
 
@@ -224,6 +231,7 @@ class _Progress:
 @_set_opt
 @_controller_opt
 @_coords_opt
+@_interpreter_opt
 @click.option("--feed-override", "feed_override", type=click.FloatRange(1, 1000), default=100.0,
               show_default=True, help="Feed override, percent of every programmed F.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
@@ -239,8 +247,8 @@ class _Progress:
                    "named in its header; a plain program: itself).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @_jobs_opt
-def run(program, config, sets, controller, coords, feed_override, as_json, trace, plot, log, original, quiet,
-        jobs):
+def run(program, config, sets, controller, coords, interpreter, feed_override, as_json, trace, plot, log, original,
+        quiet, jobs):
     """Simulate the servo loops on a program and report its contour errors ([L] §II).
 
     With --log, the axes' positions come from a controller log of a real run
@@ -253,11 +261,11 @@ def run(program, config, sets, controller, coords, feed_override, as_json, trace
       cncilc run saddle.nc --log run-a.csv --log run-b.csv
     """
     from .compensate import original_of
-    from .gcode import read_program
+    from .programs import read
 
-    cfg, prog = _load(config, program, coords, sets, controller)
+    cfg, prog = _load(config, program, coords, sets, controller, interpreter)
     src = original_of(program, original)
-    orig = None if src is None else read_program(src, cfg.kinematics.axes, prog.coords, home=cfg.home)
+    orig = None if src is None else read(src, cfg, prog.coords)
     if feed_override != 100.0:
         prog = prog.with_feed_scale(feed_override / 100.0)
     if log:
@@ -330,6 +338,7 @@ def _report_run(res, program, trace, plot, as_json) -> None:
 @_set_opt
 @_controller_opt
 @_coords_opt
+@_interpreter_opt
 @click.option("--iters", type=click.IntRange(0, 100), default=None,
               help="Learning iterations after the first run (default: ilc.iters, 7 in bc5.yaml).")
 @click.option("--method", type=click.Choice(_law_choices()), default=None, help=_method_help())
@@ -350,7 +359,7 @@ def _report_run(res, program, trace, plot, as_json) -> None:
               metavar="MACHINE.ini",
               help="Run every iteration on this LinuxCNC machine (cncilc linuxcnc config) instead of the "
                    "simulator; its logs go beside the programs.")
-def compensate(program, config, sets, controller, coords, iters, method, alpha, out_dir, target_um,
+def compensate(program, config, sets, controller, coords, interpreter, iters, method, alpha, out_dir, target_um,
                as_json, plot, quiet, model_config, model_sets, jobs, lcnc_ini):
     """Learn a compensated program by sILC and write one G-code program per iteration.
 
@@ -368,7 +377,7 @@ def compensate(program, config, sets, controller, coords, iters, method, alpha, 
     """
     from .compensate import compensate as run_compensate
 
-    cfg = _config(config, sets, controller)
+    cfg = _config(config, sets, controller, interpreter)
     runner = None
     if lcnc_ini is not None:
         from pathlib import Path
@@ -415,6 +424,7 @@ def _compensate_out(res, program: str, plot: str | None, as_json: bool) -> None:
 @_config_opt
 @_set_opt
 @_coords_opt
+@_interpreter_opt
 @click.option("--method", type=click.Choice(_law_choices()), default=None, help=_method_help())
 @click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None)
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
@@ -425,8 +435,8 @@ def _compensate_out(res, program: str, plot: str | None, as_json: bool) -> None:
                    "like saddle.iter3.nc, else 0). model-silc's gain depends on it.")
 @_model_config_opt
 @_model_set_opt
-def learn(original, current, log, old_trace, config, sets, coords, method, alpha, output, as_json, iteration,
-          model_config, model_sets):
+def learn(original, current, log, old_trace, config, sets, coords, interpreter, method, alpha, output, as_json,
+          iteration, model_config, model_sets):
     """One learning iteration from a real machine's log: measure it, write the next program.
 
     The log's columns are named in the config (trace.columns, trace.time);
@@ -444,7 +454,7 @@ def learn(original, current, log, old_trace, config, sets, coords, method, alpha
     if not log:
         raise CncIlcError("learn needs --log MEASURED.csv, the controller's log of the run of --current")
     logs = _two_logs(log)
-    cfg = _config(config, sets)
+    cfg = _config(config, sets, interpreter=interpreter)
     _, run = run_learn(original, current, logs[0], cfg, output, method=method, alpha=alpha,
                        coords=coords, iteration=iteration, model=_model(config, sets, model_config, model_sets),
                        second_log=logs[1] if len(logs) == 2 else None)

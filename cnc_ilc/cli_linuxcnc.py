@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .cli import _config, _config_opt, _echo_json, _load, _set_opt
+from .cli import _config, _config_opt, _echo_json, _interpreter_opt, _load, _set_opt
 
 
 @click.group("linuxcnc")
@@ -86,7 +86,8 @@ def run_cmd(program, ini, output, timeout_s, as_json):
 @click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
               help="The CSV to write: t_s, program_line, <AXIS>_ref_* (LinuxCNC's log columns).")
 @click.option("--json", "as_json", is_flag=True, help="Print the prediction's figures as JSON.")
-def predict_cmd(program, config, sets, output, as_json):
+@_interpreter_opt
+def predict_cmd(program, config, sets, output, as_json, interpreter):
     """Write what LinuxCNC commands for PROGRAM on the machine `linuxcnc config` writes for the
     config: its joints' motor-pos-cmd at every servo period, from the first move on, by LinuxCNC
     2.9's trajectory planner restated (feed.planner: linuxcnc). Compare it with a log of
@@ -99,7 +100,7 @@ def predict_cmd(program, config, sets, output, as_json):
     from .linuxcnc.canon import predict
     from .units import display_scale, display_unit
 
-    cfg, prog = _load(config, program, None, sets)
+    cfg, prog = _load(config, program, None, sets, interpreter=interpreter)
     pred = predict(prog, cfg)
     names = cfg.axis_names
     cols = ["t_s", "program_line", *[f"{a}_ref_{display_unit(a)[0]}" for a in names]]

@@ -33,6 +33,7 @@ from .laws import check_model
 from .logs import measure_log
 from .machine import Machine
 from .parallel import trim_heap
+from .programs import read
 from .run import Metrics, RunResult
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
@@ -180,6 +181,8 @@ def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
         f"RMS {metrics.eps_o_rms_rad:.4e} rad",
         f"knots: polyline within {cfg.ilc.reduce_tol_um:g} um and {cfg.ilc.reduce_tol_o_rad:g} rad "
         f"of the learned reference",
+        *(["read by LinuxCNC's interpreter (gcode.interpreter: linuxcnc); written flattened: its moves only, "
+           "mm, every offset applied"] if cfg.gcode.interpreter == "linuxcnc" else []),
     ]
 
 
@@ -555,7 +558,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         from .linuxcnc.loop import PredictedRunner
 
         runner = PredictedRunner()
-    original = read_program(src, cfg.kinematics.axes, coords or cfg.coords, home=cfg.home)
+    original = read(src, cfg, coords)
     lp = _Loop(original, cfg, Machine(cfg.kinematics), method, jobs, model,
                Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc"), src,
                file_sha256(src), CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256),
@@ -680,8 +683,8 @@ def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, o
     alpha = cfg.ilc.alpha if alpha is None else alpha
     machine = Machine(cfg.kinematics)
     co = coords or cfg.coords
-    original = read_program(original_path, cfg.kinematics.axes, co, home=cfg.home)
-    current = read_program(current_path, cfg.kinematics.axes, co, home=cfg.home)
+    original = read(original_path, cfg, co)
+    current = read(current_path, cfg, co)
     orig_ref = build_reference(original, cfg, machine)
     cur_ref = build_reference(current, cfg, machine)
     check_contour_pairs(current_path, len(cur_ref.contours), original_path, len(orig_ref.contours))

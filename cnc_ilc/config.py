@@ -419,6 +419,19 @@ class TraceCfg:
         return dict(self.columns)[axis]
 
 
+#: the readers of G-code programs (``gcode.interpreter``): cncilc's own, or LinuxCNC's interpreter
+INTERPRETERS = ("native", "linuxcnc")
+
+
+@dataclass(frozen=True)
+class GcodeCfg:
+    """How programs are read: ``interpreter`` native (cncilc's reader of the RS274NGC subset) or
+    linuxcnc (LinuxCNC 2.9's own interpreter, the whole language: O-words, parameters, cutter
+    compensation, offsets, canned cycles; :mod:`cnc_ilc.linuxcnc.interp`)."""
+
+    interpreter: str = "native"
+
+
 @dataclass(frozen=True)
 class Config:
     """A complete, validated machine + run description."""
@@ -439,6 +452,7 @@ class Config:
     overrides: tuple[str, ...] = ()   # the KEY.PATH=VALUE overrides applied to the file
     home: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)   # G28/G30 position, program coords, mm and rad
     tools: tuple[tuple[int, float], ...] = ()    # (tool number, length mm) of the ``tools`` table
+    gcode: GcodeCfg = GcodeCfg()
 
     def tool_length(self, tool: int) -> float:
         """Length (mm) of tool ``tool`` (0: no length offset). Without a ``tools`` table every
@@ -680,6 +694,9 @@ def parse_config(text: str, source: str) -> Config:
     tools = _tools(root.raw("tools", {}))
     coords = root.choice("coords", ("axis", "tcp"), "axis")
     decimals = root.num("decimals", 4, lo=1, hi=8, integer=True)
+    gc = root.sub("gcode")
+    gcode = GcodeCfg(gc.choice("interpreter", INTERPRETERS, "native"))
+    gc.done()
     feed = _feed(root.sub("feed"))
     sim = _sim(root.sub("sim"), kin, feed)
     ilc = _ilc(root.sub("ilc"))
@@ -690,7 +707,7 @@ def parse_config(text: str, source: str) -> Config:
     cfg = Config(
         name=name, kinematics=kin, axes=tuple(axes), coords=coords, decimals=decimals, feed=feed,
         sim=sim, ilc=ilc, trace=trace, source=source, identify=ident, home=home, tools=tools,
-        sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        gcode=gcode, sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
     )
     return dataclasses.replace(cfg, controller=_controller(controller_sec, cfg))
 

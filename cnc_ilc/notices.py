@@ -17,6 +17,7 @@ KINDS = {
     "runaway": "a contour runs away beyond the travel and was not sampled",
     "settle": "the axes did not settle after a contour",
     "deviation": "the reference leaves the programmed path by more than the tolerance in effect",
+    "program": "the program as a whole: LinuxCNC would refuse or read it otherwise",
 }
 
 

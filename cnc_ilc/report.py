@@ -49,10 +49,11 @@ class InspectReport:
     reference_deviation_deg: float = 0.0
     path_tolerance_mm: float = 0.0     # feed.path_tolerance_mm: the blending tolerance of no G61/G64
     path_tolerance_deg: float = 0.0    # feed.path_tolerance_deg
+    interpreter: str = "native"        # gcode.interpreter: who read the program
 
     def to_dict(self) -> dict:
         return {
-            "program": self.program, "coords": self.coords,
+            "program": self.program, "coords": self.coords, "interpreter": self.interpreter,
             "config": self.config_source, "config_sha256": self.config_sha256,
             "motion_blocks": self.motion_blocks, "rapid_blocks": self.rapid_blocks,
             "contours": self.contours, "tip_path_length_mm": self.tip_path_length_mm,
@@ -67,7 +68,8 @@ class InspectReport:
 
     def to_text(self) -> str:
         lines = [
-            f"program      {self.program}  ({self.coords} coordinates)",
+            f"program      {self.program}  ({self.coords} coordinates"
+            + (", read by LinuxCNC's interpreter)" if self.interpreter == "linuxcnc" else ")"),
             f"config       {self.config_source}  sha256 {self.config_sha256[:16]}",
             f"blocks       {self.motion_blocks} feed, {self.rapid_blocks} rapid, "
             f"{self.contours} contour(s)",
@@ -348,7 +350,7 @@ def inspect_program(program: Program, cfg: Config, jobs: int = 1) -> InspectRepo
         tasks = ((cfg, [(job_of(program, k), k in skip) for k in c]) for c in chunks)
         sums = [s for part in ordered_map(_summary_worker, tasks, jobs) for s in part]
     rep = inspect_report(program, sums, rapid_time(program, cfg), cfg, joints)
-    rep.warnings = pre + rep.warnings
+    rep.warnings = [*program.warnings, *pre, *rep.warnings]
     return rep
 
 
@@ -387,5 +389,5 @@ def inspect_report(program: Program, sums: list[ContourSummary], rapid_time_s: f
         peak_acceleration={n: float(apk[j] * sc[n]) for j, n in enumerate(names)},
         warnings=warnings, reference_deviation_mm=float(dev_mm),
         reference_deviation_deg=float(math.degrees(dev_rad)), path_tolerance_mm=cfg.feed.path_tolerance,
-        path_tolerance_deg=float(math.degrees(cfg.feed.path_tolerance_o)),
+        path_tolerance_deg=float(math.degrees(cfg.feed.path_tolerance_o)), interpreter=program.interpreter,
     )

@@ -227,6 +227,9 @@ class RunResult:
     planner: str = "cncilc"                  # whose planner timed the run (feed.planner)
     with_approach: bool = False              # the runs include each contour's approach (a controller's log)
 
+    def __post_init__(self):
+        self.warnings = [*self.program.warnings, *self.warnings]     # the program's own, first
+
     # ---------------------------------------------------------------- metrics
     def contour_stats(self) -> list[ContourStats]:
         if self.stats is None:

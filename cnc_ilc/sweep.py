@@ -168,10 +168,10 @@ def run_cell(cell: Cell) -> dict:
         cfg = load_config(cell.config, cell.overrides)
         row["config_sha256"] = cfg.sha256
         if cell.command == "run":
-            from .gcode import read_program
+            from .programs import read
             from .run import run_program
 
-            prog = read_program(cell.program, cfg.kinematics.axes, cfg.coords, home=cfg.home)
+            prog = read(cell.program, cfg)
             m = run_program(prog, cfg).metrics
             row["iterations"] = 0
         else:

@@ -231,6 +231,23 @@ def test_compensate_on_linuxcnc_learns_from_its_logs(lcnc, tmp_path):
         assert (out / f"saddle.iter{k}.linuxcnc.csv").exists()
 
 
+def test_an_oword_program_read_by_linuxcncs_interpreter_learns_on_linuxcnc(lcnc, tmp_path):
+    """The O-word pocket (a subroutine in a while loop, # parameters), read by LinuxCNC's
+    interpreter (issue 23) and run on LinuxCNC at every iteration: the log of the O-word program
+    (its subroutine's lines run twice) and of the flattened learned ones are placed on it; ε_p RMS
+    falls at every iteration (measured 15.19 → 5.00 → 3.15 µm; MAX 122.4 → 23.5 µm)."""
+    m = tmp_path / "m"
+    _ok(CliRunner().invoke(main, ["linuxcnc", "config", str(Path("cnc_ilc/data/bc5.yaml").resolve()), "-o", str(m)]))
+    out = tmp_path / "c"
+    res = _ok(CliRunner().invoke(main, ["compensate", str(SAMPLES / "oword-pocket.ngc"), "--interpreter", "linuxcnc",
+                                        "--linuxcnc", str(m / "bc5.ini"), "--iters", "2", "--out-dir", str(out),
+                                        "--quiet", "--json"]))
+    rms = [it["eps_p_rms_um"] for it in json.loads(res.stdout)["iterations"]]
+    assert len(rms) == 3
+    assert all(b < a for a, b in itertools.pairwise(rms)), rms
+    assert (out / "oword-pocket.iter0.linuxcnc.csv").exists()
+
+
 def _tcp_pass(path: Path) -> Path:
     """A five-axis pass in TCP coordinates (M428): the tip along a wave, B tilting to −15°, C
     turning 40°, 80 blocks at F600; M429 back to identity kinematics at the end."""

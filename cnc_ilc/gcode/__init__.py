@@ -31,7 +31,13 @@ F N S T    feed, line number, spindle speed, tool; M words are recorded, M2 and
 Everything that would change the geometry in a way the reader does not model
 is refused with one line naming file, line, construct: G05.1/G05.2 splines,
 canned cycles, O-word subroutines, ``#`` parameters, G41/G42, G92, G10, a word
-no code on its line uses, and any axis word the machine does not have.
+no code on its line uses, and any axis word the machine does not have. LinuxCNC's own
+interpreter reads all of these (``gcode.interpreter: linuxcnc``, :mod:`cnc_ilc.linuxcnc.interp`);
+the native reader's error says so where LinuxCNC is installed and reads the program.
+
+Where LinuxCNC 2.9 and an older reading differed, the reader follows LinuxCNC: a G00 or G01 with
+no axis words moves to where the axes are; a file with neither ``%`` nor M2/M30 (which LinuxCNC
+refuses) reads with a warning (``Program.warnings``).
 
 The package: ``model`` (blocks, contours, programs), ``reader`` (lexing, the
 modal state and one handler per code family), ``curves`` (arc and G05 geometry),

@@ -121,6 +121,24 @@ def arc_points(a: ArcSpec) -> tuple[np.ndarray, np.ndarray]:
     return pts, f
 
 
+def helix_rows(start, end, i0: int, i1: int, spec: ArcSpec) -> tuple[tuple[float, float], np.ndarray]:
+    """An arc as a move of every axis: its centre (first, second in-plane coordinate, mm) and the
+    sampled points (N, n) after ``start`` (n,) up to ``end`` (n,) (the last row is ``end``, exactly),
+    the plane's axes ``i0``, ``i1`` on the arc and every other axis linear in the angle (a helix).
+
+    Raises
+    ------
+    ArcError
+        As :func:`arc_angles`."""
+    pts, frac = arc_points(spec)
+    c2 = arc_angles(spec)[0]
+    s, e = np.asarray(start, float), np.asarray(end, float)
+    rows = s + frac[:, None] * (e - s)
+    rows[:, i0], rows[:, i1] = pts[:, 0], pts[:, 1]
+    rows[-1] = e
+    return (float(c2[0]), float(c2[1])), rows
+
+
 def _graded(u: np.ndarray, at: np.ndarray) -> np.ndarray:
     """Parameters u (sorted, in (0, 1]) with samples added at 1/8, 1/4 and 1/2 of the local step on
     both sides of each parameter in ``at``: where the curve's curvature may jump (a join of two

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -220,6 +221,11 @@ class Program:
     path_modes : tuple of (int, float)
         Each change of path control: the block index of the G61 / G61.1 / G64 and the blending
         tolerance it sets, mm (-1: exact stop; 0: G64 without P; else G64's P).
+    interpreter : {"native", "linuxcnc"}
+        Which interpreter read it: cncilc's reader (one block per source line, every line kept) or
+        LinuxCNC's (one block per canonical move, each with the line it came from; no source text).
+    warnings : tuple of Notice
+        What the reader noticed of the whole program (kind ``program``).
     """
 
     path: str
@@ -230,6 +236,8 @@ class Program:
     state: dict = field(default_factory=dict, compare=False)
     iteration: int = 0
     path_modes: tuple = ()
+    interpreter: str = "native"
+    warnings: tuple = field(default=(), compare=False)
 
     def path_tolerance_at(self, block_idx) -> np.ndarray:
         """:func:`path_tolerance_at` of this program's blocks ``block_idx`` (N,)."""
@@ -335,6 +343,31 @@ class Program:
             kb.extend([i] * len(pts))
             q.extend(pts)
         return np.array(q, float), np.array(f, float), np.array(inv, bool), np.array(kb, dtype=int)
+
+    def feed_length_mm(self) -> float:
+        """The length of the program's feed moves, mm, in X Y Z program coordinates: a straight
+        move's chord, an arc's helix exactly (start radius × sweep, with the axis normal to its
+        plane), a curve without arc data (G05, NURBS) its sampled polyline."""
+        from . import curves
+
+        total = 0.0
+        ix = [self.axes.index(a) for a in "XYZ" if a in self.axes]
+        pos = np.zeros(len(self.axes))
+        for b in self.blocks:
+            t = np.asarray(b.target, float)
+            if b.motion == "feed" and b.arc is not None:
+                plane, centre, rot = b.arc
+                a0, a1, an = curves.PLANES[plane]
+                i0, i1 = self.axes.index(a0), self.axes.index(a1)
+                spec = curves.ArcSpec((pos[i0], pos[i1]), (t[i0], t[i1]), centre, None, rot < 0, abs(rot), math.inf)
+                _c, _t0, sweep, r0, _r1 = curves.arc_angles(spec)
+                dn = t[self.axes.index(an)] - pos[self.axes.index(an)] if an in self.axes else 0.0
+                total += math.hypot(r0 * sweep, dn)
+            elif b.motion == "feed":
+                pts = np.array([pos, *b.via, t], float)[:, ix]
+                total += float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+            pos = t
+        return total
 
     def with_feed_scale(self, factor: float) -> Program:
         """The same program with every feed scaled (a feed override; G93 blocks get shorter)."""

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import GcodeError
+from ..notices import Notice
 from ..units import DEG, is_rotary
 from . import curves
 from .model import PATH_STOP, Block, CompactBlocks, Contour, Program
@@ -463,15 +464,10 @@ def _move_arc(st: ModalState, ln: Line, ctx: Ctx) -> None:
                           None if r is None else r * lin, st.motion == "G2", round(p or 1),
                           curves.RADIUS_TOL_MM if st.units_mm else curves.RADIUS_TOL_INCH_MM)
     try:
-        pts, frac = curves.arc_points(spec)
-        c2 = curves.arc_angles(spec)[0]
+        c2, rows = curves.helix_rows(start, end, i0, i1, spec)
     except curves.ArcError as exc:
         raise ctx.err(ln, str(exc)) from None
-    ln.arc = (st.plane, (float(c2[0]), float(c2[1])), -spec.turns if spec.cw else spec.turns)
-    s, e = np.array(start), np.array(end)
-    rows = s + frac[:, None] * (e - s)                 # the other axes: linear in the angle
-    rows[:, i0], rows[:, i1] = pts[:, 0], pts[:, 1]
-    rows[-1] = e
+    ln.arc = (st.plane, c2, -spec.turns if spec.cw else spec.turns)
     ln.motion, ln.target = "feed", end
     ln.via = [tuple(r_) for r_ in rows[:-1].tolist()]
 
@@ -558,6 +554,8 @@ def _execute(st: ModalState, ln: Line, ctx: Ctx) -> None:
         _MOVES[st.motion](st, ln, ctx)           # (in a G05.2 block: a control point, no motion)
     elif any(g in ("G2", "G3") for g in w.g) and any(k in w.params for k in "IJKR"):
         _MOVES[st.motion](st, ln, ctx)           # a full circle by its centre alone, as LinuxCNC draws it
+    elif any(g in ("G0", "G1") for g in w.g) and not ln.machine_coords:
+        _MOVES[st.motion](st, ln, ctx)           # a move to where it is: LinuxCNC 2.9 moves on a G0 or G1
     unused = sorted(set(w.params) - w.used - set("STN"))
     if unused:
         raise ctx.err(ln, f"word {unused[0]} is not used by any code on this line")
@@ -601,13 +599,18 @@ def parse_text(text, path: str, axes: tuple[str, ...], coords: str = "axis",
     blocks = CompactBlocks(len(axes)) if compact_blocks else []
     lines = text.splitlines() if isinstance(text, str) else text
     iteration = 0
+    percent = False
     for no, raw in enumerate(lines, start=1):
         k = header_iteration(raw) if no <= HEADER_LINES else None
         iteration = iteration if k is None else k
+        percent = percent or (not st.ended and raw.strip() == "%")
         blocks.append(read_line(st, no, raw, ctx))
     contours = split_contours(blocks, len(axes), compact_blocks)
+    warn = () if (percent or st.ended) else (Notice("program", f"{path}: neither '%' nor M2/M30 ends the program: "
+                                                               "LinuxCNC refuses it (File ended with no percent "
+                                                               "sign or program end)"),)
     return Program(path, tuple(axes), coords, blocks if compact_blocks else tuple(blocks), contours,
-                   st.record(), iteration, tuple(st.path_modes))
+                   st.record(), iteration, tuple(st.path_modes), warnings=warn)
 
 
 #: how many leading lines of a program hold cncilc's header

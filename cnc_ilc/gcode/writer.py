@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..units import is_rotary
-from .model import Block, Program
+from . import curves
+from .model import PATH_STOP, Block, Program
 from .reader import DEG, INCH, Ctx, ModalState, read_line
 
 
@@ -129,6 +130,9 @@ def render_lines(program: Program, replacements: dict[int, ContourText], header:
     """
     axes = program.axes
     head = [f"( {h.replace('(', '[').replace(')', ']')} )" for h in header]
+    if program.interpreter != "native":
+        yield from _flat_lines(program, replacements, head, decimals)
+        return
     st = ModalState([0.0] * len(axes))          # the original's modal state, line by line
     ctx = Ctx(program.path, tuple(axes), (0.0,) * len(axes))
     first = 0
@@ -164,3 +168,129 @@ def render_lines(program: Program, replacements: dict[int, ContourText], header:
                     yield ("G91")
 
 
+
+
+# --------------------------------------------------------------------------- flattened programs
+#: decimals of the blocks a flattened program keeps from its source (mm; its words are not there)
+FLAT_DECIMALS = 6
+_FLAT_PREAMBLE = "G21 G90 G17 G91.1 G94 (cncilc: motion as LinuxCNC's interpreter read it, mm, every offset applied)"
+
+
+@dataclass
+class _Flat:
+    """What a flattened program has set so far."""
+
+    plane: str = "G17"
+    inverse_time: bool = False
+    f_word: str | None = None
+    tool: int = 0
+    pos: object = None
+
+
+def _flat_feed(fs: _Flat, b: Block, decimals: int) -> tuple[list[str], str | None]:
+    """The G93/G94 switch (if any) before a feed move and its F word (None: F as before)."""
+    pre = []
+    if b.inverse_time != fs.inverse_time:
+        pre.append("G93" if b.inverse_time else "G94")
+        fs.inverse_time, fs.f_word = b.inverse_time, None
+    fw = f"F{_fmt(b.feed * 60.0, decimals)}"
+    if b.inverse_time or fw != fs.f_word:
+        fs.f_word = fw
+        return pre, fw
+    return pre, None
+
+
+def _flat_arc(fs: _Flat, b: Block, axes, decimals: int) -> list[str]:
+    plane, centre, rot = b.arc
+    out = []
+    if plane != fs.plane:
+        out.append(plane)
+        fs.plane = plane
+    a0, a1, _n = curves.PLANES[plane]
+    i0, i1 = axes.index(a0), axes.index(a1)
+    pre, fw = _flat_feed(fs, b, decimals)
+    words = [f"{curves.OFFSET_WORD[a0]}{_fmt(centre[0] - fs.pos[i0], decimals)}",
+             f"{curves.OFFSET_WORD[a1]}{_fmt(centre[1] - fs.pos[i1], decimals)}"]
+    words += [f"P{abs(rot)}"] if abs(rot) > 1 else []
+    words += [fw] if fw else []
+    out += pre
+    out.append(format_move(axes, b.target, decimals, True, " ".join(words), "G2" if rot < 0 else "G3"))
+    return out
+
+
+def _flat_block(fs: _Flat, b: Block, axes, decimals: int) -> list[str]:
+    """The lines of one block of a program read by LinuxCNC's interpreter."""
+    out = []
+    if b.tool != fs.tool:
+        out.append(f"G43 H{b.tool}" if b.tool else "G49")
+        fs.tool = b.tool
+    if b.motion is None:
+        if b.dwell_s > 0:
+            out.append(f"G4 P{_fmt(b.dwell_s, decimals)}")
+        return out
+    if b.motion == "rapid":
+        out.append(format_move(axes, b.target, decimals, True, prefix="G0"))
+    elif b.arc is not None:
+        out += _flat_arc(fs, b, axes, decimals)
+    else:
+        pre, fw = _flat_feed(fs, b, decimals)
+        out += pre
+        if b.via:                     # a curve without arc data: its samples, as G01
+            out += [format_move(axes, v, decimals, True, prefix="G1") for v in b.via]
+        out.append(format_move(axes, b.target, decimals, True, fw, "G1"))
+    fs.pos = b.target
+    return out
+
+
+def _flat_path_mode(tol: float, decimals: int) -> str:
+    if tol == PATH_STOP:
+        return "G61"
+    return "G64" if tol == 0 else f"G64 P{_fmt(tol, decimals)}"
+
+
+def _flat_lines(program: Program, replacements: dict[int, ContourText], head: list[str], decimals: int):
+    """A program read by LinuxCNC's interpreter, written flattened: one line per canonical move (mm,
+    absolute, every offset applied; arcs as G02/G03 with incremental centres), the learned contours
+    as in :func:`render_lines`, no spindle, coolant or tool-change codes. cncilc's reader and
+    LinuxCNC's read it to the same moves."""
+    axes = program.axes
+    yield "%"
+    yield from head
+    yield _FLAT_PREAMBLE
+    fs = _Flat(pos=(0.0,) * len(axes))
+    modes = dict(program.path_modes)
+    spans = {program.contours[k].span[0]: k for k in replacements}
+    keep = max(decimals, FLAT_DECIMALS)
+    i, n = 0, len(program.blocks)
+    while i < n:
+        if i in modes:
+            yield _flat_path_mode(modes[i], keep)
+        if i in spans:
+            c = program.contours[spans[i]]
+            yield from _flat_contour(program, c, replacements[spans[i]], fs, decimals)
+            i = c.span[1] + 1
+            continue
+        yield from _flat_block(fs, program.blocks[i], axes, keep)
+        i += 1
+    yield "M2"
+
+
+def _flat_contour(program: Program, c, rep: ContourText, fs: _Flat, decimals: int):
+    """A learned contour in a flattened program: its tool, the learned start, the G01 knots."""
+    axes = program.axes
+    tool = program.blocks[c.span[0]].tool
+    if tool != fs.tool:
+        yield f"G43 H{tool}" if tool else "G49"
+        fs.tool = tool
+    if rep.start_q is not None:
+        yield format_move(axes, rep.start_q, decimals, True, prefix="G0") + " (cncilc: learned contour start)"
+    if rep.inverse_time != fs.inverse_time:
+        yield "G93" if rep.inverse_time else "G94"
+    fs.inverse_time, fs.f_word = rep.inverse_time, None
+    qs, ff = np.asarray(rep.q), np.asarray(rep.feed)
+    for j in range(qs.shape[0]):
+        fw = f"F{_fmt(ff[j] * 60.0, decimals)}"
+        if not rep.inverse_time:
+            fw, fs.f_word = (None if fw == fs.f_word else fw), fw
+        yield format_move(axes, qs[j], decimals, True, fw, "G1" if j == 0 else "")
+    fs.pos = tuple(qs[-1])

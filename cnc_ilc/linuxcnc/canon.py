@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, GcodeError
-from ..gcode import CompactBlocks, read_program
+from ..gcode import CompactBlocks
 from ..gcode.curves import PLANES
 from .tp import EXACT, PARABOLIC, STOP, NotRestatedError, Planner, TpConfig
 
@@ -304,7 +304,12 @@ def task_commands(program, cfg, tcfg: TpConfig) -> list:
         raise ConfigError(f"feed.planner: linuxcnc predicts programs in axis coordinates; {program.path} is read "
                           "in tcp coordinates (its tool tip is not LinuxCNC's axes without M428)")
     if isinstance(program.blocks, CompactBlocks):       # kept without codes: read them again
-        program = read_program(program.path, cfg.kinematics.axes, program.coords, home=cfg.home)
+        from dataclasses import replace
+
+        from ..programs import read
+
+        program = read(program.path, replace(cfg, gcode=replace(cfg.gcode, interpreter=program.interpreter)),
+                       program.coords)
     names = [a.name for a in cfg.axes]
     rotary = [a.rotary for a in cfg.axes]
     canon = Canon(tcfg)
