@@ -285,3 +285,26 @@ def test_path_control_and_inverse_time_on_the_moving_line_read_as_the_native_rea
              for q, m in zip(progs, moving, strict=True)]
     assert feeds[0] == feeds[1]
     assert (1.0, True) in feeds[1]
+
+
+def test_curves_after_an_arc_keep_the_arcs_end_and_lie_on_the_native_readers_cubic(interp, tmp_path):
+    """The preview module cuts G5 / G5.2 curves into chords at the Z of the last straight move, stale
+    after an arc (a preview bug): cncilc keeps the position reached. The chords' ends lie on the
+    cubic Bézier the native reader draws for the same G5 (start, start + (I, J), end + (P, Q), end),
+    at the module's parameters, to 1e-9 mm."""
+    from cnc_ilc.programs import read
+
+    p = _write(tmp_path, "curves.ngc", "G21 G90\nG0 X0 Y0 Z0\nG1 Z-1 F100\nG2 X10 Y0 Z-2 I5 J0\n"
+                                       "G5.2 X10 Y0 P1 L3\nX15 Y5 P1\nX20 Y0 P1\nG5.3\nG5 X30 Y0 I2 J2 P2 Q-2\nM2\n")
+    prog = read(p, load_config("configs/micromill.yaml", ("gcode.interpreter=linuxcnc",)))
+    curve = [b for b in prog.blocks if b.line_no in (8, 9)]
+    assert len(curve) > 10
+    assert {b.target[2] for b in curve} == {-2.0}
+    p0, p1, p2, p3 = (np.array(v, float) for v in ((20, 0), (22, 2), (32, -2), (30, 0)))   # end + (P, Q)
+    def bez(u):
+        return (1 - u) ** 3 * p0 + 3 * (1 - u) ** 2 * u * p1 + 3 * (1 - u) * u ** 2 * p2 + u ** 3 * p3
+
+    g5 = np.array([b.target[:2] for b in curve if b.line_no == 9])
+    n = len(g5)                                # the module's 15 chords per control point, uniform in u
+    assert n == 4 * 15
+    np.testing.assert_allclose(g5, [bez(j / n) for j in range(1, n + 1)], rtol=0, atol=1e-9)

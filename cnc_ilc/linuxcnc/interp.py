@@ -60,6 +60,9 @@ _MODE_GROUP = {"93": "feed", "94": "feed", "95": "feed", "20": "units", "21": "u
 _MODE_VALUE = {"93": 930, "94": 940, "95": 950, "20": 200, "21": 210, "61": 610, "61.1": 611, "64": 640}
 _SYNCED = re.compile(r"G0*(33\.1|33|76)(?![.\d])")
 _G64 = re.compile(r"G0*64(?![.\d])")
+#: G5, G5.1 and G5.3 (the end of a G5.2 block): the lines whose moves LinuxCNC's interpreter sends
+#: as a NURBS (NURBS_FEED), which the preview module cuts into chords
+_NURBS = re.compile(r"G0*5(\.[13])?(?![.\d])")
 _P = re.compile(r"P([-+]?(?:\d+\.?\d*|\.\d+))")
 _KINS_TCP = {1: True, 2: True, 0: False}       # M428 xyzbc/xyzac, M430 its variant, M429 identity
 #: the M428–M430 remaps of LinuxCNC's 5-axis sample configs, reduced to what cncilc reads of them
@@ -189,12 +192,13 @@ class _Builder:
         self.fm = 940
         self.last_line = 0
         self.g64 = [no for no, raw in enumerate(lines, start=1) if "64" in raw and _G64.search(_strip(raw))]
+        self.kind, self.line = data["kind"].tolist(), data["line"].tolist()
         self.P = self.mm(data["pos"])
         self.C = self.mm(np.column_stack([data["c1"], data["c2"], np.zeros((len(data), 7))]))[:, :2]
-        cols = [ALL_AXES.index(a) for a in axes]
-        self._check_axes(data, [i for i in range(9) if i not in cols])
+        self.cols = cols = [ALL_AXES.index(a) for a in axes]
         self.T = [tuple(r) for r in self.P[:, cols].tolist()]
-        self.kind, self.line = data["kind"].tolist(), data["line"].tolist()
+        self.nurbs_lines = {no for no, raw in enumerate(lines, start=1) if "5" in raw and _NURBS.search(_strip(raw))}
+        self._check_axes(data, [i for i in range(9) if i not in cols])
         self.feed_mode, self.units = data["feed_mode"].tolist(), data["units"].tolist()
         self.plane, self.rot = data["plane"].tolist(), data["rotation"].tolist()
         self.path_mode, self.rate = data["path_mode"].tolist(), data["rate"].tolist()
@@ -274,6 +278,8 @@ class _Builder:
             return
         codes = self._path_mode(i) + self._feed_mode(i)
         self._check_kins(line)
+        if kind == FEED and line in self.nurbs_lines:
+            self._nurbs_chord(i)
         end = self.T[i]
         if kind == TRAVERSE:
             b = Block(line, "", "rapid", end, tool=self.tool, codes=codes)
@@ -306,6 +312,13 @@ class _Builder:
         listed = ", ".join(f"T{n} {length:g} mm" for n, length in self.tools) or "none"
         raise self.err(self.line[i], f"a tool length offset of {off[2]:.6g} mm, which no tool of the config's "
                                      f"tools table has (it lists {listed})")
+
+    def _nurbs_chord(self, i: int) -> None:
+        """A chord of a NURBS (G5, G5.1, G5.2 … G5.3): the preview module sends it at the out-of-plane
+        coordinates of the last straight move, stale after an arc (a preview bug); they are the
+        current position's, as the curve moves in XY only. X Y are the module's points on the curve."""
+        self.P[i, 2:] = self.last9[2:]
+        self.T[i] = tuple(self.P[i, self.cols].tolist())
 
     def _feed_mode(self, i: int) -> tuple[str, ...]:
         """("G93",) / ("G94",) where the feed mode changes (what LinuxCNC's task sees of it)."""

@@ -22,7 +22,8 @@ import sys
 
 #: kind, line, feed mode (930/940/950), units (200/210), plane (1 XY, 2 YZ, 3 XZ), rotation (arcs),
 #: path mode (610/611/640), cutter side (400/410/420); then 9 end coordinates XYZABCUVW, the feed
-#: rate, the arc centre (first, second in-plane) and two spare values
+#: rate, the arc centre (first, second in-plane), the motion mode the state reports (G5.2: 52) and a
+#: spare value
 RECORD = struct.Struct("<8i14d")
 TRAVERSE, FEED, ARC, DWELL, TOOL, KINS, PROBE = 1, 2, 3, 4, 5, 6, 7
 #: the comment each M428/M429/M430 remap emits (cncilc's own remap subroutines)
@@ -74,6 +75,7 @@ def main():
         path_mode = 640
         cutter = 400
         plane = 1
+        motion = 0
         rate = 0.0
         refused = ""
 
@@ -84,11 +86,11 @@ def main():
         def next_line(self, st):
             self.line = st.sequence_number
             self.feed_mode, self.units, self.path_mode = st.feed_mode, st.units, st.path_mode
-            self.cutter = st.cutter_side
+            self.cutter, self.motion = st.cutter_side, st.motion_mode
 
         def _put(self, kind, pos, rot=0, c1=0.0, c2=0.0):
             out.write(pack(kind, self.line, self.feed_mode, self.units, self.plane, rot, self.path_mode,
-                           self.cutter, *pos, self.rate, c1, c2, 0.0, 0.0))
+                           self.cutter, *pos, self.rate, c1, c2, float(self.motion), 0.0))
 
         def straight_traverse_translated(self, *pos):
             self._put(TRAVERSE, pos)
