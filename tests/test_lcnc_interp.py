@@ -308,3 +308,21 @@ def test_curves_after_an_arc_keep_the_arcs_end_and_lie_on_the_native_readers_cub
     n = len(g5)                                # the module's 15 chords per control point, uniform in u
     assert n == 4 * 15
     np.testing.assert_allclose(g5, [bez(j / n) for j in range(1, n + 1)], rtol=0, atol=1e-9)
+
+
+def test_learn_from_a_log_of_an_oword_program_writes_it_flattened(interp, tmp_path):
+    """`learn --interpreter linuxcnc` from a trace of the O-word program: the next program is the
+    flattened one, and `run` of it measures against the O-word original."""
+    r = CliRunner()
+    log, nxt = tmp_path / "t.csv", tmp_path / "next.nc"
+    _ok(r.invoke(main, ["run", str(OWORD), "--interpreter", "linuxcnc", "--trace", str(log), "--quiet"]))
+    out = _ok(r.invoke(main, ["learn", str(OWORD), "--current", str(OWORD), "--log", str(log), "--interpreter",
+                              "linuxcnc", "-o", str(nxt), "--json"]))
+    before = json.loads(out.stdout)["eps_p_rms_um"]
+    text = nxt.read_text()
+    assert "written flattened" in text
+    assert "#<" not in text
+    after = json.loads(_ok(r.invoke(main, ["run", str(nxt), "--interpreter", "linuxcnc", "--json",
+                                           "--quiet"])).stdout)
+    assert after["measured_against"] == str(OWORD)
+    assert after["eps_p_rms_um"] < 0.7 * before
