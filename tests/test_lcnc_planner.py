@@ -241,12 +241,17 @@ def test_learning_from_runs_that_include_the_approach_learns_the_contour_start(t
 def test_model_silc_can_take_the_predicted_linuxcnc_as_its_model(tmp_path):
     """model-silc with feed.planner: linuxcnc runs its inner iterations on whole programs through
     LinuxCNC's planner restated (the blocks it would write, re-timed as LinuxCNC re-times them):
-    ε_p RMS falls at every run, 3.315 → 1.902 → 1.349 → 1.159 µm on the predicted LinuxCNC (65.0 %;
-    with cncilc's planner as its model 60.0 %; issue 22 asks 90 %, not met)."""
+    with an exact model, the first run (γ₀ = 1) removes most of the error. The model's baseline
+    at iteration 0 is the original's own blocks, and of the inner iterations (which LinuxCNC's
+    re-timing keeps from contracting) the nearest the target is taken. Measured, noise off: ε_p
+    RMS 3.315 → 0.659 → 0.676 → 0.608 µm on the predicted LinuxCNC (81.7 %; before those two
+    changes 3.315 → 1.902 → 1.349 → 1.159, 65.0 %; issue 22 asks 90 %, not met). The second run does
+    not gain."""
     res = CliRunner().invoke(main, ["compensate", str(SAMPLES / "saddle.nc"), "--set", "feed.planner=linuxcnc",
                                     "--set", "sim.noise.enabled=false", "--method", "model-silc", "--iters", "3",
                                     "--quiet", "--json", "--out-dir", str(tmp_path / "m")])
     assert res.exit_code == 0, res.stderr
     rms = [it["eps_p_rms_um"] for it in json.loads(res.stdout)["iterations"]]
     assert len(rms) == 4
-    assert all(b < a for a, b in itertools.pairwise(rms)), rms
+    assert rms[1] <= 0.3 * rms[0], rms          # an exact model: the first run removes most of it
+    assert rms[-1] <= 0.25 * rms[0], rms

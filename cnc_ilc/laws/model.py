@@ -117,15 +117,16 @@ def _text(program, ref, st, cfg, machine, what):
     return silc_contour_text(program, ref, st, cfg, machine, what, MIN_CHORD_MM)
 
 
-def _model_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
-    """The model's error vectors (K, 3), (K, 3) for the reference ``st``, against the original."""
+def _model_errors(st: ContourState | None, ctx) -> tuple[np.ndarray, np.ndarray]:
+    """The model's error vectors (K, 3), (K, 3) for the reference ``st``, against the original
+    (``st`` None: for the original program's own blocks)."""
     from ..feed import contour_reference
     from ..run import simulate_contour
 
     if ctx.model.feed.planner == "linuxcnc" and ctx.program is not None:
         return _predicted_errors(st, ctx)
-    text = _text(ctx.job, ctx.original, st, ctx.model, ctx.machine, "model")
-    ref = contour_reference(ctx.job_with(text), ctx.k, ctx.model, ctx.machine)
+    job = ctx.job if st is None else ctx.job_with(_text(ctx.job, ctx.original, st, ctx.model, ctx.machine, "model"))
+    ref = contour_reference(job, ctx.k, ctx.model, ctx.machine)
     run, _, _ = simulate_contour(ref, ctx.original, ctx.model, ctx.machine, ctx.k)
     K = run.n_des
     ep, eo = run.err.vectors(run.Pd, run.Od)
@@ -142,9 +143,12 @@ def _predicted_errors(st: ContourState, ctx) -> tuple[np.ndarray, np.ndarray]:
     from ..linuxcnc.planned import predicted_run
 
     cfg = ctx.model
-    text = _text(ctx.job, ctx.original, st, cfg, ctx.machine, "model")
-    src = render_program(ctx.program, {ctx.k: text}, [], cfg.decimals)
-    prog = parse_text(src, ctx.program.path, cfg.kinematics.axes, ctx.program.coords, home=cfg.home)
+    if st is None:
+        prog = ctx.program
+    else:
+        text = _text(ctx.job, ctx.original, st, cfg, ctx.machine, "model")
+        src = render_program(ctx.program, {ctx.k: text}, [], cfg.decimals)
+        prog = parse_text(src, ctx.program.path, cfg.kinematics.axes, ctx.program.coords, home=cfg.home)
     run = predicted_run(prog, cfg, ctx.machine, build_reference(prog, cfg, ctx.machine), ctx.program_ref)
     rc = run.contours[ctx.k]
     K = rc.n_des
@@ -164,7 +168,13 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
     K = run_c.n_des
     ep, eo = run_c.err.vectors(run_c.Pd, run_c.Od)
     ep, eo = ep[:K], eo[:K]
-    mp, mo = _model_errors(state, ctx)
+    # On LinuxCNC's planner restated, F̂(r_0) is the original's own blocks: re-written as knots,
+    # their timing differs (the saddle's knots run 2.57 µm RMS against its blocks' 3.32 measured);
+    # from K = 1 on program K is state K's knots. The simulator's model keeps state 0's knots:
+    # with its own blocks the boat on controller corners diverged at the second run (2.49, 1.15,
+    # 1.40 µm), the increments from state 0's knots carry what the rendering itself changes
+    whole = ctx.model.feed.planner == "linuxcnc" and ctx.program is not None
+    mp, mo = _model_errors(None if (whole and ctx.iteration == 0) else state, ctx)
     g = gain(alpha, ctx.iteration)
     tp, to = mp - g * ep, mo - g * eo               # what the model should show next
     s = run_c.s[:K]
@@ -173,6 +183,7 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
     dp, do = mp - tp, mo - to                       # = γ e_K: the first step is sILC's, at the inner gain
     fc = loop_cutoff_hz(cfg)
     Ts = cfg.feed.servo_period
+    best, best_miss = None, np.inf
     for j in range(INNER_ITERS):
         dP = _union_lowpass(-INNER_GAIN * dp, s, il.q_cutoff_mm, Ts, fc, LEAD_S)
         dP = _clamp_rows(dP, il.step_clamp_um * 1e-3)
@@ -180,10 +191,17 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
         dO = _clamp_rows(dO, il.step_clamp_o_rad)
         O = cur.O + dO
         cur = ContourState(cur.P + dP, O / np.linalg.norm(O, axis=1)[:, None], cur.q)
-        if j + 1 < INNER_ITERS:
+        if j + 1 < INNER_ITERS or whole:
             mp, mo = _model_errors(cur, ctx)
             dp, do = mp - tp, mo - to
-    return cur
+            miss = float(np.mean(np.sum(dp * dp, axis=1)))
+            if miss < best_miss:
+                best, best_miss = cur, miss
+    # LinuxCNC's planner re-times every knot the law moves: its inner iterations need not contract,
+    # and the one nearest the target is taken (one more planned run; keeping program K's own state
+    # as a candidate did worse, 0.697 against 0.676 µm at the saddle's second run, noise off); the
+    # simulator's smooth model keeps the fixed count
+    return best if whole else cur
 
 
 MODEL_SILC = LearningLaw(

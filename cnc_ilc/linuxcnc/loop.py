@@ -34,6 +34,10 @@ class LogRunner:
         """The :class:`~cnc_ilc.run.RunResult` of program ``lp.current``, against ``orig_ref``."""
         raise NotImplementedError
 
+    def model_config(self, lp):
+        """The config a model law simulates: ``--model-config`` / ``--model-set``, else the machine's."""
+        return lp.model or lp.cfg
+
     def __call__(self, lp):
         """Program ``lp.current`` (iteration ``lp.k``) run, measured, learned from: a
         :class:`~cnc_ilc.compensate.Pass` like the simulator's."""
@@ -57,7 +61,7 @@ class LogRunner:
         acc = StreamedRun(lp.current, cfg)
         texts = TextSpool()
         error = None
-        model = for_run((lp.model or cfg).noise_free(), run)
+        model = for_run(self.model_config(lp).noise_free(), run)
         for o, c, rc in zip(orig_ref.contours, cur_ref.contours, run.contours, strict=True):
             ctx = LearnContext(job_of(lp.original, o.index), o.index, o, machine, model, lp.k, lp.original, orig_ref)
             try:
@@ -79,6 +83,18 @@ class LinuxcncRunner(LogRunner):
     def __init__(self, ini: Path, timeout_s: float = 3600.0):
         super().__init__()
         self.ini, self.timeout_s = ini, timeout_s
+
+    def model_config(self, lp):
+        """A model law's model on LinuxCNC: the config's plant under LinuxCNC's planner restated
+        (``feed.planner: linuxcnc``), the loop the programs run in, unless ``--model-config`` or
+        ``--model-set`` name one (or the program is in tcp coordinates, which it does not predict).
+        Measured, model-silc after 3 runs on LinuxCNC, ε_p RMS: the saddle 58.7 % with cncilc's own
+        planner as the model, 81.2 % with LinuxCNC's; the butterfly 74.7 % and 88.3 %."""
+        import dataclasses
+
+        if lp.model is not None or lp.original.coords != "axis":
+            return super().model_config(lp)
+        return dataclasses.replace(lp.cfg, feed=dataclasses.replace(lp.cfg.feed, planner="linuxcnc"))
 
     def log_path(self, lp) -> Path:
         """Where iteration K's log goes: beside its program."""
