@@ -231,6 +231,20 @@ def test_compensate_on_linuxcnc_learns_from_its_logs(lcnc, tmp_path):
         assert (out / f"saddle.iter{k}.linuxcnc.csv").exists()
 
 
+def test_model_silc_on_linuxcnc_learns_most_in_its_first_run(lcnc, tmp_path):
+    """model-silc on LinuxCNC, its model LinuxCNC's planner restated: the first learned run removes
+    most of the saddle's error (measured 3.314 → 0.675 µm, 79.6 %; 3 runs 81.2 %, issue 22 asks
+    90 %; with cncilc's planner as the model the first run gave 2.880 µm)."""
+    m = tmp_path / "m"
+    _ok(CliRunner().invoke(main, ["linuxcnc", "config", str(Path("cnc_ilc/data/bc5.yaml").resolve()), "-o", str(m)]))
+    res = _ok(CliRunner().invoke(main, ["compensate", str(SAMPLES / "saddle.nc"), "--linuxcnc", str(m / "bc5.ini"),
+                                        "--method", "model-silc", "--iters", "1", "--out-dir", str(tmp_path / "c"),
+                                        "--quiet", "--json"]))
+    rms = [it["eps_p_rms_um"] for it in json.loads(res.stdout)["iterations"]]
+    assert len(rms) == 2
+    assert rms[1] <= 0.3 * rms[0], rms
+
+
 def test_an_oword_program_read_by_linuxcncs_interpreter_learns_on_linuxcnc(lcnc, tmp_path):
     """The O-word pocket (a subroutine in a while loop, # parameters), read by LinuxCNC's
     interpreter (issue 23) and run on LinuxCNC at every iteration: the log of the O-word program
