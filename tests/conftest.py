@@ -138,3 +138,14 @@ def three_axis_config(directory: Path) -> Path:
     p.write_text(yaml.safe_dump(raw, sort_keys=False))
     parse_config(p.read_text(), str(p))
     return p
+
+
+def require_linuxcnc(why: str | None, what: str) -> None:
+    """Skip the test when ``why`` (a reason LinuxCNC cannot run) is set; under CI=true, where the
+    LinuxCNC tests must run (make test installs it), fail instead."""
+    import os
+
+    if why:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true and {what} cannot run: {why} (make test installs it as root)")
+        pytest.skip(f"needs {what}: {why}")

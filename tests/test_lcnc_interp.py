@@ -7,7 +7,6 @@ they may run beside the LinuxCNC tests."""
 from __future__ import annotations
 
 import json
-import os
 import re
 import sys
 from pathlib import Path
@@ -19,7 +18,7 @@ from click.testing import CliRunner
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config
 
-from .conftest import SAMPLES
+from .conftest import SAMPLES, require_linuxcnc
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
@@ -33,11 +32,7 @@ def interp():
     """LinuxCNC's interpreter is here: or the test is skipped (a failure under CI=true)."""
     from cnc_ilc.linuxcnc.interp import interpreter_missing
 
-    why = interpreter_missing()
-    if why:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"CI=true and LinuxCNC's interpreter cannot run: {why} (make test installs it)")
-        pytest.skip(f"needs LinuxCNC's interpreter: {why}")
+    require_linuxcnc(interpreter_missing(), "LinuxCNC's interpreter")
 
 
 @pytest.fixture(scope="module")

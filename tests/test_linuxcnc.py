@@ -18,7 +18,7 @@ from click.testing import CliRunner
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config, parse_config
 
-from .conftest import SAMPLES, three_axis_config
+from .conftest import SAMPLES, require_linuxcnc, three_axis_config
 
 SQUARE = "G21 G90 G94\nG0 X0 Y0 Z0\nG1 X10 Y0 F1000\nX10 Y10\nX0 Y10\nX0 Y0\nM2\n"
 TRT = Path("/usr/share/doc/linuxcnc/examples/sample-configs/sim/axis/vismach/5axis/table-rotary-tilting")
@@ -38,11 +38,7 @@ def _why_not() -> str | None:
 @pytest.fixture(scope="module")
 def lcnc():
     """LinuxCNC is here: or the test is skipped (a failure under CI=true, where it must run)."""
-    why = _why_not()
-    if why:
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"CI=true and LinuxCNC cannot run: {why} (make test installs it as root)")
-        pytest.skip(f"LinuxCNC tests need LinuxCNC: {why}")
+    require_linuxcnc(_why_not(), "LinuxCNC")
 
 
 def _three_axis(tmp_path) -> Path:

@@ -131,11 +131,7 @@ def run_interpreter(path: str | Path, axes: tuple[str, ...], tools=(), home=None
         raise GcodeError(str(p), 0, f"cannot read it through LinuxCNC: {why}")
     lines = text.splitlines()
     _refuse_synced(str(p), lines)
-    mask = sum(1 << ALL_AXES.index(a) for a in axes)
-    with tempfile.TemporaryDirectory(prefix="cncilc-interp-") as tmp:
-        _workdir(Path(tmp), p, tools, dict(zip(axes, home or (0.0,) * len(axes), strict=True)))
-        r = subprocess.run([PYTHON, str(CHILD), str(p.resolve()), tmp, str(mask)], capture_output=True,
-                           cwd=str(p.resolve().parent), check=False)
+    r = _run_child(p, None, axes, tools, home)
     end = _end(r.stderr)
     data = np.frombuffer(r.stdout[:len(r.stdout) // RECORD.itemsize * RECORD.itemsize], dtype=RECORD)
     if end is None:
@@ -157,15 +153,22 @@ def _error_line(p: Path, lines: list[str], end: dict, axes, tools, home) -> int:
         return n
     first = next((ln.strip() for ln in lines if ln.strip()), "")
     cut = [*lines[:n - 1], "%" if first == "%" else "M2"]
-    with tempfile.TemporaryDirectory(prefix="cncilc-interp-") as tmp:
-        q = Path(tmp) / p.name
-        q.write_text("\n".join(cut) + "\n")
-        _workdir(Path(tmp), p, tools, dict(zip(axes, home or (0.0,) * len(axes), strict=True)))
-        mask = sum(1 << ALL_AXES.index(a) for a in axes)
-        r = subprocess.run([PYTHON, str(CHILD), str(q), tmp, str(mask)], capture_output=True,
-                           cwd=str(p.resolve().parent), check=False)
-    again = _end(r.stderr)
+    again = _end(_run_child(p, "\n".join(cut) + "\n", axes, tools, home).stderr)
     return n - 1 if again and again["error"] and again["message"] == end["message"] else n
+
+
+def _run_child(p: Path, text: str | None, axes, tools, home) -> subprocess.CompletedProcess:
+    """The child on program ``p`` (or on ``text`` in its place: subroutines still found beside
+    ``p``), in a work directory of its own."""
+    mask = sum(1 << ALL_AXES.index(a) for a in axes)
+    with tempfile.TemporaryDirectory(prefix="cncilc-interp-") as tmp:
+        _workdir(Path(tmp), p, tools, dict(zip(axes, home or (0.0,) * len(axes), strict=True)))
+        target = p.resolve()
+        if text is not None:
+            target = Path(tmp) / p.name
+            target.write_text(text)
+        return subprocess.run([PYTHON, str(CHILD), str(target), tmp, str(mask)], capture_output=True,
+                              cwd=str(p.resolve().parent), check=False)
 
 
 def _end(stderr: bytes) -> dict | None:
@@ -191,13 +194,15 @@ class _Builder:
         self.mode = 640
         self.fm = 940
         self.last_line = 0
-        self.g64 = [no for no, raw in enumerate(lines, start=1) if "64" in raw and _G64.search(_strip(raw))]
+        # each line without comments and spaces, once (only lines with a G word matter here)
+        self.text = [_strip(raw) if ("G" in raw or "g" in raw) else "" for raw in lines]
+        self.g64 = [no for no, t in enumerate(self.text, start=1) if "64" in t and _G64.search(t)]
         self.kind, self.line = data["kind"].tolist(), data["line"].tolist()
         self.P = self.mm(data["pos"])
         self.C = self.mm(np.column_stack([data["c1"], data["c2"], np.zeros((len(data), 7))]))[:, :2]
         self.cols = cols = [ALL_AXES.index(a) for a in axes]
         self.T = [tuple(r) for r in self.P[:, cols].tolist()]
-        self.nurbs_lines = {no for no, raw in enumerate(lines, start=1) if "5" in raw and _NURBS.search(_strip(raw))}
+        self.nurbs_lines = {no for no, t in enumerate(self.text, start=1) if "5" in t and _NURBS.search(t)}
         self._check_axes(data, [i for i in range(9) if i not in cols])
         self.feed_mode, self.units = data["feed_mode"].tolist(), data["units"].tolist()
         self.plane, self.rot = data["plane"].tolist(), data["rotation"].tolist()
@@ -210,10 +215,8 @@ class _Builder:
         itself is taken from that line's text (the main file's: a line of a subroutine file with
         the same number and such a code would be misread; none of LinuxCNC's programs has one)."""
         own = {}
-        for no, raw in enumerate(self.lines, start=1):
-            if "G" not in raw.upper():
-                continue
-            codes = _MODE_WORD.findall(_strip(raw))
+        for no, t in enumerate(self.text, start=1):
+            codes = _MODE_WORD.findall(t) if t else ()
             if codes:
                 own[no] = {_MODE_GROUP[c]: _MODE_VALUE[c] for c in codes}
         if not own:
@@ -376,7 +379,7 @@ class _Builder:
         if k < 0 or self.g64[k] <= after:
             return None
         no = self.g64[k]
-        s = _strip(self.lines[no - 1])
+        s = self.text[no - 1]
         m = _G64.search(s)
         pm = _P.search(s[m.end():]) or _P.search(s)
         if pm is None:
@@ -386,7 +389,7 @@ class _Builder:
 
     def _inch_at(self, no: int) -> bool:
         for k in range(no, 0, -1):
-            s = _strip(self.lines[k - 1])
+            s = self.text[k - 1]
             if re.search(r"G0*20(?![.\d])", s):
                 return True
             if re.search(r"G0*21(?![.\d])", s):
