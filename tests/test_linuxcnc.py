@@ -133,8 +133,10 @@ def xyz3(lcnc, tmp_path_factory):
 
 def test_the_square_runs_on_linuxcnc_twice_alike_and_its_log_measures(xyz3):
     """Two runs of one program give logs that agree sample for sample (each row is one servo
-    period of HAL's fixed step, whatever the host's timing); the start-up and shut-down cost at
-    most 3 s beyond the program's time; run --log measures the log."""
+    period of HAL's fixed step, whatever the host's timing), unless LinuxCNC's task delivered the
+    second segment late in one of them: then that run lags the other by a fraction of a period
+    (:func:`_lagged`) and agrees at that lag within issue 22's 10 µm; the start-up and shut-down
+    cost at most 3 s beyond the program's time; run --log measures the log."""
     d, cfg, ini, sq = xyz3
     logs, runs = [], []
     for i in range(2):
@@ -144,11 +146,15 @@ def test_the_square_runs_on_linuxcnc_twice_alike_and_its_log_measures(xyz3):
         logs.append(np.genfromtxt(log, delimiter=",", names=True))
     a, b = logs
     assert a.dtype.names[:3] == ("t_s", "program_line", "X_ref_mm")
-    busy = [np.nonzero(x["program_line"] > 0)[0] for x in logs]
-    ia, ib = busy[0][0], busy[1][0]
-    n = min(len(a) - ia, len(b) - ib)
-    for c in ("X_ref_mm", "Y_ref_mm", "X_act_mm", "Y_act_mm"):
-        assert np.array_equal(a[c][ia:ia + n], b[c][ib:ib + n]), c
+    cols = ("X_ref_mm", "Y_ref_mm", "X_act_mm", "Y_act_mm")
+    qa, qb = (np.column_stack([x[c] for c in cols]) for x in logs)
+    ra, rb = _motion_runs(a["program_line"], qa[:, :2]), _motion_runs(b["program_line"], qb[:, :2])
+    assert len(ra) == len(rb) == 1, (ra, rb)
+    ((lag, diff),) = _lagged(qa, qb, ra, rb)
+    if lag == 0.0:
+        assert not diff.any(), np.abs(diff).max(axis=0)
+    else:
+        assert np.abs(diff).max() <= 10e-3, (lag, np.abs(diff).max(axis=0))
     # the G1 lines (the G0 to X0 Y0 Z0 of line 2 does not move: the machine homes there)
     assert sorted(set(a["program_line"].astype(int)) - {0}) == [3, 4, 5, 6]
     for r in runs:
@@ -364,10 +370,43 @@ def _motion_runs(line: np.ndarray, q: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
+def _lagged(qa: np.ndarray, qb: np.ndarray, ra, rb) -> list[tuple[float, np.ndarray]]:
+    """Each motion run of ``qa`` against its twin in ``qb``, both aligned at their first move: the
+    lag of ``qa`` behind ``qb`` (periods, within ±5) that fits them best, and ``qa`` minus ``qb``
+    delayed by it (a cubic spline through ``qb``), per sample and column. The lag is LinuxCNC's task's: a
+    run's first segment starts at once, at half the acceleration (PARABOLIC) until the next segment
+    arrives and tpSetupTangent makes it TANGENT; the restated planner has the task deliver one
+    segment a period, and when LinuxCNC's task is late the whole run lags by a fraction of a period
+    (measured: 1 run in 6 here, and once on CI, 0.400 period late, 8.0 µm at F600 unaligned)."""
+    from scipy.interpolate import CubicSpline
+    from scipy.optimize import minimize_scalar
+
+    out = []
+    for (i, j), (k, m) in zip(ra, rb, strict=True):
+        n = min(j - i, m - k)
+        a, b, t = qa[i:i + n], qb[k:k + n], np.arange(n, dtype=float)
+
+        spline = CubicSpline(t, b, axis=0)
+
+        def diff(lag, a=a, t=t, spline=spline):
+            return a - spline(np.clip(t - lag, 0.0, t[-1]))
+
+        if np.array_equal(a, b):
+            out.append((0.0, a - b))
+            continue
+        lag = float(minimize_scalar(lambda s, diff=diff: float(np.sum(diff(s) ** 2)), bounds=(-5.0, 5.0),
+                                    method="bounded", options={"xatol": 1e-4}).x)
+        best = min((0.0, lag), key=lambda s, diff=diff: float(np.sum(diff(s) ** 2)))
+        out.append((best, diff(best)))
+    return out
+
+
 def _against_linuxcnc(prog: Path, cfg: Path, ini: Path, tmp: Path, sets=()) -> dict:
     """Run ``prog`` on LinuxCNC and predict it: the commanded joints' largest and RMS difference
-    (linear joints, µm; rotary, deg) over the motion runs, the two cycle times (first move to last,
-    s), and ε_p RMS of ``run --log`` on LinuxCNC's log and of ``run`` with feed.planner: linuxcnc."""
+    (linear joints, µm; rotary, deg) over the motion runs, each run at the lag that fits it best
+    (:func:`_lagged`; the largest lag, periods, and the RMS without it are reported), the two cycle
+    times (first move to last, s), and ε_p RMS of ``run --log`` on LinuxCNC's log and of ``run``
+    with feed.planner: linuxcnc."""
     log, pred = tmp / f"{prog.stem}.lcnc.csv", tmp / f"{prog.stem}.pred.csv"
     _ok(CliRunner().invoke(main, ["linuxcnc", "run", str(prog), "--ini", str(ini), "-o", str(log)]))
     _ok(CliRunner().invoke(main, ["linuxcnc", "predict", str(prog), "-c", str(cfg), "-o", str(pred)]))
@@ -378,15 +417,15 @@ def _against_linuxcnc(prog: Path, cfg: Path, ini: Path, tmp: Path, sets=()) -> d
     assert len(ra) == len(rb) > 0, (ra, rb)
     lin = [i for i, n in enumerate(refs) if n.endswith("_mm")]
     rot = [i for i, n in enumerate(refs) if n.endswith("_deg")]
-    d_lin, d_rot = [], []
-    for (i, j), (k, m) in zip(ra, rb, strict=True):
-        n = min(j - i, m - k)
-        d = qa[i:i + n] - qb[k:k + n]
-        d_lin.append(np.linalg.norm(d[:, lin], axis=1) * 1e3)
-        d_rot.append(np.abs(d[:, rot]).max(axis=1) if rot else np.zeros(n))
-    e, r = np.concatenate(d_lin), np.concatenate(d_rot)
+    runs = _lagged(qa, qb, ra, rb)
+    e = np.concatenate([np.linalg.norm(d[:, lin], axis=1) for _lag, d in runs]) * 1e3
+    r = np.concatenate([np.abs(d[:, rot]).max(axis=1) if rot else np.zeros(len(d)) for _lag, d in runs])
+    unlagged = np.concatenate([np.linalg.norm(qa[i:i + min(j - i, m - k), lin] - qb[k:k + min(j - i, m - k), lin],
+                                              axis=1) for (i, j), (k, m) in zip(ra, rb, strict=True)]) * 1e3
     mv = np.nonzero(np.any(np.diff(qa, axis=0) != 0, axis=1))[0]
     got = {"max_um": float(e.max()), "rms_um": float(np.sqrt(np.mean(e ** 2))), "rot_max_deg": float(r.max()),
+           "lag_max_periods": max(abs(lag) for lag, _d in runs),
+           "rms_unlagged_um": float(np.sqrt(np.mean(unlagged ** 2))),
            "T_linuxcnc": float((mv[-1] - mv[0] + 1) * (a["t_s"][1] - a["t_s"][0])),
            "T_pred": float(b["t_s"][-1])}
     sets = [x for s in sets for x in ("--set", s)]
@@ -398,7 +437,9 @@ def _against_linuxcnc(prog: Path, cfg: Path, ini: Path, tmp: Path, sets=()) -> d
 
 def _assert_predicts(got: dict) -> None:
     """Issue 22's figures: joints within 5 µm RMS and 10 µm max, cycle time within 1 %, ε_p RMS
-    within 10 %."""
+    within 10 %. The lag a run is taken at is not bounded further than :func:`_lagged` does: it is
+    the task's latency, which no planner predicts; a planner that moved at another speed would
+    leave a residual no lag removes."""
     assert got["rms_um"] <= 5.0, got
     assert got["max_um"] <= 10.0, got
     assert got["rot_max_deg"] <= 1e-3, got
