@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import Config
-from .errors import LimitError
+from .errors import GcodeError, LimitError
 from .machine import Machine
 from .units import is_rotary
 
@@ -122,14 +122,33 @@ def runaway_contours(program, cfg: Config, machine: Machine, joints=None) -> set
     return out
 
 
-def check_travel(program, cfg: Config, machine: Machine) -> None:
-    """Refuse a program whose block targets leave an axis's travel.
+def check_runnable(program) -> None:
+    """Refuse a program with spindle-synchronised moves (``program.synced_lines``, G33): their
+    feed is the spindle's, which cncilc does not have.
 
     Raises
     ------
+    GcodeError
+        Naming the first such line.
+    """
+    if program.synced_lines:
+        raise GcodeError(program.path, program.synced_lines[0],
+                         "G33 is spindle-synchronised motion (its feed is S × K), which cncilc cannot run or "
+                         "learn (it has no spindle); `cncilc inspect` reads it")
+
+
+def check_travel(program, cfg: Config, machine: Machine) -> None:
+    """Refuse a program cncilc cannot run (:func:`check_runnable`), or whose block targets leave
+    an axis's travel.
+
+    Raises
+    ------
+    GcodeError
+        A spindle-synchronised move.
     LimitError
         Naming the first such block (file:line), the axis, the value and the travel.
     """
+    check_runnable(program)
     v = travel_violations(program, cfg, machine)
     if v:
         raise LimitError(v[0].message(program.path) + "; nothing was simulated")

@@ -59,16 +59,18 @@ def _one_line_error(res, pattern):
 
 # --------------------------------------------------------------------------- the package's programs
 def test_every_program_linuxcnc_accepts_on_a_cncilc_machine_reads_and_inspects_as_linuxcnc_reads_it(corpus):
-    """Measured: 192 programs, LinuxCNC accepts 127, 36 move, 35 on a cncilc machine; all but the 4
-    spindle-synchronised ones (G33, G33.1, G76: refused in one line) agree to < 2e-12 mm and 2e-12
-    relative, and inspect."""
+    """Measured: 192 programs, LinuxCNC accepts 127, 36 move, 35 on a cncilc machine; all but the 3
+    that rigid-tap or cut threads in a cycle (G33.1, G76: the preview module crashes on them; refused
+    in one line) agree to < 2e-12 mm and 2e-12 relative, and inspect (threading.ngc's G33 moves
+    among them)."""
     on = [r for r in corpus if r.machine]
     assert len(on) >= 30                                     # the package's programs are there
     for r in on:
         rd = r.linuxcnc
         if "spindle-synchronised" in rd.error:
-            assert re.fullmatch(r"\S+:\d+: LinuxCNC: G(33|33\.1|76) is spindle-synchronised motion, which cncilc "
-                                r"cannot run \(it has no spindle\)", rd.error), rd.error
+            assert re.fullmatch(r"\S+:\d+: LinuxCNC: G(33\.1|76) is spindle-synchronised motion, which cncilc "
+                                r"cannot run \(it has no spindle\) and LinuxCNC's preview module crashes on",
+                                rd.error), rd.error
             continue
         assert rd.error == "", (r.file, rd.error)
         assert rd.moves == r.moves, r.file
@@ -76,7 +78,7 @@ def test_every_program_linuxcnc_accepts_on_a_cncilc_machine_reads_and_inspects_a
         assert rd.end_err <= lcnc_corpus.END_TOL, (r.file, rd.end_err)
         assert rd.length_rel <= lcnc_corpus.LENGTH_TOL, (r.file, rd.length_rel)
         assert rd.inspects, r.file
-    assert sum("spindle-synchronised" in r.linuxcnc.error for r in on) <= 4
+    assert sum("spindle-synchronised" in r.linuxcnc.error for r in on) <= 3
 
 
 def test_where_both_read_a_program_the_native_reader_agrees_with_linuxcnc(corpus):
@@ -201,6 +203,34 @@ def test_linuxcncs_errors_are_one_line_with_file_and_line(interp, tmp_path):
     noend = _write(tmp_path, "noend.ngc", "G21\nG1 X1 F100\n")
     _one_line_error(r.invoke(main, ["inspect", str(noend), "--interpreter", "linuxcnc"]),
                     r":3: LinuxCNC: File ended with no percent sign or program end$")
+
+
+def test_g33_inspects_at_its_f_and_nothing_runs_it(interp, tmp_path):
+    """A G33 (spindle-synchronised) move: its path read, its lines kept, inspect warns in one line;
+    run, compensate and learn refuse it at its first line, writing nothing. A G1 after it is not
+    taken for G33 (the module's state comes a block late), nor a G1 in a subroutine."""
+    from cnc_ilc.programs import read
+
+    r = CliRunner()
+    src = ("G21 G90 G94\nS500 M3\nG0 X0 Y0 Z5\nG1 Z0 F100\nG33 Z-4 K1\nG1 X2\n"
+           "o<pass> sub\nG1 X3 Z-4\no<pass> endsub\no<pass> call\nG33 Z0 K[0.5*2]\nG0 Z5\nM2\n")
+    p = _write(tmp_path, "thread.ngc", src)
+    prog = read(p, _lc())
+    assert prog.synced_lines == (5, 11)
+    assert [(b.line_no, "G33" in b.codes) for b in prog.blocks if b.motion == "feed"] == [
+        (4, False), (5, True), (6, False), (8, False), (11, True)]
+    assert [b.target[2] for b in prog.blocks if b.line_no in (5, 11)] == [-4.0, 0.0]
+    assert prog.feed_length_mm() == pytest.approx(5 + 4 + 2 + 1 + 4, rel=1e-12)
+    got = json.loads(_ok(r.invoke(main, ["inspect", str(p), "--interpreter", "linuxcnc", "--json"])).stdout)
+    assert [w for w in got["warnings"] if "G33" in w] == [
+        f"{p}:5: G33 (spindle-synchronised, on 2 line(s)) is read at the F in effect, as AXIS previews it: its "
+        "feed is the spindle's (S × K), which cncilc does not have, so run, compensate and learn refuse it"]
+    pattern = rf"^cncilc: error: {re.escape(str(p))}:5: G33 is spindle-synchronised motion .*; `cncilc inspect` reads"
+    out = tmp_path / "out"
+    for args in (["run", str(p)], ["compensate", str(p), "--iters", "1", "--out-dir", str(out)]):
+        _one_line_error(r.invoke(main, [*args, "--interpreter", "linuxcnc"]), pattern)
+    assert not out.exists()
+    _one_line_error(r.invoke(main, ["inspect", str(p)]), r":5: .*; `--interpreter linuxcnc` reads it$")
 
 
 def test_m428_switches_to_tcp_as_the_sample_configs_do(interp, tmp_path):

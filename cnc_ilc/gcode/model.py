@@ -226,6 +226,10 @@ class Program:
         LinuxCNC's (one block per canonical move, each with the line it came from; no source text).
     warnings : tuple of Notice
         What the reader noticed of the whole program (kind ``program``).
+    synced_lines : tuple of int
+        The source lines of spindle-synchronised moves (G33, read by LinuxCNC's interpreter): their
+        path is read and inspected, their feed is the spindle's (S × K), which cncilc does not have,
+        so nothing runs them (:func:`~cnc_ilc.limits.check_runnable`).
     """
 
     path: str
@@ -238,6 +242,7 @@ class Program:
     path_modes: tuple = ()
     interpreter: str = "native"
     warnings: tuple = field(default=(), compare=False)
+    synced_lines: tuple = ()
 
     def path_tolerance_at(self, block_idx) -> np.ndarray:
         """:func:`path_tolerance_at` of this program's blocks ``block_idx`` (N,)."""

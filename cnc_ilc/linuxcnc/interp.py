@@ -14,9 +14,13 @@ Each becomes a :class:`~cnc_ilc.gcode.model.Block` with the source line it came 
 - a tool length offset (G43, G43.1, G43.2) is the tool of the config's ``tools`` table with that
   length (LinuxCNC gets that table); X Y Z stay the tool tip, as in the native reader.
 
+A spindle-synchronised move (G33) is read as a feed move at the F in effect, as AXIS previews it
+(the module passes neither its K nor the spindle's synchronisation), and its line is kept in
+``Program.synced_lines``: inspect reads it, with a warning; nothing runs it.
+
 Refused in one line, ``FILE:LINE: LinuxCNC: message``: every error of LinuxCNC's interpreter;
-spindle-synchronised motion (G33, G33.1, G76: cncilc has no spindle, and the preview module crashes
-on G33.1 and G76); feed per revolution (G95); motion on an axis the machine does not have; M428
+rigid tapping and threading cycles (G33.1, G76: the preview module crashes on them, and cncilc has
+no spindle); feed per revolution (G95); motion on an axis the machine does not have; M428
 (TCP kinematics, as the 5-axis sample configs switch them) on a program read in axis
 coordinates, M429 on one read in tcp coordinates.
 
@@ -41,6 +45,7 @@ from ..errors import GcodeError
 from ..gcode import curves
 from ..gcode.model import PATH_STOP, Block, CompactBlocks, Program
 from ..gcode.reader import HEADER_LINES, INCH, header_iteration, split_contours
+from ..notices import Notice
 from ..units import DEG, is_rotary
 
 PYTHON = "/usr/bin/python3"
@@ -50,7 +55,8 @@ TRAVERSE, FEED, ARC, DWELL, TOOL, KINS, PROBE = 1, 2, 3, 4, 5, 6, 7
 #: interp_child.RECORD as a numpy dtype
 RECORD = np.dtype([("kind", "<i4"), ("line", "<i4"), ("feed_mode", "<i4"), ("units", "<i4"), ("plane", "<i4"),
                    ("rotation", "<i4"), ("path_mode", "<i4"), ("cutter", "<i4"), ("pos", "<f8", 9),
-                   ("rate", "<f8"), ("c1", "<f8"), ("c2", "<f8"), ("spare", "<f8", 2)])
+                   ("rate", "<f8"), ("c1", "<f8"), ("c2", "<f8"), ("motion", "<f8"),
+                   ("motion_after", "<f8")])
 _PLANE = {1: "G17", 3: "G18", 2: "G19"}
 _PATH_CODE = {610: "G61", 611: "G61.1", 640: "G64"}
 #: the modal codes the preview module reports a line late: group and LinuxCNC's number of each
@@ -58,7 +64,7 @@ _MODE_WORD = re.compile(r"G0*(9[345]|2[01]|61\.1|61|64)(?![.\d])")
 _MODE_GROUP = {"93": "feed", "94": "feed", "95": "feed", "20": "units", "21": "units", "61": "path",
                "61.1": "path", "64": "path"}
 _MODE_VALUE = {"93": 930, "94": 940, "95": 950, "20": 200, "21": 210, "61": 610, "61.1": 611, "64": 640}
-_SYNCED = re.compile(r"G0*(33\.1|33|76)(?![.\d])")
+_SYNCED = re.compile(r"G0*(33\.1|76)(?![.\d])")
 _G64 = re.compile(r"G0*64(?![.\d])")
 #: G5, G5.1 and G5.3 (the end of a G5.2 block): the lines whose moves LinuxCNC's interpreter sends
 #: as a NURBS (NURBS_FEED), which the preview module cuts into chords
@@ -88,7 +94,8 @@ def _refuse_synced(path: str, lines: list[str]) -> None:
         m = _SYNCED.search(_strip(raw))
         if m:
             raise GcodeError(path, no, f"LinuxCNC: G{m.group(1)} is spindle-synchronised motion, which "
-                                       "cncilc cannot run (it has no spindle)")
+                                       "cncilc cannot run (it has no spindle) and LinuxCNC's preview "
+                                       "module crashes on")
 
 
 def _workdir(d: Path, program: Path, tools, home) -> None:
@@ -117,7 +124,7 @@ def run_interpreter(path: str | Path, axes: tuple[str, ...], tools=(), home=None
     ------
     GcodeError
         ``FILE:LINE: LinuxCNC: message`` for an error of LinuxCNC's interpreter, a crash of it, or a
-        program cncilc refuses before it (spindle-synchronised motion).
+        program cncilc refuses before it (G33.1, G76).
     """
     p = Path(path)
     try:
@@ -207,6 +214,8 @@ class _Builder:
         self.feed_mode, self.units = data["feed_mode"].tolist(), data["units"].tolist()
         self.plane, self.rot = data["plane"].tolist(), data["rotation"].tolist()
         self.path_mode, self.rate = data["path_mode"].tolist(), data["rate"].tolist()
+        self.synced = (data["motion_after"] == 330) & (data["kind"] == FEED)     # G33
+        self.synced_lines: list[int] = []
         self._own_modes()
 
     def _own_modes(self) -> None:
@@ -290,6 +299,9 @@ class _Builder:
             b = self._arc(i, end, codes)
         else:
             f, inv = self.feed(i)
+            if self.synced[i]:
+                codes += ("G33",)
+                self.synced_lines.append(line)
             b = Block(line, "", "feed", end, f, inv, codes, tool=self.tool)
         self.blocks.append(b)
         self.pos, self.last9 = end, self.P[i]
@@ -434,5 +446,10 @@ def read_program_linuxcnc(path: str | Path, axes: tuple[str, ...], coords: str =
     blocks = b.blocks if compact else tuple(b.blocks)
     contours = split_contours(blocks, len(axes), compact)
     state = {"interpreter": "linuxcnc", "tool": b.tool or None, "length_offset": b.tool or None}
+    synced = tuple(dict.fromkeys(b.synced_lines))
+    warn = () if not synced else (Notice("program", f"{path}:{synced[0]}: G33 (spindle-synchronised, on "
+                                           f"{len(synced)} line(s)) is read at the F in effect, as AXIS "
+                                           "previews it: its feed is the spindle's (S × K), which cncilc does "
+                                           "not have, so run, compensate and learn refuse it"),)
     return Program(str(path), tuple(axes), coords, blocks, contours, state, iteration, tuple(b.path_modes),
-                   interpreter="linuxcnc")
+                   interpreter="linuxcnc", warnings=warn, synced_lines=synced)

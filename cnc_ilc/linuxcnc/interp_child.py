@@ -22,8 +22,8 @@ import sys
 
 #: kind, line, feed mode (930/940/950), units (200/210), plane (1 XY, 2 YZ, 3 XZ), rotation (arcs),
 #: path mode (610/611/640), cutter side (400/410/420); then 9 end coordinates XYZABCUVW, the feed
-#: rate, the arc centre (first, second in-plane), the motion mode the state reports (G5.2: 52) and a
-#: spare value
+#: rate, the arc centre (first, second in-plane), the motion mode the state reports (a block late:
+#: G5.2 52) and the motion mode after the record's block (G33 330)
 RECORD = struct.Struct("<8i14d")
 TRAVERSE, FEED, ARC, DWELL, TOOL, KINS, PROBE = 1, 2, 3, 4, 5, 6, 7
 #: the comment each M428/M429/M430 remap emits (cncilc's own remap subroutines)
@@ -84,13 +84,21 @@ def main():
             raise RuntimeError(msg)
 
         def next_line(self, st):
+            self.flush(st.motion_mode)
             self.line = st.sequence_number
             self.feed_mode, self.units, self.path_mode = st.feed_mode, st.units, st.path_mode
             self.cutter, self.motion = st.cutter_side, st.motion_mode
 
+        def flush(self, after):
+            """Write the block's records, each with the motion mode after the block (the mode it
+            moved in: G33 is told apart from G1 only so; the state passed is a block late)."""
+            for rec in pending:
+                out.write(pack(*rec, float(after)))
+            pending.clear()
+
         def _put(self, kind, pos, rot=0, c1=0.0, c2=0.0):
-            out.write(pack(kind, self.line, self.feed_mode, self.units, self.plane, rot, self.path_mode,
-                           self.cutter, *pos, self.rate, c1, c2, float(self.motion), 0.0))
+            pending.append((kind, self.line, self.feed_mode, self.units, self.plane, rot, self.path_mode,
+                            self.cutter, *pos, self.rate, c1, c2, float(self.motion)))
 
         def straight_traverse_translated(self, *pos):
             self._put(TRAVERSE, pos)
@@ -159,6 +167,7 @@ def main():
                 raise AttributeError(name)
             return lambda *args: None
 
+    pending = []
     canon = Canon()
     end = {}
     try:
@@ -169,6 +178,7 @@ def main():
     except Exception as exc:                 # a canon call refused the program
         msg = canon.refused or str(exc).split("\n")[0]
         end = {"result": -1, "line": canon.line, "error": True, "message": msg}
+    canon.flush(canon.motion)                # the last block's: no state after it is passed
     out.flush()
     sys.stderr.write("cncilc-end:" + json.dumps(end) + "\n")
 
