@@ -554,7 +554,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
     iters = cfg.ilc.iters if iters is None else iters
     alpha = cfg.ilc.alpha if alpha is None else alpha
     src = Path(program_path)
-    if runner is None and cfg.feed.planner == "linuxcnc":
+    if runner is None and cfg.feed.whole_program:         # its programs run whole, as LinuxCNC runs them
         from .linuxcnc.loop import PredictedRunner
 
         runner = PredictedRunner()

@@ -261,10 +261,20 @@ class FeedCfg:
     #: feed.planner: whose trajectory planner makes the reference (one of :data:`PLANNERS`)
     planner: str = "cncilc"
 
+    @property
+    def whole_program(self) -> bool:
+        """The planner plans the program as one queue (:data:`WHOLE_PROGRAM_PLANNERS`): a contour's
+        motion depends on the blocks around it, so the program is run, and a learning law's model
+        run, as a whole, never contour by contour."""
+        return self.planner in WHOLE_PROGRAM_PLANNERS
+
 
 #: the trajectory planners ``feed.planner`` names: cncilc's own (a spline through the program, fed
 #: under jerk limits) and LinuxCNC 2.9's, restated (:mod:`cnc_ilc.linuxcnc.tp`)
 PLANNERS = ("cncilc", "linuxcnc")
+#: the planners that plan a whole program as one queue (LinuxCNC's: its segments blend and look
+#: ahead across contours, and its task paces them); cncilc's plans each contour on its own
+WHOLE_PROGRAM_PLANNERS = frozenset({"linuxcnc"})
 
 
 @dataclass(frozen=True)

@@ -320,7 +320,7 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
     check_travel(program, cfg, machine)
     if original is not None:
         check_contour_pairs(program.path, len(program.contours), original.path, len(original.contours))
-    if cfg.feed.planner == "linuxcnc":
+    if cfg.feed.whole_program:
         return _whole_program(program, cfg, machine, progress, trace, original)
     acc = StreamedRun(program, cfg)
     result = acc.result

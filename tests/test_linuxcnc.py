@@ -198,6 +198,24 @@ def test_linuxcnc_errors_are_one_line_and_nothing_is_written(xyz3, tmp_path):
     assert running_linuxcnc() is None                # nothing left behind
 
 
+def test_spindle_synchronised_programs_are_refused_before_linuxcnc_starts(xyz3, tmp_path):
+    """The machine cncilc writes has no spindle: LinuxCNC would wait for G33's index, G95's
+    spindle speed, until the timeout (an hour by default). Refused in one line, naming the line,
+    before LinuxCNC starts; a G33 in a subroutine is found too (read by LinuxCNC's interpreter)."""
+    _d, _cfg, ini, _sq = xyz3
+    head = "G21 G90 G94\nS500 M3\nG0 X0 Y0 Z5\nG1 Z0 F100\n"
+    for name, body, line, code in (
+            ("g33", "G33 Z-4 K1\nG0 Z5\nM2\n", 5, "G33"),
+            ("sub", "o<cut> sub\nG1 X1\nG33 Z-4 K1\no<cut> endsub\no<cut> call\nM2\n", 7, "G33"),
+            ("g95", "G95 F0.1\nG1 X2\nM2\n", 6, "G95")):
+        prog, log = tmp_path / f"{name}.ngc", tmp_path / f"{name}.csv"
+        prog.write_text(head + body)
+        res = CliRunner().invoke(main, ["linuxcnc", "run", str(prog), "--ini", str(ini), "-o", str(log)])
+        _refused(res, f"{prog}:{line}: {code} is spindle-synchronised motion: the machine cncilc wrote has no "
+                      "spindle")
+        assert not log.exists()
+
+
 def test_a_second_linuxcnc_is_refused(xyz3, tmp_path):
     _d, _, ini, sq = xyz3
     fake = tmp_path / "linuxcnc"

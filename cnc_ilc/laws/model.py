@@ -123,7 +123,7 @@ def _model_errors(st: ContourState | None, ctx) -> tuple[np.ndarray, np.ndarray]
     from ..feed import contour_reference
     from ..run import simulate_contour
 
-    if ctx.model.feed.planner == "linuxcnc" and ctx.program is not None:
+    if ctx.model.feed.whole_program and ctx.program is not None:
         return _predicted_errors(st, ctx)
     job = ctx.job if st is None else ctx.job_with(_text(ctx.job, ctx.original, st, ctx.model, ctx.machine, "model"))
     ref = contour_reference(job, ctx.k, ctx.model, ctx.machine)
@@ -173,7 +173,7 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
     # from K = 1 on program K is state K's knots. The simulator's model keeps state 0's knots:
     # with its own blocks the boat on controller corners diverged at the second run (2.49, 1.15,
     # 1.40 µm), the increments from state 0's knots carry what the rendering itself changes
-    whole = ctx.model.feed.planner == "linuxcnc" and ctx.program is not None
+    whole = ctx.model.feed.whole_program and ctx.program is not None
     mp, mo = _model_errors(None if (whole and ctx.iteration == 0) else state, ctx)
     g = gain(alpha, ctx.iteration)
     tp, to = mp - g * ep, mo - g * eo               # what the model should show next
