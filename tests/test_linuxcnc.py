@@ -395,7 +395,7 @@ def _lagged(qa: np.ndarray, qb: np.ndarray, ra, rb) -> list[tuple[float, np.ndar
     run's first segment starts at once, at half the acceleration (PARABOLIC) until the next segment
     arrives and tpSetupTangent makes it TANGENT; the restated planner has the task deliver one
     segment a period, and when LinuxCNC's task is late the whole run lags by a fraction of a period
-    (measured: 1 run in 6 here, and once on CI, 0.400 period late, 8.0 µm at F600 unaligned)."""
+    (measured on mill3: once in 30 runs here, and once on CI, 0.400 period late, 8.0 µm at F600 unaligned)."""
     from scipy.interpolate import CubicSpline
     from scipy.optimize import minimize_scalar
 
