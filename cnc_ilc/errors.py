@@ -39,6 +39,25 @@ class GcodeError(CncIlcError):
         return (type(self), (self.path, self.line_no, self.message))
 
 
+class SpindleSyncError(GcodeError):
+    """Spindle-synchronised motion, which cncilc cannot run: it has no spindle.
+
+    Parameters
+    ----------
+    path, line_no, message
+        As :class:`GcodeError`.
+    code : str
+        The G code: ``"G33"``, ``"G33.1"``, ``"G76"`` or ``"G95"``.
+    """
+
+    def __init__(self, path: str, line_no: int, message: str, code: str = ""):
+        super().__init__(path, line_no, message)
+        self.code = code
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.line_no, self.message, self.code))
+
+
 class KinematicsError(CncIlcError):
     """A pose cannot be reached by the machine's kinematic chain."""
 

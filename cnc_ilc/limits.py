@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import Config
-from .errors import GcodeError, LimitError
+from .errors import LimitError, SpindleSyncError
 from .machine import Machine
 from .units import is_rotary
 
@@ -128,13 +128,13 @@ def check_runnable(program) -> None:
 
     Raises
     ------
-    GcodeError
+    SpindleSyncError
         Naming the first such line.
     """
     if program.synced_lines:
-        raise GcodeError(program.path, program.synced_lines[0],
-                         "G33 is spindle-synchronised motion (its feed is S × K), which cncilc cannot run or "
-                         "learn (it has no spindle); `cncilc inspect` reads it")
+        raise SpindleSyncError(program.path, program.synced_lines[0],
+                               "G33 is spindle-synchronised motion (its feed is S × K), which cncilc cannot run "
+                               "or learn (it has no spindle); `cncilc inspect` reads it", "G33")
 
 
 def check_travel(program, cfg: Config, machine: Machine) -> None:
@@ -143,7 +143,7 @@ def check_travel(program, cfg: Config, machine: Machine) -> None:
 
     Raises
     ------
-    GcodeError
+    SpindleSyncError
         A spindle-synchronised move.
     LimitError
         Naming the first such block (file:line), the axis, the value and the travel.

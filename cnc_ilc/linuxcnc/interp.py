@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import GcodeError
+from ..errors import GcodeError, SpindleSyncError
 from ..gcode import curves
 from ..gcode.model import PATH_STOP, Block, CompactBlocks, Program
 from ..gcode.reader import HEADER_LINES, INCH, header_iteration, split_contours
@@ -93,9 +93,9 @@ def _refuse_synced(path: str, lines: list[str]) -> None:
     for no, raw in enumerate(lines, start=1):
         m = _SYNCED.search(_strip(raw))
         if m:
-            raise GcodeError(path, no, f"LinuxCNC: G{m.group(1)} is spindle-synchronised motion, which "
-                                       "cncilc cannot run (it has no spindle) and LinuxCNC's preview "
-                                       "module crashes on")
+            raise SpindleSyncError(path, no, f"LinuxCNC: G{m.group(1)} is spindle-synchronised motion, which "
+                                             "cncilc cannot run (it has no spindle) and LinuxCNC's preview "
+                                             "module crashes on", f"G{m.group(1)}")
 
 
 def _workdir(d: Path, program: Path, tools, home) -> None:
@@ -261,7 +261,8 @@ class _Builder:
         sends the rate length × F (``inverse_time_rate_straight`` / ``_arc``: the XYZ length, else
         the rotary one in degrees; an arc's helix ``arc_mm``), which gives F back."""
         if self.feed_mode[i] == 950:
-            raise self.err(self.line[i], "feed per revolution (G95): cncilc has no spindle")
+            raise SpindleSyncError(self.path, int(self.line[i]),
+                                   "LinuxCNC: feed per revolution (G95): cncilc has no spindle", "G95")
         if self.feed_mode[i] != 930:
             return self.rate[i] * INCH / 60.0, False
         q0, q1 = self.last9, self.P[i]

@@ -101,7 +101,7 @@ def _columns(ini: dict) -> tuple[list[str], list[bool], float]:
     return list(coords), [a in "ABC" for a in coords], period
 
 
-def refuse_spindle_sync(program: str | Path, axes: str) -> None:
+def refuse_spindle_sync(program: str | Path, axes: tuple[str, ...]) -> None:
     """Refuse a program with spindle-synchronised motion (G33, G33.1, G76, G95) for a machine cncilc
     wrote: it has no spindle, and LinuxCNC would wait for the spindle's index or speed until the
     timeout. The program is read through LinuxCNC's interpreter (its subroutines too); a program it
@@ -109,26 +109,23 @@ def refuse_spindle_sync(program: str | Path, axes: str) -> None:
 
     Raises
     ------
-    GcodeError
+    SpindleSyncError
         ``FILE:LINE:`` and what waits.
     """
-    from ..errors import GcodeError
+    from ..errors import GcodeError, SpindleSyncError
+    from ..limits import check_runnable
     from .interp import interpreter_missing, read_program_linuxcnc
 
     if interpreter_missing() is not None:
         return
-    why = "the machine cncilc wrote has no spindle, so LinuxCNC would wait for it until the timeout"
     try:
-        prog = read_program_linuxcnc(program, tuple(axes), compact=True)
-    except GcodeError as exc:                        # G33.1, G76 and G95 are refused at the read
-        m = re.match(r"LinuxCNC: (G33\.1|G76) is spindle-synchronised|LinuxCNC: feed per revolution \((G95)\)",
-                     exc.message)
-        if m:
-            raise GcodeError(exc.path, exc.line_no, f"{m.group(1) or m.group(2)} is spindle-synchronised "
-                                                    f"motion: {why}") from None
+        check_runnable(read_program_linuxcnc(program, axes, compact=True))
+    except SpindleSyncError as exc:                  # G33.1, G76, G95 at the read; G33 after it
+        raise SpindleSyncError(exc.path, exc.line_no, f"{exc.code} is spindle-synchronised motion: the machine "
+                                                      "cncilc wrote has no spindle, so LinuxCNC would wait for it "
+                                                      "until the timeout", exc.code) from None
+    except GcodeError:
         return
-    if prog.synced_lines:
-        raise GcodeError(str(program), prog.synced_lines[0], f"G33 is spindle-synchronised motion: {why}")
 
 
 def run_program(program: str | Path, ini_path: str | Path, log_path: str | Path, timeout_s: float = 600.0,
@@ -156,7 +153,7 @@ def run_program(program: str | Path, ini_path: str | Path, log_path: str | Path,
     hal = [ini_path.parent / h for h in ini.get("HAL", {}).get("HALFILE_ALL", [])]
     if any(h.exists() and "cncilc_drive" in h.read_text(encoding="utf-8") for h in hal):
         drive_module()
-        refuse_spindle_sync(program, "".join(axes))
+        refuse_spindle_sync(program, tuple(axes))
     _wait_for_shutdown()
     other = running_linuxcnc()
     if other:
