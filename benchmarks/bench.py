@@ -42,7 +42,7 @@ def bench_sim():
     from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode import read_program
     from cnc_ilc.machine import Machine
-    from cnc_ilc.servo import simulate
+    from cnc_ilc.servo.loop import simulate
 
     cfg = load_config(None)
     prog = read_program(ROOT / "gcode_samples" / "saddle.nc", cfg.kinematics.axes)
@@ -151,7 +151,8 @@ from cnc_ilc.config import load_config
 from cnc_ilc.feed import contour_reference
 from cnc_ilc.gcode import read_program
 from cnc_ilc.parallel import default_jobs, machine_for
-from cnc_ilc.stream import job_of, ordered_map
+from cnc_ilc.gcode.jobs import job_of
+from cnc_ilc.stream import ordered_map
 
 def build(task):
     cfg, items = task

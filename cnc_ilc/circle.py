@@ -167,11 +167,12 @@ class CircleTestResult:
     source: str = "simulated"
     paths: list = field(default_factory=list, repr=False)
     lsc_center: tuple[float, float] = (0.0, 0.0)
+    machine: str = ""             # the config's name and file: the machine simulated, or whose logs these are
 
     def to_dict(self) -> dict:
         return {
             "radius_mm": self.radius_mm, "feed_mm_min": self.feed_mm_min, "plane": self.plane,
-            "center_mm": list(self.center), "source": self.source,
+            "center_mm": list(self.center), "source": self.source, "machine": self.machine,
             "circular_deviation_um": {"cw": self.G_cw_um, "ccw": self.G_ccw_um, "bidirectional": self.G_b_um},
             "circular_hysteresis_um": self.H_um,
             "radial_deviation_um": {"max": self.F_max_um, "min": self.F_min_um},
@@ -184,6 +185,7 @@ class CircleTestResult:
         lines = [
             f"circular test (ISO 230-4), {self.source}: R {self.radius_mm:g} mm, F{self.feed_mm_min:g}, "
             f"plane {self.plane}, centre {self.center[0]:g} {self.center[1]:g}",
+            f"machine: {self.machine}",
             "",
             f"circular deviation G     CW {self.G_cw_um:8.3f} um   CCW {self.G_ccw_um:8.3f} um",
             f"bidirectional G(b)          {self.G_b_um:8.3f} um",
@@ -272,4 +274,4 @@ def circle_test(cfg: Config, radius_mm: float = 40.0, feed_mm_min: float = 1000.
     return CircleTestResult(radius_mm, feed_mm_min, plane, tuple(center), f["G_cw_um"], f["G_ccw_um"],
                             f["G_b_um"], f["H_um"], f["F_max_um"], f["F_min_um"], f["spikes_um"],
                             "simulated" if logs is None else f"logs {logs[0]}, {logs[1]}", paths,
-                            f["lsc_center"])
+                            f["lsc_center"], f"{cfg.name} ({cfg.source})")

@@ -12,106 +12,32 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tempfile
 import time
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from . import __version__
 from .config import Config
 from .errors import CncIlcError, LimitError
 from .feed import Reference, build_reference
 from .floor import AT_FLOOR_SE, NO_FLOOR, NoiseFloor
-from .gcode import ContourText, Program, read_program, render_lines, render_program
+from .gcode import Program, read_program, render_lines, render_program
 from .gcode.reader import HEADER_LINES, header_iteration
-from .ilc import ContourState, check_written_corrections, contour_texts, update
+from .ilc import check_written_corrections
 from .io import write_atomic, write_lines_atomic
-from .laws import check_model
+from .laws import check_model, contour_texts, learned_state, update
 from .logs import measure_log
 from .machine import Machine
+from .measure import Metrics, RunResult
 from .parallel import trim_heap
+from .passes import Pass, TextSpool, for_run
 from .programs import read
-from .run import Metrics, RunResult
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
 
 #: with ``ilc.divergence: halve``, how often α is halved for a program that would break a limit
 #: before the refusal stands (α / 1024)
 LIMIT_HALVINGS = 10
-
-
-def learned_state(method: str, original: Reference, current: Reference) -> list[ContourState]:
-    """The reference that program K carries, on the original desired samples.
-
-    sILC: for every original desired point, the nearest point of program K's
-    reference path (and its tool axis) — the path the controller was given,
-    with any tangential re-timing removed. Tracking ILC: program K's joint
-    reference at the original sample times (its G93 blocks keep that time base).
-    """
-    return [learned_state_contour(method, o, c)
-            for o, c in zip(original.contours, current.contours, strict=True)]
-
-
-def learned_state_contour(method: str, o, c) -> ContourState:
-    """:func:`learned_state` of one contour (original ``o``, program K's ``c``), by the law ``method``."""
-    from .laws import REGISTRY
-
-    return REGISTRY[method].state(o, c)
-
-
-class TextSpool(Mapping):
-    """Program K+1's replacement blocks, contour by contour, in a temporary file instead of memory.
-
-    A learned program has tens of times the original's blocks; held as arrays until the program is
-    rendered they were the largest part of ``compensate``'s memory. ``spool[k]`` reads contour k's
-    :class:`~cnc_ilc.gcode.ContourText` back (the same arrays, bit for bit).
-    """
-
-    def __init__(self):
-        self._fh = tempfile.TemporaryFile(prefix="cncilc-")  # noqa: SIM115 - owned, see close()
-        self._at: dict[int, tuple[int, bool, bool, bool]] = {}
-
-    def add(self, k: int, text: ContourText) -> None:
-        self._fh.seek(0, 2)
-        has_target = text.target_tip is not None
-        has_start = text.start_q is not None
-        self._at[k] = (self._fh.tell(), bool(text.inverse_time), has_target, has_start)
-        arrays = (text.q, text.feed, *((text.target_tip, text.target_axis) if has_target else ()),
-                  *((text.start_q,) if has_start else ()))
-        for a in arrays:
-            np.save(self._fh, np.asarray(a, float), allow_pickle=False)
-
-    def __getitem__(self, k: int) -> ContourText:
-        at, inv, has_target, has_start = self._at[k]
-        self._fh.seek(at)
-        q, feed = (np.load(self._fh, allow_pickle=False) for _ in range(2))
-        tP = tO = start = None
-        if has_target:
-            tP, tO = (np.load(self._fh, allow_pickle=False) for _ in range(2))
-        if has_start:
-            start = np.load(self._fh, allow_pickle=False)
-        return ContourText(q, feed, inv, tP, tO, start)
-
-    def __iter__(self):
-        return iter(self._at)
-
-    def __len__(self) -> int:
-        return len(self._at)
-
-    def close(self) -> None:
-        self._fh.close()
-
-
-@dataclass
-class Pass:
-    """One streamed learning pass: program K's run (as per-contour stats) and program K+1's blocks."""
-
-    run: RunResult
-    texts: TextSpool
-    error: LimitError | None = None       # program K+1 would break a limit (the first contour's)
 
 
 def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
@@ -126,8 +52,9 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     every contour a second time with another noise realisation, for the noise floor
     (:mod:`~cnc_ilc.floor`; the stats carry it).
     """
+    from .gcode.jobs import job_of
     from .limits import check_contour_pairs, check_travel
-    from .stream import StreamedRun, job_of, learn_job, ordered_map
+    from .stream import StreamedRun, learn_job, ordered_map
 
     if not travel_checked:
         check_travel(current, cfg, machine)
@@ -254,8 +181,8 @@ def next_program(method: str, original: Program, original_ref: Reference, curren
                  run: RunResult, cfg: Config, machine: Machine, alpha: float, k: int,
                  model: Config | None = None) -> NextProgram:
     """Program K+1 learned from the run of program K: its text and the blocks it was rendered from."""
+    from .gcode.jobs import job_of
     from .laws import LearnContext
-    from .stream import job_of
 
     states = learned_state(method, original_ref, current_ref)
     ctxs = [LearnContext(job_of(original, o.index), o.index, o, machine, (model or cfg).noise_free(), k)
@@ -386,6 +313,58 @@ class _Loop:
     #: what runs program k: None, the simulator (:func:`learning_pass`); else a callable of this
     #: loop that gives the same Pass (LinuxCNC: :class:`cnc_ilc.linuxcnc.loop.LinuxcncRunner`)
     runner: object | None = None
+
+    def step(self, iters: int, target_um: float | None, progress=None) -> bool:
+        """One iteration: run program k, learn from it, write program k+1 (or refuse it, raising
+        the :class:`LimitError`). True when the loop stops here (``res.stop`` says why); else
+        program k+1 is the next to run."""
+        t0 = time.perf_counter()
+        ps = self.run()
+        rec = self.record(ps)
+        m = ps.run.metrics
+        if self.diverged(m):
+            if self.cfg.ilc.divergence == "stop":
+                self.stop_diverged(ps, m)
+                rec.seconds = time.perf_counter() - t0
+                return True
+            ps = self.halve(ps, rec)
+        self.current = ps.run.program = None    # program k has run: freed before program k+1 is read back
+        trim_heap()
+        try:                                    # program k+1, or its refusal: nothing beyond a limit is written
+            ps, out, nxt = self.settle(ps, rec)
+        except LimitError as err:
+            rec.seconds = time.perf_counter() - t0
+            _refusal(self, err)
+            raise
+        m = ps.run.metrics
+        del ps
+        trim_heap()                   # the freed heap back to the system before the next peak
+        rec.output = str(out)
+        self.res.outputs.append(str(out))
+        rec.seconds = time.perf_counter() - t0
+        if progress is not None:
+            progress(1)
+        stop = self.stop_reason(m, iters, target_um)
+        if stop:
+            self.res.stop = stop
+            return True
+        self.current = nxt                      # as read back from its file before it was renamed
+        self.k += 1
+        return False
+
+    def stop_reason(self, m: Metrics, iters: int, target_um: float | None) -> str:
+        """Why the loop stops after run k ('' to go on): the target met, the noise floor reached, or
+        the iterations done."""
+        if target_um is not None and m.eps_p_max_um <= target_um:
+            return f"target met: eps_p MAX {m.eps_p_max_um:.4f} <= {target_um:g} um"
+        if self.at_floor(m):
+            f = self.res.floor
+            return (f"at the noise floor: eps_p RMS {m.eps_p_rms_um:.4f} um against its floor "
+                    f"{f.eps_p_um:.4f} um, eps_o RMS {m.eps_o_rms_rad:.4e} against {f.eps_o_rad:.4e} rad, "
+                    f"each within {AT_FLOOR_SE:g} standard errors of the floor")
+        if self.k >= iters:
+            return "iterations done"
+        return ""
 
     def run(self) -> Pass:
         """Run program k and learn program k+1 from it."""
@@ -563,53 +542,11 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc"), src,
                file_sha256(src), CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256),
                alpha, current=original, runner=runner)
-    res = lp.res
-    t0 = time.perf_counter()
-    while True:
-        ps = lp.run()
-        rec = lp.record(ps)
-        m = ps.run.metrics
-        if lp.diverged(m):
-            if cfg.ilc.divergence == "stop":
-                lp.stop_diverged(ps, m)
-                rec.seconds = time.perf_counter() - t0
-                break
-            ps = lp.halve(ps, rec)
-            m = ps.run.metrics
-        lp.current = ps.run.program = None    # program k has run: freed before program k+1 is read back
-        trim_heap()
-        try:                                  # program k+1, or its refusal: nothing beyond a limit is written
-            ps, out, nxt = lp.settle(ps, rec)
-        except LimitError as err:
-            rec.seconds = time.perf_counter() - t0
-            _refusal(lp, err)
-            raise
-        m = ps.run.metrics
-        del ps
-        trim_heap()                 # the freed heap back to the system before the next peak
-        rec.output = str(out)
-        res.outputs.append(str(out))
-        rec.seconds = time.perf_counter() - t0
-        if progress is not None:
-            progress(1)
-        if target_um is not None and m.eps_p_max_um <= target_um:
-            res.stop = f"target met: eps_p MAX {m.eps_p_max_um:.4f} <= {target_um:g} um"
-            break
-        if lp.at_floor(m):
-            f = res.floor
-            res.stop = (f"at the noise floor: eps_p RMS {m.eps_p_rms_um:.4f} um against its floor "
-                        f"{f.eps_p_um:.4f} um, eps_o RMS {m.eps_o_rms_rad:.4e} against {f.eps_o_rad:.4e} rad, "
-                        f"each within {AT_FLOOR_SE:g} standard errors of the floor")
-            break
-        if lp.k >= iters:
-            res.stop = "iterations done"
-            break
-        lp.current = nxt                      # as read back from its file before it was renamed
-        lp.k += 1
-        t0 = time.perf_counter()
-    res.stop += lp.halving_note()
-    _remove_stale(lp.out_dir, src.stem, len(res.outputs))
-    return res
+    while not lp.step(iters, target_um, progress):
+        pass
+    lp.res.stop += lp.halving_note()
+    _remove_stale(lp.out_dir, src.stem, len(lp.res.outputs))
+    return lp.res
 
 
 def _refusal(lp: _Loop, err: LimitError) -> None:
@@ -647,21 +584,6 @@ def _curve(run: RunResult):
 
     _, s, ep, eo = run_curve(run)
     return s, ep, eo
-
-
-def for_run(cfg: Config, run: RunResult) -> Config:
-    """The config of a learning step from ``run``. A run that includes each contour's approach (a
-    controller's log placed by position: a real machine's, LinuxCNC's, or a predicted one) learns
-    the contours' starts under ``ilc.start: auto`` (a contour starts there before the axes settle;
-    cncilc's simulator, and its own traces, start contours settled), and reduces the learned path
-    to ``ilc.controller_reduce_tol_*`` instead of ``ilc.reduce_tol_*`` (a controller re-times dense
-    programs)."""
-    if not run.with_approach:
-        return cfg
-    il = cfg.ilc
-    return dataclasses.replace(cfg, ilc=dataclasses.replace(
-        il, start="learned" if il.start == "auto" else il.start, reduce_tol_um=il.controller_reduce_tol_um,
-        reduce_tol_o_rad=il.controller_reduce_tol_o_rad))
 
 
 def learn(original_path: str, current_path: str, trace_path: str, cfg: Config, out_path: str,

@@ -93,6 +93,10 @@ class TraceError(CncIlcError):
     """A measured trace (controller log) cannot be used."""
 
 
+class InputError(CncIlcError):
+    """An input file named on the command line cannot be read: it does not exist, or is a directory."""
+
+
 class OutputError(CncIlcError):
     """An output cannot be written where asked (for example, it would overwrite an input)."""
 

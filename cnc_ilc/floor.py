@@ -52,7 +52,7 @@ def floor_part(ep_a_um: np.ndarray, ep_b_um: np.ndarray, eo_a: np.ndarray, eo_b:
 
 
 def runs_part(a, b) -> FloorPart:
-    """The :class:`FloorPart` of two :class:`~cnc_ilc.run.ContourRun` of one contour (their errors at
+    """The :class:`FloorPart` of two :class:`~cnc_ilc.measure.ContourRun` of one contour (their errors at
     the desired samples both have)."""
     K = min(a.n_des, b.n_des)
     return floor_part(a.err.eps_p[:K] * 1e3, b.err.eps_p[:K] * 1e3, a.err.eps_o[:K], b.err.eps_o[:K])
@@ -138,7 +138,7 @@ def _se_of_root(x2: float, se2: float) -> float:
 
 
 def floor_of_runs(runs_a, runs_b, source: str = "") -> NoiseFloor:
-    """The floor from two lists of :class:`~cnc_ilc.run.ContourRun` of one program, contour by contour."""
+    """The floor from two lists of :class:`~cnc_ilc.measure.ContourRun` of one program, contour by contour."""
     return NoiseFloor.from_parts([runs_part(a, b) for a, b in zip(runs_a, runs_b, strict=True)], source)
 
 

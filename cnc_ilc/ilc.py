@@ -40,12 +40,11 @@ from scipy.ndimage import maximum_filter1d, uniform_filter1d
 from .config import Config
 from .contour import estimate
 from .errors import LimitError
-from .feed import ContourRef, Reference, pose_to_program, program_to_pose
+from .feed import ContourRef
 from .gcode import ContourText, Program
 from .limits import beyond_text
-from .machine import Machine
+from .machine import Machine, pose_to_program, program_to_pose
 from .rows import row_angle
-from .run import RunResult
 from .units import DEG, display_unit, is_rotary
 
 #: tracking-ILC programs: one G93 block per this many servo periods
@@ -638,32 +637,3 @@ def tracking_contour_text(program: Program, ref: ContourRef, st: ContourState, c
     Ts = cfg.feed.servo_period
     dur = np.diff(np.concatenate([[0], idx])) * Ts
     return ContourText(pose_to_program(program, machine, q), 1.0 / dur, True, ref.P[idx], ref.O[idx])
-
-
-def contour_text(method: str, program, c: ContourRef, st: ContourState, cfg, machine, what: str) -> ContourText:
-    """Replacement blocks for one contour of the original program, by the law ``method``."""
-    from .laws import REGISTRY
-
-    return REGISTRY[method].text(program, c, st, cfg, machine, what)
-
-
-def contour_texts(method: str, program: Program, original: Reference, states, cfg, machine,
-                  what: str) -> dict[int, ContourText]:
-    """Replacement blocks for every contour of the original program."""
-    return {c.index: contour_text(method, program, c, st, cfg, machine, what)
-            for c, st in zip(original.contours, states, strict=True)}
-
-
-def update_contour(method: str, state: ContourState, run_c, cfg: Config, alpha: float, ctx=None) -> ContourState:
-    """One learning step for one contour, by the law ``method`` (``ctx``: a
-    :class:`~cnc_ilc.laws.LearnContext`, for a model-based law)."""
-    from .laws import REGISTRY
-
-    return REGISTRY[method].update(state, run_c, cfg, alpha, ctx)
-
-
-def update(method: str, states, run: RunResult, cfg: Config, alpha: float, ctxs=None):
-    """Apply one learning step to every contour (``ctxs``: one LearnContext per contour)."""
-    ctxs = ctxs if ctxs is not None else [None] * len(states)
-    return [update_contour(method, st, rc, cfg, alpha, cx)
-            for st, rc, cx in zip(states, run.contours, ctxs, strict=True)]

@@ -16,7 +16,7 @@ import numpy as np
 
 from .config import Config
 from .errors import LimitError, SpindleSyncError
-from .machine import Machine
+from .machine import Machine, program_to_pose
 from .units import is_rotary
 
 #: slack on a travel limit, mm or rad (rounding of the program's words)
@@ -62,7 +62,6 @@ def block_joints(program, machine: Machine, cfg: Config | None = None) -> tuple[
     """Indices (B,) of the motion blocks and their joint targets (B, n), mm and rad: with ``cfg``,
     the machine's own joints (the length of the tool in effect added to Z, see
     :meth:`~cnc_ilc.config.Config.joint_offset`)."""
-    from .feed import program_to_pose
 
     idx, _kind, targets = program.motion_arrays()
     if len(idx) == 0:

@@ -20,7 +20,7 @@ from .errors import TraceError
 from .feed import Reference
 from .gcode import Program
 from .machine import Machine
-from .run import RunResult, measure_contour
+from .measure import RunResult, measure_contour
 from .units import display_unit, is_rotary
 
 

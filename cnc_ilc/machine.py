@@ -379,3 +379,27 @@ def _ik_angles(O, t_prev, c_prev, bc):  # pragma: no cover - compiled
     return out
 
 
+def program_to_pose(program, machine: Machine, qprog: np.ndarray, q_hint=None):
+    """Tool tips P (N, 3) mm, axes O (N, 3) and joints q (N, 5) of program coordinates.
+
+    In ``axis`` mode the words are joints; in ``tcp`` mode X Y Z are the tool
+    tip in workpiece frame and the angles are joints.
+    """
+    qprog = np.atleast_2d(qprog)
+    if program.coords == "axis" or qprog.shape[1] == 3:
+        P, O = machine.fk(qprog)
+        return P, O, qprog.copy()
+    O = machine.tool_axis(qprog[:, 3], qprog[:, 4])
+    q = qprog.copy()
+    q[:, :3] = machine.tip_to_joints(qprog[:, :3], qprog[:, 3], qprog[:, 4])
+    return qprog[:, :3].copy(), O, q
+
+
+def pose_to_program(program, machine: Machine, q: np.ndarray) -> np.ndarray:
+    """Program coordinates (N, 5) for joints q (N, 5), inverse of :func:`program_to_pose`."""
+    if program.coords == "axis" or np.shape(q)[1] == 3:
+        return np.array(q, float)
+    P, _ = machine.fk(q)
+    out = np.array(q, float)
+    out[:, :3] = P
+    return out

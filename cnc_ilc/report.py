@@ -149,7 +149,7 @@ class ContourSummary:
 def contour_summary(program, k: int, cfg: Config, machine, skip: bool = False) -> ContourSummary:
     """Build contour k's reference, reduce it to a :class:`ContourSummary` and drop it.
 
-    ``program`` is a :class:`~cnc_ilc.gcode.Program` or a :class:`~cnc_ilc.stream.ContourJob`.
+    ``program`` is a :class:`~cnc_ilc.gcode.Program` or a :class:`~cnc_ilc.gcode.jobs.ContourJob`.
     A contour in ``skip`` (a runaway) is not sampled: its time is estimated at the programmed feeds.
     """
     from .feed import contour_reference, programmed_time
@@ -334,9 +334,10 @@ def inspect_program(program: Program, cfg: Config, jobs: int = 1) -> InspectRepo
     stays bounded by one contour whatever the program's length. Runaway contours (beyond the travel
     and over ten times its diagonal long) are not sampled, so that the work stays bounded too."""
     from .feed import rapid_time
+    from .gcode.jobs import job_of
     from .limits import block_joints, runaway_contours, travel_violations
     from .machine import Machine
-    from .stream import job_of, ordered_map
+    from .stream import ordered_map
 
     machine = Machine(cfg.kinematics)
     joints = block_joints(program, machine, cfg)     # one IK of the blocks for both checks

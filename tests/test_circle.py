@@ -10,6 +10,9 @@ import pytest
 
 from cnc_ilc.circle import CirclePath, analyse, lsq_circle
 from cnc_ilc.cli import main
+from cnc_ilc.config import load_config
+
+from .conftest import CONFIGS
 
 R = 40.0
 
@@ -106,3 +109,12 @@ def test_circle_test_wants_two_logs(runner, tmp_path):
     res = runner.invoke(main, ["circle-test", "--log", str(p)])
     assert res.exit_code == 2
     assert "--log is given twice" in res.stderr
+
+
+def test_circle_test_names_the_machine_it_simulated(runner):
+    res = runner.invoke(main, ["circle-test", "--radius", "10", "-c", str(CONFIGS / "micromill.yaml")])
+    assert res.exit_code == 0, res.stderr
+    name = load_config(CONFIGS / "micromill.yaml").name
+    assert f"machine: {name} ({CONFIGS / 'micromill.yaml'})" in res.stdout.splitlines()[1]
+    d = json.loads(runner.invoke(main, ["circle-test", "--radius", "10", "--json"]).stdout)
+    assert d["machine"] == f"{load_config(None).name} (<embedded bc5.yaml>)"

@@ -206,3 +206,39 @@ def test_user_errors_cross_a_process_pool_intact():
     assert (str(g), g.path, g.line_no, g.message) == ("a.nc:3: bad", "a.nc", 3, "bad")
     lim = pickle.loads(pickle.dumps(LimitError("beyond", 2.5)))
     assert (str(lim), lim.excess) == ("beyond", 2.5)
+
+
+@pytest.mark.parametrize("args", [
+    ["run", "{missing}"],
+    ["compensate", "{missing}", "--iters", "1"],
+    ["inspect", "{dir}"],
+    ["learn", "{saddle}", "--current", "{saddle}", "--log", "{missing}", "-o", "{out}"],
+    ["identify", "ripple", "{missing}", "--axis", "X"],
+    ["linuxcnc", "run", "{saddle}", "--ini", "{missing}", "-o", "{out}"],
+    ["config", "from-ini", "{missing}", "-o", "{out}"],
+])
+def test_a_missing_input_file_is_one_line(runner, tmp_path, args):
+    # the one line of every user error, not click's usage block
+    subs = {"missing": str(tmp_path / "nothere.nc"), "dir": str(tmp_path), "saddle": str(SAMPLES / "saddle.nc"),
+            "out": str(tmp_path / "out.nc")}
+    res = runner.invoke(main, [a.format(**subs) for a in args])
+    assert res.exit_code == 2
+    assert res.stdout == ""
+    err = res.stderr
+    assert err.count("\n") == 1
+    assert err.startswith("cncilc: error: ")
+    assert ("no such file" in err) or ("is a directory" in err)
+    assert "Usage:" not in err
+    assert not (tmp_path / "out.nc").exists()
+
+
+def test_run_names_every_file_it_writes(runner, tmp_path):
+    trace, plot = tmp_path / "s.csv", tmp_path / "s.png"
+    res = runner.invoke(main, ["run", str(SAMPLES / "saddle.nc"), "--trace", str(trace), "--plot", str(plot),
+                               "--quiet", "--json"])
+    assert res.exit_code == 0, res.stderr
+    json.loads(res.stdout)                                   # stdout stays one JSON object
+    assert f"wrote {trace} (trace)" in res.stderr
+    assert f"wrote {plot} (plot)" in res.stderr
+    assert trace.stat().st_size > 0
+    assert plot.stat().st_size > 0

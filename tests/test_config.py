@@ -88,3 +88,54 @@ def test_yaml_1_2_numbers_are_numbers():
 def test_a_key_nothing_reads_is_refused_by_name():
     with pytest.raises(ConfigError, match=r"feed\.default_feed_mm_min: no longer read"):
         load_config(None, ["feed.default_feed_mm_min=1000"])
+
+
+def test_the_configs_directory_holds_files_not_links():
+    # a copied configs/ must keep working: bc5.yaml is a copy of the embedded file (the test above
+    # keeps the two equal), not a link into the package
+    for p in CONFIGS.glob("*.yaml"):
+        assert not p.is_symlink(), p
+
+
+@pytest.mark.parametrize("name", [None, "bc5.yaml", "micromill.yaml", "xyzbc-trt.yaml", "xyzac-trt.yaml"])
+@pytest.mark.parametrize("sets", [(), ("sim.noise.enabled=true", "ilc.alpha=0.3")])
+def test_the_effective_config_is_a_config_of_the_same_machine(name, sets):
+    # every key read, defaults filled in: parsed again it gives the same Config, field for field
+    import dataclasses
+
+    from cnc_ilc.config import effective_config
+
+    path = None if name is None else CONFIGS / name
+    text = effective_config(path, sets)
+    cfg, again = load_config(path, sets), parse_config(text, "effective")
+    strip = {"source": "", "sha256": "", "overrides": ()}
+    assert dataclasses.replace(again, **strip) == dataclasses.replace(cfg, **strip)
+    shown = yaml.safe_load(text)
+    assert shown["ilc"]["floor_stop"] is cfg.ilc.floor_stop           # a default the file leaves out
+    assert shown["feed"]["servo_period_s"] == cfg.feed.servo_period
+    assert text.startswith(f"# effective config of {cfg.source}")
+
+
+def test_config_show_prints_defaults_and_overrides(runner):
+    from cnc_ilc.cli import main
+
+    from .conftest import ok
+
+    res = ok(runner.invoke(main, ["config", "show", "--set", "ilc.alpha=0.3"]))
+    shown = yaml.safe_load(res.stdout)
+    assert shown["ilc"]["alpha"] == 0.3
+    assert shown["ilc"]["start"] == "auto"                              # not in bc5.yaml: its default
+    bad = runner.invoke(main, ["config", "show", "--set", "ilc.alphaa=0.3"])
+    assert bad.exit_code == 2
+    assert bad.stderr.count("\n") == 1
+    assert "ilc.alphaa: unknown key" in bad.stderr
+
+
+def test_a_controller_without_gains_in_the_config_says_where_they_are():
+    with pytest.raises(ConfigError) as ei:
+        load_config(None, ["controller.type=pid"])
+    msg = str(ei.value)
+    assert msg.startswith("controller.pid.X.kp: missing")
+    assert "has no controller.pid section" in msg
+    assert "configs/micromill.yaml" in msg
+    assert "\n" not in msg

@@ -20,9 +20,9 @@ from cnc_ilc.errors import ConfigError
 from cnc_ilc.gcode import parse_text
 from cnc_ilc.run import run_program
 from cnc_ilc.samples import sample_program
-from cnc_ilc.servo import frenet_frames, simulate
 from cnc_ilc.servo.controllers import REGISTRY
 from cnc_ilc.servo.controllers.task_frame import frame_cost, optimal_frames
+from cnc_ilc.servo.loop import frenet_frames, simulate
 
 from .conftest import CONFIGS
 

@@ -365,7 +365,7 @@ REAL = {"boat-xyzbc.ngc": ("xyzbc-trt.yaml", "tcp"), "mill3.ngc": ("micromill.ya
 
 def _programmed_length(prog, machine) -> float:
     """The feed moves' programmed length (mm): the polyline of their tool tips (arcs as sampled)."""
-    from cnc_ilc.feed import program_to_pose
+    from cnc_ilc.machine import program_to_pose
 
     total = 0.0
     for k in range(len(prog.contours)):

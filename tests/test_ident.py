@@ -233,8 +233,12 @@ def test_excite_identify_cli_round_trip_writes_a_complete_config(runner, tmp_pat
     res = _ok(runner.invoke(main, ["identify", "rigid-body", str(log), "-c", str(MM), "--axis", "X", "--json",
                                    "-o", str(out)]))
     d = json.loads(res.stdout)
-    assert list(d) == ["procedure", "axis", "params", "fit", "config_sha256", "warnings", "repeats_needed"]
+    assert list(d) == ["procedure", "axis", "params", "units", "fit", "config_sha256", "warnings", "repeats_needed"]
     assert set(d["params"]) == {"inertia", "viscous", "lugre"}
+    # the micro mill's drives are in volts ([Z] eq 14): every value with its unit
+    assert d["units"] == {"inertia": "V·s²/mm", "viscous": "V/(mm/s)", "lugre.fc": "V"}
+    text_out = _ok(runner.invoke(main, ["identify", "rigid-body", str(log), "-c", str(MM), "--axis", "X"])).stdout
+    assert any(ln.split()[0] == "lugre.fc" and ln.rstrip().endswith(" V") for ln in text_out.splitlines()[1:])
     assert set(d["params"]["lugre"]) == {"fc"}
     assert {"rms_residual", "r2", "n_samples", "se", "p_d", "b"} <= set(d["fit"])
     assert d["config_sha256"] == load_config(MM).sha256
@@ -439,3 +443,13 @@ def test_identify_warns_when_a_standard_error_exceeds_its_tolerance(runner, tmp_
 def test_bias_rounds_out_of_range_names_the_key_and_its_range(value):
     with pytest.raises(ConfigError, match=r"identify\.friction_static\.bias_rounds: .*\[0, 50\]"):
         load_config(MM, [f"identify.friction_static.bias_rounds={value}"])
+
+
+def test_parameter_units_follow_the_axis_force_unit():
+    from cnc_ilc.ident.base import param_units
+
+    p = {"inertia": 1.0, "viscous": 1.0, "lugre": {"fc": 1.0, "vs": 1.0, "sigma0": 1.0}}
+    assert param_units(p, rotary=False, force_unit="N") == {
+        "inertia": "kg", "viscous": "N/(mm/s)", "lugre.fc": "N", "lugre.vs": "mm/s", "lugre.sigma0": "N/mm"}
+    assert param_units(p, rotary=True, force_unit="N")["inertia"] == "kg·m²"
+    assert param_units(p, rotary=True, force_unit="N")["lugre.sigma0"] == "N·m/rad"

@@ -194,9 +194,9 @@ def test_correction_beyond_clamp_is_refused(tmp_path, method):
 def test_halve_takes_a_smaller_step_where_the_whole_one_breaks_the_clamp(tmp_path):
     """With ``ilc.divergence: halve`` a step beyond ilc.total_clamp_um is halved, not refused,
     and no written program's correction exceeds the clamp; ``stop`` still refuses it."""
-    from cnc_ilc.compensate import learned_state_contour
     from cnc_ilc.errors import LimitError
     from cnc_ilc.feed import build_reference
+    from cnc_ilc.laws import learned_state_contour
     from cnc_ilc.machine import Machine
 
     cfg = load_config(None, ["ilc.total_clamp_um=1", "ilc.divergence=halve", "sim.noise.enabled=false"])
@@ -557,8 +557,8 @@ def test_streamed_learning_pass_writes_the_in_memory_program():
 
 def test_text_spool_gives_back_the_arrays_bit_for_bit():
     # program K+1's blocks wait on disk, not in memory, until the program is rendered
-    from cnc_ilc.compensate import TextSpool
     from cnc_ilc.gcode import ContourText
+    from cnc_ilc.passes import TextSpool
 
     rng = np.random.default_rng(4)
     texts = {k: ContourText(rng.normal(size=(int(rng.integers(1, 50)), 5)), rng.uniform(1, 30, 60)[:0 + 1 + k],
@@ -972,9 +972,9 @@ def _written_and_unrounded_corrections(cfg):
     """Saddle, sILC from one run: the largest tool-tip correction (µm) of program 1's knots before
     rounding and as written (read back from its text), and the program's text."""
     from cnc_ilc.compensate import next_program
-    from cnc_ilc.feed import build_reference, program_to_pose
+    from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode.reader import parse_text
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.machine import Machine, program_to_pose
     from cnc_ilc.run import run_program
 
     machine = Machine(cfg.kinematics)
@@ -1045,9 +1045,9 @@ def test_knots_near_the_clamp_are_pulled_in_so_that_their_words_stay_within_it()
     words' rounding bound of the clamp are pulled in along their correction to the clamp less that
     bound, the others are untouched; then the words rounded to 4 decimals (as the writer rounds
     them, in mm and degrees) leave every knot within the clamp."""
-    from cnc_ilc.feed import build_reference, pose_to_program, program_to_pose
+    from cnc_ilc.feed import build_reference
     from cnc_ilc.ilc import _pulled_in, rounding_bound
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.machine import Machine, pose_to_program, program_to_pose
     from cnc_ilc.units import DEG, is_rotary
 
     cfg = load_config(None, ["ilc.total_clamp_um=1"])

@@ -180,7 +180,8 @@ def test_traces_hold_the_machines_joints_with_the_tool_length(tmp_path):
 def test_metrics_are_a_named_type_and_the_json_keys():
     from cnc_ilc.config import load_config
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.run import Metrics, run_program
+    from cnc_ilc.measure import Metrics
+    from cnc_ilc.run import run_program
 
     cfg = load_config(None)
     m = run_program(read_program(SAMPLES / "saddle.nc", cfg.kinematics.axes), cfg).metrics

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cnc_ilc.config import LuGre
-from cnc_ilc.servo import simulate
+from cnc_ilc.servo.loop import simulate
 
 
 def _cfg(cfg, **axis_changes):

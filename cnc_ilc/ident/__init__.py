@@ -53,9 +53,15 @@ def gcode(name: str, cfg: Config, axis: str) -> str:
 
 def identify(name: str, paths: list[str | Path], cfg: Config, axis: str) -> IdentResult:
     """Read the logs and fit procedure ``name``'s model."""
+    import dataclasses
+
+    from .base import param_units
+
     proc = procedure(name)
     logs = [read_axis_log(p, cfg, axis) for p in paths]
-    return proc.identify(logs, cfg, axis)
+    res = proc.identify(logs, cfg, axis)
+    ax = cfg.axis(axis)
+    return dataclasses.replace(res, units=param_units(res.params, ax.rotary, ax.force_unit))
 
 
 __all__ = ["REGISTRY", "AxisLog", "Excitation", "IdentResult", "Procedure", "excite", "gcode", "identify",

@@ -157,6 +157,8 @@ class IdentResult:
     config_sha256 : str
     curves : list of dict
         For ``--plot``: panels of ``{"title", "x", "xlabel", "ylabel", "measured", "fitted"}``.
+    units : dict
+        The unit of each parameter, by its flattened key (``"lugre.fc"``): :func:`param_units`.
     """
 
     procedure: str
@@ -166,11 +168,12 @@ class IdentResult:
     logs: list
     config_sha256: str
     curves: list = field(default_factory=list)
+    units: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         return {"procedure": self.procedure, "axis": self.axis, "params": _clean(self.params),
-                "fit": _clean(self.fit), "config_sha256": self.config_sha256, "warnings": self.se_warnings(),
-                "repeats_needed": self.repeats_needed()}
+                "units": dict(self.units), "fit": _clean(self.fit), "config_sha256": self.config_sha256,
+                "warnings": self.se_warnings(), "repeats_needed": self.repeats_needed()}
 
     def _se_items(self):
         """(key, value, standard error, tolerance bound) of each value with a finite SE and a tolerance."""
@@ -220,11 +223,27 @@ class IdentResult:
         se = self.fit.get("se", {})
         for key, val in flatten(self.params):
             s = dict(flatten(se)).get(key)
-            out.append(f"  {key:<22} {_fmt(val)}" + (f"  ± {_fmt(s)}" if s is not None else ""))
+            unit = self.units.get(key, "")
+            out.append(f"  {key:<22} {_fmt(val)}" + (f"  ± {_fmt(s)}" if s is not None else "")
+                       + (f"  {unit}" if unit else ""))
         for k, v in self.fit.items():
             if k != "se" and not isinstance(v, (dict, list)):
                 out.append(f"  fit.{k:<18} {_fmt(v)}")
         return "\n".join(out)
+
+
+def param_units(params: dict, rotary: bool, force_unit: str) -> dict[str, str]:
+    """The unit of each identified parameter (flattened key -> unit), as the config's YAML takes it
+    under ``axes.<AXIS>``: forces in the axis's force unit (N, V, or N·m on a rotary axis), lengths
+    in mm or rad. Keys whose unit their name states (``pitch_mm``) are given it too."""
+    f = "N·m" if rotary else force_unit
+    x = "rad" if rotary else "mm"
+    mass = "kg·m²" if rotary else ("kg" if force_unit == "N" else f"{f}·s²/{x}")
+    table = {"inertia": mass, "viscous": f"{f}/({x}/s)", "lugre.fc": f, "lugre.fs": f, "lugre.a3": f,
+             "lugre.vs": f"{x}/s", "lugre.sigma0": f"{f}/{x}", "lugre.sigma1": f"{f}/({x}/s)",
+             "ripple.pitch_mm": "mm",
+             "ripple.harmonics": f"[n, a_n (1: per unit of command), b_n ({f}), q_n (rad)]"}
+    return {k: table[k] for k, _ in flatten(params) if k in table}
 
 
 def flatten(d: dict, prefix: str = "") -> list[tuple[str, object]]:

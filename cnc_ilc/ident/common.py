@@ -90,7 +90,7 @@ def run_jogs(cfg: Config, axis: str, x0: float, jogs: list[Jog], dwell_s: float 
     The other axes hold still at the middle of their travel. Each load acts from the
     start of its move to its end, against the motion (a ``sim.disturbances`` step).
     """
-    from ..servo import simulate
+    from ..servo.loop import simulate
 
     a = cfg.axis(axis)
     Ts = cfg.feed.servo_period

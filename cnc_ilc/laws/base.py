@@ -21,7 +21,7 @@ class LearningLaw:
         :class:`~cnc_ilc.feed.ContourRef`, ``c``: program K's).
     update : callable(state, run_c, cfg, alpha, ctx) -> ContourState
         One learning step from the run of program K (``run_c``: its
-        :class:`~cnc_ilc.run.ContourRun`, measured against the original; ``ctx``: a
+        :class:`~cnc_ilc.measure.ContourRun`, measured against the original; ``ctx``: a
         :class:`LearnContext`, for a law that uses a model of the machine).
     text : callable(program, ref, state, cfg, machine, what) -> ContourText
         The blocks of program K+1 for the contour (``ref``: the original's reference), after the
@@ -43,7 +43,7 @@ class LearningLaw:
 class LearnContext:
     """What a model-based law needs beyond the run: the original contour and a model to simulate.
 
-    ``job``: the original's contour as a :class:`~cnc_ilc.stream.ContourJob`, ``k`` its index,
+    ``job``: the original's contour as a :class:`~cnc_ilc.gcode.jobs.ContourJob`, ``k`` its index,
     ``original`` its :class:`~cnc_ilc.feed.ContourRef`, ``machine`` the kinematics, ``model`` the
     config whose servo loop the law simulates (the machine's own by default, noise off;
     ``--model-config`` / ``--model-set`` make it differ from the plant), ``iteration`` the
@@ -64,6 +64,6 @@ class LearnContext:
     def job_with(self, text):
         """The contour as program K+1 with ``text``'s blocks would carry it (a ContourJob, for
         :func:`~cnc_ilc.feed.contour_reference` and :func:`~cnc_ilc.feed.g93_peak_ratio`)."""
-        from ..stream import text_job
+        from ..gcode.jobs import text_job
 
         return text_job(self.job, text)

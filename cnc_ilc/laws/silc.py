@@ -10,7 +10,7 @@ from .base import LearningLaw
 def _state(o, c) -> ContourState:
     """For every original desired point, the nearest point of program K's reference path (and its
     tool axis): the path the controller was given, with any tangential re-timing removed."""
-    from ..run import sync_index
+    from ..measure import sync_index
 
     err = estimate(o.P, o.O, c.P, c.O, start=sync_index(o, c))
     return ContourState(err.Pc.copy(), err.Oc.copy(), o.q.copy())

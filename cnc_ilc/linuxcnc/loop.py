@@ -31,7 +31,7 @@ class LogRunner:
         return self._orig[1]
 
     def measured(self, lp, cur_ref, orig_ref):
-        """The :class:`~cnc_ilc.run.RunResult` of program ``lp.current``, against ``orig_ref``."""
+        """The :class:`~cnc_ilc.measure.RunResult` of program ``lp.current``, against ``orig_ref``."""
         raise NotImplementedError
 
     def model_config(self, lp):
@@ -40,14 +40,14 @@ class LogRunner:
 
     def __call__(self, lp):
         """Program ``lp.current`` (iteration ``lp.k``) run, measured, learned from: a
-        :class:`~cnc_ilc.compensate.Pass` like the simulator's."""
-        from ..compensate import Pass, TextSpool, for_run, learned_state_contour
+        :class:`~cnc_ilc.passes.Pass` like the simulator's."""
         from ..feed import build_reference
-        from ..ilc import contour_text, update_contour
-        from ..laws import LearnContext
+        from ..gcode.jobs import job_of
+        from ..laws import LearnContext, contour_text, learned_state_contour, update_contour
         from ..limits import check_contour_pairs, check_travel
-        from ..run import contour_stats
-        from ..stream import StreamedRun, job_of
+        from ..measure import contour_stats
+        from ..passes import Pass, TextSpool, for_run
+        from ..stream import StreamedRun
 
         cfg, machine, method = lp.cfg, lp.machine, lp.method
         if lp.current is lp.original:

@@ -17,7 +17,7 @@ from .canon import predict
 
 
 def predicted_run(program, cfg, machine, ref, desired, progress=None):
-    """The :class:`~cnc_ilc.run.RunResult` of ``program`` run on the LinuxCNC machine for ``cfg``,
+    """The :class:`~cnc_ilc.measure.RunResult` of ``program`` run on the LinuxCNC machine for ``cfg``,
     predicted, measured against ``desired`` (the program's own reference ``ref`` by default)."""
     from ..logs import Log, measure_log_data
     from ..servo.loop import run_key, simulate

@@ -1,9 +1,7 @@
 """Servo simulation: a plant per axis (:mod:`.plant`), a controller for all axes (:mod:`.controllers`),
-and the loop that runs them together (:mod:`.loop`)."""
+and the loop that runs them together (:mod:`.loop`: ``simulate``).
 
-from __future__ import annotations
-
-from .controllers import REGISTRY
-from .loop import ServoResult, frenet_frames, reference_rows, sampled_frames, simulate
-
-__all__ = ["REGISTRY", "ServoResult", "frenet_frames", "reference_rows", "sampled_frames", "simulate"]
+This package imports none of them: the config validates ``controller.type`` against
+:data:`.controllers.REGISTRY` and the loop imports the config, so importing the registry must not
+import the loop.
+"""

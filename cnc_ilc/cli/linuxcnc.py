@@ -1,10 +1,10 @@
-"""``cncilc linuxcnc config|run`` and ``cncilc config from-ini``: LinuxCNC in the loop."""
+"""``cncilc linuxcnc config|run|predict``: LinuxCNC in the loop."""
 
 from __future__ import annotations
 
 import click
 
-from .cli import _config, _config_opt, _echo_json, _interpreter_opt, _load, _set_opt
+from .options import InputFile, config_from, config_opt, echo_json, interpreter_opt, load_program, set_opt
 
 
 @click.group("linuxcnc")
@@ -21,8 +21,8 @@ def linuxcnc():
 
 
 @linuxcnc.command("config")
-@click.argument("config_path", metavar="CONFIG.yaml", type=click.Path(exists=True, dir_okay=False))
-@_set_opt
+@click.argument("config_path", metavar="CONFIG.yaml", type=InputFile())
+@set_opt
 @click.option("-o", "--out-dir", "out_dir", required=True, type=click.Path(file_okay=False),
               help="The directory the machine goes into (created).")
 @click.option("--hal-only", is_flag=True, help="Write only cncilc-sampler.hal, the sampler part, for your own machine.")
@@ -35,9 +35,9 @@ def config_cmd(config_path, sets, out_dir, hal_only, as_json):
     own, and each joint's drive is cncilc_drive, cncilc's cascade position loop and axis plant,
     compiled with halcompile (package linuxcnc-uspace-dev) unless --hal-only.
     """
-    from .linuxcnc.machine import drive_module, write_machine
+    from ..linuxcnc.machine import drive_module, write_machine
 
-    cfg = _config(config_path, sets)
+    cfg = config_from(config_path, sets)
     wm = write_machine(cfg, out_dir, hal_only=hal_only)
     if not hal_only:
         drive_module()
@@ -45,15 +45,15 @@ def config_cmd(config_path, sets, out_dir, hal_only, as_json):
     if not hal_only:
         files = {"ini": str(wm.ini), "hal": str(wm.hal), **files}
     if as_json:
-        _echo_json(files)
+        echo_json(files)
     else:
         for k, v in files.items():
             click.echo(f"{k:12s} {', '.join(v) if isinstance(v, list) else v}")
 
 
 @linuxcnc.command("run")
-@click.argument("program", type=click.Path(exists=True, dir_okay=False))
-@click.option("--ini", "ini", required=True, type=click.Path(exists=True, dir_okay=False),
+@click.argument("program", type=InputFile())
+@click.option("--ini", "ini", required=True, type=InputFile(),
               help="The LinuxCNC machine (an INI written by cncilc linuxcnc config).")
 @click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
               help="The log to write (CSV: t_s, program_line, <AXIS>_ref_*, <AXIS>_act_*).")
@@ -67,26 +67,26 @@ def run_cmd(program, ini, output, timeout_s, as_json):
     it, writes the log and shuts LinuxCNC down. LinuxCNC's errors (soft limits, the interpreter)
     are one line, exit 2, nothing written.
     """
-    from .linuxcnc.runner import run_program
+    from ..linuxcnc.runner import run_program
 
     r = run_program(program, ini, output, timeout_s, protect=(program, ini))
     out = {"log": str(r.log), "rows": r.rows, "program_s": round(r.program_s, 3), "wall_s": round(r.wall_s, 3),
            "overhead_s": round(r.wall_s - r.program_s, 3)}
     if as_json:
-        _echo_json(out)
+        echo_json(out)
     else:
         click.echo(f"wrote {r.log} ({r.rows} rows); program {r.program_s:.3f} s, "
                    f"LinuxCNC start and stop {r.wall_s - r.program_s:.3f} s")
 
 
 @linuxcnc.command("predict")
-@click.argument("program", type=click.Path(exists=True, dir_okay=False))
-@_config_opt
-@_set_opt
+@click.argument("program", type=InputFile())
+@config_opt
+@set_opt
 @click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
               help="The CSV to write: t_s, program_line, <AXIS>_ref_* (LinuxCNC's log columns).")
 @click.option("--json", "as_json", is_flag=True, help="Print the prediction's figures as JSON.")
-@_interpreter_opt
+@interpreter_opt
 def predict_cmd(program, config, sets, output, as_json, interpreter):
     """Write what LinuxCNC commands for PROGRAM on the machine `linuxcnc config` writes for the
     config: its joints' motor-pos-cmd at every servo period, from the first move on, by LinuxCNC
@@ -96,11 +96,11 @@ def predict_cmd(program, config, sets, output, as_json, interpreter):
     """
     import numpy as np
 
-    from .io import atomic_output
-    from .linuxcnc.canon import predict
-    from .units import display_scale, display_unit
+    from ..io import atomic_output
+    from ..linuxcnc.canon import predict
+    from ..units import display_scale, display_unit
 
-    cfg, prog = _load(config, program, None, sets, interpreter=interpreter)
+    cfg, prog = load_program(config, program, None, sets, interpreter=interpreter)
     pred = predict(prog, cfg)
     names = cfg.axis_names
     cols = ["t_s", "program_line", *[f"{a}_ref_{display_unit(a)[0]}" for a in names]]
@@ -110,34 +110,7 @@ def predict_cmd(program, config, sets, output, as_json, interpreter):
                    fmt=["%.6f", "%d"] + ["%.9f"] * len(names))
     out = {"prediction": str(output), "rows": len(body), "cycle_time_s": round(pred.cycle_time_s, 6)}
     if as_json:
-        _echo_json(out)
+        echo_json(out)
     else:
         click.echo(f"wrote {output} ({len(body)} rows); LinuxCNC's planner takes {pred.cycle_time_s:.3f} s "
                    f"from the first move to the last")
-
-
-@click.group("config")
-def config_group():
-    """Machine configs: one from a LinuxCNC INI."""
-
-
-@config_group.command("from-ini")
-@click.argument("ini", type=click.Path(exists=True, dir_okay=False))
-@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
-              help="The cncilc config to write (YAML).")
-def from_ini(ini, output):
-    """Read a LinuxCNC INI (kinematics and its parameters, joint and axis limits, servo period)
-    into a cncilc config.
-
-    \b
-    Example:
-      cncilc config from-ini my-mill.ini -o my-mill.yaml
-    """
-    from .io import write_atomic
-    from .linuxcnc.ini import config_from_ini
-
-    write_atomic(output, config_from_ini(ini), protect=(ini,))
-    click.echo(f"wrote {output}")
-
-
-del _config_opt

@@ -10,8 +10,8 @@ import json
 
 import click
 
-from .cli import _config, _config_opt, _set_opt
-from .ident import REGISTRY
+from ..ident import REGISTRY
+from .options import InputFile, config_from, config_opt, set_opt
 
 _proc_arg = click.argument("procedure", type=click.Choice(list(REGISTRY)))
 _axis_opt = click.option("--axis", "axis", required=True, metavar="AXIS",
@@ -28,23 +28,23 @@ _EXCITE_HELP = ("Run an identification experiment on the simulated machine and l
 
 @click.command(help=_EXCITE_HELP)
 @_proc_arg
-@_config_opt
-@_set_opt
+@config_opt
+@set_opt
 @_axis_opt
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
               help="The log to write (CSV: t_s, <AXIS>_act_mm, <AXIS>_cmd[, <AXIS>_ref_mm]).")
 @click.option("--gcode", "gcode_out", type=click.Path(dir_okay=False), default=None,
               help="Also write the experiment as a G-code program (ripple, friction-static).")
-@click.option("--model", "model", type=click.Path(exists=True, dir_okay=False), default=None,
+@click.option("--model", "model", type=InputFile(), default=None,
               help="validate: the identified config whose feedforward and gains the loop uses "
                    "(default: the machine's config).")
 def excite(procedure, config, sets, axis, output, gcode_out, model):
-    from .config import load_config
-    from .ident import excite as run_excite
-    from .ident import gcode as make_gcode
-    from .io import write_atomic
+    from ..config import load_config
+    from ..ident import excite as run_excite
+    from ..ident import gcode as make_gcode
+    from ..io import write_atomic
 
-    cfg = _config(config, sets)
+    cfg = config_from(config, sets)
     program = make_gcode(procedure, cfg, axis) if gcode_out else None
     model_cfg = load_config(model) if model else None
     ex = run_excite(procedure, cfg, axis, model_cfg)
@@ -58,9 +58,9 @@ def excite(procedure, config, sets, axis, output, gcode_out, model):
 
 @click.command()
 @_proc_arg
-@click.argument("logs", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False))
-@_config_opt
-@_set_opt
+@click.argument("logs", nargs=-1, required=True, type=InputFile())
+@config_opt
+@set_opt
 @_axis_opt
 @click.option("--json", "as_json", is_flag=True,
               help='Print one JSON object: {"procedure", "axis", "params", "fit", "config_sha256", '
@@ -79,19 +79,19 @@ def identify(procedure, logs, config, sets, axis, as_json, output, plot):
       cncilc excite rigid-body -c micromill.yaml --axis X -o rb.csv
       cncilc identify rigid-body rb.csv -c m1.yaml --axis X -o m2.yaml
     """
-    from .errors import IdentError
-    from .ident import identify as run_identify
-    from .ident.configout import identified_config_text, source_text
-    from .io import write_atomic
+    from ..errors import IdentError
+    from ..ident import identify as run_identify
+    from ..ident.configout import identified_config_text, source_text
+    from ..io import write_atomic
 
     if output and procedure == "validate":
         raise IdentError("validate identifies nothing; it writes no config (drop -o)")
-    cfg = _config(config, sets)
+    cfg = config_from(config, sets)
     res = run_identify(procedure, list(logs), cfg, axis)
     protect = tuple(logs) + ((config,) if config else ())
     text = identified_config_text(source_text(config), sets, res) if output else None
     if plot:
-        from .plot import plot_fit
+        from ..plot import plot_fit
 
         plot_fit(res, plot, protect=protect + ((output,) if output else ()))
     if text is not None:

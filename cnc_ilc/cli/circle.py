@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import click
 
-from .cli import _config, _config_opt, _emit, _set_opt
-from .errors import CncIlcError
+from ..errors import CncIlcError
+from .options import InputFile, config_from, config_opt, emit, set_opt
 
 
 def _center(_ctx, _param, value):
@@ -19,8 +19,8 @@ def _center(_ctx, _param, value):
 
 
 @click.command("circle-test")
-@_config_opt
-@_set_opt
+@config_opt
+@set_opt
 @click.option("--radius", "radius", type=click.FloatRange(0, 1e4, min_open=True), default=40.0, show_default=True,
               help="Circle radius, mm.")
 @click.option("--feed", "feed", type=click.FloatRange(0, 1e6, min_open=True), default=1000.0, show_default=True,
@@ -28,7 +28,7 @@ def _center(_ctx, _param, value):
 @click.option("--plane", type=click.Choice(["XY", "XZ", "YZ"]), default="XY", show_default=True)
 @click.option("--center", "center", default=None, callback=_center, metavar="A,B",
               help="Centre in the plane's two axes, mm (default 0,0); other axes at 0.")
-@click.option("--log", "logs", multiple=True, type=click.Path(exists=True, dir_okay=False),
+@click.option("--log", "logs", multiple=True, type=InputFile(),
               help="Twice: the logs of a real machine's CW and CCW runs of the written programs, in that order.")
 @click.option("--write-programs", "write_dir", type=click.Path(file_okay=False), default=None,
               help="Write the two test programs (circle-cw.nc, circle-ccw.nc) to this directory.")
@@ -45,14 +45,14 @@ def circle_test(config, sets, radius, feed, plane, center, logs, write_dir, as_j
       cncilc circle-test --radius 40 --feed 1000 --plot circle.png
       cncilc circle-test -c machine.yaml --log cw.csv --log ccw.csv --json
     """
-    from .circle import circle_test as run_test
+    from ..circle import circle_test as run_test
 
     if logs and len(logs) != 2:
         raise CncIlcError(f"circle-test: --log is given twice (the CW log, then the CCW log), not {len(logs)} time(s)")
-    cfg = _config(config, sets)
+    cfg = config_from(config, sets)
     res = run_test(cfg, radius, feed, plane, center, tuple(logs) if logs else None, write_dir)
     if plot:
-        from .plot import plot_circle
+        from ..plot import plot_circle
 
         plot_circle(res, plot, protect=tuple(logs))
-    _emit(res, as_json)
+    emit(res, as_json)
