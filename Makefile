@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: venv run test linuxcnc-deps lint samples bench reproduce-table1 reproduce-table2 reproduce-table3 reproduce-zhao reproduce-paper identify-demo clean
+.PHONY: venv run test docs docs-strict linuxcnc-deps lint samples bench reproduce-table1 reproduce-table2 reproduce-table3 reproduce-zhao reproduce-paper identify-demo clean
 
 venv: $(STAMP)
 
@@ -26,15 +26,26 @@ linuxcnc-deps:
 	  DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends linuxcnc-uspace linuxcnc-uspace-dev >/dev/null; \
 	fi
 
-# the whole suite; then the learning tests twice more, as issue 20's machine-independence check:
-# every axis word moved by a seeded 1e-9 mm, and numba's code for a generic CPU (its own cache)
-test: $(STAMP) linuxcnc-deps
+# the documentation site: every command output in README.md and docs/ regenerated from a fresh
+# run, then built strictly (a warning, a broken link, a page outside the nav is an error) into site/
+docs: $(STAMP)
+	$(BIN)/python scripts/docs_outputs.py --write
+	$(BIN)/mkdocs build --strict -q
+
+# the strict build alone (CI: the outputs are checked against fresh runs by tests/test_docs.py)
+docs-strict: $(STAMP)
+	$(BIN)/mkdocs build --strict -q
+
+# the docs built strictly; the whole suite; then the learning tests twice more, as issue 20's
+# machine-independence check: every axis word moved by a seeded 1e-9 mm, and numba's code for a
+# generic CPU (its own cache)
+test: $(STAMP) linuxcnc-deps docs-strict
 	$(BIN)/pytest
 	$(BIN)/pytest -q tests/test_ilc.py tests/test_noise.py --perturb-mm 1e-9 --perturb-seed 1
 	NUMBA_CPU_NAME=generic NUMBA_CACHE_DIR=$(VENV)/numba-generic $(BIN)/pytest -q tests/test_ilc.py tests/test_noise.py
 
 lint: $(STAMP)
-	$(BIN)/ruff check cnc_ilc tests benchmarks
+	$(BIN)/ruff check cnc_ilc tests benchmarks scripts
 
 samples: $(STAMP)
 	$(BIN)/cncilc sample saddle --feed 1000 -o gcode_samples/saddle.nc
@@ -44,7 +55,7 @@ bench: $(STAMP)
 	@$(BIN)/python benchmarks/bench.py
 
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results site .pytest_cache
 
 reproduce-table1: $(STAMP)
 	$(BIN)/python -m cnc_ilc.reproduce table1

@@ -139,7 +139,7 @@ def silc_update(state: ContourState, run_c, cfg: Config, alpha: float) -> Contou
     if il.q_cutoff_mm > 0:
         dP = _lowpass(dP, s, il.q_cutoff_mm)
         dO = _lowpass(dO, s, il.q_cutoff_mm)
-    if il.q_cutoff_hz > 0:      # and in time, at the servo rate (README "Noise")
+    if il.q_cutoff_hz > 0:      # and in time, at the servo rate (docs "Noise")
         dP = _lowpass_time(dP, cfg.feed.servo_period, il.q_cutoff_hz)
         dO = _lowpass_time(dO, cfg.feed.servo_period, il.q_cutoff_hz)
     dP = _clamp_rows(dP, il.step_clamp_um * 1e-3)

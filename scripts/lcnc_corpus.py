@@ -9,9 +9,9 @@ For each program of ``dpkg -L linuxcnc-uspace`` under ``ncfiles`` / ``nc_files``
    path length against LinuxCNC's reading;
 3. the native reader: the same figures where it reads the program.
 
-``python scripts/lcnc_corpus.py [--json OUT.json] [--readme README.md]`` prints the counts, and
+``python scripts/lcnc_corpus.py [--json OUT.json] [--readme docs/gcode.md]`` prints the counts, and
 with ``--readme`` rewrites the table between ``<!-- corpus:begin -->`` and ``<!-- corpus:end -->``.
-The tests (``tests/test_lcnc_interp.py``) run :func:`survey` and assert what the README claims.
+The tests (``tests/test_lcnc_interp.py``) run :func:`survey` and assert what the G-code page claims.
 """
 
 from __future__ import annotations
@@ -234,7 +234,7 @@ def _rewrite_readme(readme: Path, text: str) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--json", type=Path, help="write every row as JSON")
-    ap.add_argument("--readme", type=Path, help="rewrite the corpus table of this README")
+    ap.add_argument("--readme", type=Path, help="rewrite the corpus table of this page (docs/gcode.md)")
     ap.add_argument("--no-inspect", action="store_true", help="read only (faster)")
     args = ap.parse_args(argv)
     rows = survey(inspect=not args.no_inspect)

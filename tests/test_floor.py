@@ -146,7 +146,7 @@ def test_the_butterfly_learns_to_its_floor(tmp_path, method, iters, share):
 @pytest.mark.slow
 def test_the_saddle_learns_to_five_percent_of_its_start_in_seven_silc_runs(tmp_path):
     # measured 0.118 µm repeatable of 4.071 (2.9 %). The 1 % after 3 model-silc runs is not reached on the
-    # saddle (0.0997 µm, 2.4 %): README "Learning to the noise floor" says why
+    # saddle (0.0997 µm, 2.4 %): docs "Learning to the noise floor" says why
     res = compensate(SADDLE, load_config(None), method="silc", iters=7, out_dir=tmp_path)
     rows = res.to_dict()["iterations"]
     assert rows[-1]["eps_p_repeatable_um"] <= 0.05 * rows[0]["eps_p_rms_um"]

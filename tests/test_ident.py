@@ -150,7 +150,7 @@ def noisy_trips(request, tmp_path_factory):
 @pytest.mark.parametrize("plant", ["A", "B"])
 def test_round_trip_holds_every_tolerance_at_realistic_noise(noisy_trips, plant):
     """Issue 20 §4: at 0.05 and 0.1 µm rms encoder noise every tolerance of the round trip holds.
-    friction-static removes the noise's bias by simulating its experiment (README "Noise bias"):
+    friction-static removes the noise's bias by simulating its experiment (docs "Noise bias"):
     without it a1 came −9 % (0.05 µm) and −36 % (0.1 µm). friction-dynamic starts from the rest
     before its sinusoid and fits the start's force offset: without them σ1 came +49 % on B at 0.1 µm."""
     noise_um, trips = noisy_trips

@@ -812,7 +812,7 @@ def test_the_model_based_law_takes_the_butterfly_down_99_percent_in_three(cfg, t
 
 def test_the_model_based_law_takes_the_saddle_down_99_percent_in_three_on_an_ideal_chain(tmp_path):
     # what keeps the saddle from −99 % with bc5 is its measurement chain, not the law: with ideal
-    # encoders, no noise and 6-decimal programs it reaches it (README "Noise"; bc5's encoder counts
+    # encoders, no noise and 6-decimal programs it reaches it (docs "Noise"; bc5's encoder counts
     # alone leave −98.5 %, its noise −96.9 %)
     sets = ["sim.noise.enabled=false", "decimals=6", "ilc.reduce_tol_um=0.005"]
     sets += [f"axes.{a}.encoder_res_mm=0" for a in "XYZ"]

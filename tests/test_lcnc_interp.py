@@ -94,8 +94,8 @@ def test_where_both_read_a_program_the_native_reader_agrees_with_linuxcnc(corpus
 
 
 def test_the_readme_table_is_the_survey(corpus):
-    """The README's corpus table is what scripts/lcnc_corpus.py --readme writes from this survey."""
-    text = (ROOT / "README.md").read_text()
+    """The G-code page's corpus table is what scripts/lcnc_corpus.py --readme writes from this survey."""
+    text = (ROOT / "docs" / "gcode.md").read_text()
     got = text.split("<!-- corpus:begin -->\n", 1)[1].split("\n<!-- corpus:end -->", 1)[0]
     assert got == lcnc_corpus.table(corpus)
 

@@ -43,7 +43,12 @@ def circle_test(config, sets, radius, feed, plane, center, logs, write_dir, as_j
     \b
     Example:
       cncilc circle-test --radius 40 --feed 1000 --plot circle.png
-      cncilc circle-test -c machine.yaml --log cw.csv --log ccw.csv --json
+      cncilc circle-test --radius 40 --feed 1000 --write-programs circle
+      cncilc run circle/circle-cw.nc --trace cw.csv
+      cncilc run circle/circle-ccw.nc --trace ccw.csv
+      cncilc circle-test --radius 40 --feed 1000 --log cw.csv --log ccw.csv --json
+
+    A real machine's logs of the two written programs take the place of cw.csv and ccw.csv.
     """
     from ..circle import circle_test as run_test
 

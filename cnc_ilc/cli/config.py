@@ -15,7 +15,8 @@ def config_group():
     Examples:
       cncilc config show
       cncilc config show -c configs/micromill.yaml --set ilc.alpha=0.3
-      cncilc config from-ini my-mill.ini -o my-mill.yaml
+      cncilc linuxcnc config configs/xyzbc-trt.yaml -o lcnc-xyzbc
+      cncilc config from-ini lcnc-xyzbc/xyzbc-trt.ini -o my-mill.yaml
     """
 
 
@@ -48,7 +49,10 @@ def from_ini(ini, output):
 
     \b
     Example:
-      cncilc config from-ini my-mill.ini -o my-mill.yaml
+      cncilc linuxcnc config configs/xyzbc-trt.yaml -o lcnc-xyzbc
+      cncilc config from-ini lcnc-xyzbc/xyzbc-trt.ini -o my-mill.yaml
+
+    Your own machine's INI takes the place of the one `linuxcnc config` wrote.
     """
     from ..io import write_atomic
     from ..linuxcnc.ini import config_from_ini

@@ -74,9 +74,9 @@ def identify(procedure, logs, config, sets, axis, as_json, output, plot):
 
     \b
     Example (the micro mill's X, in [Z]'s order):
-      cncilc excite ripple -c micromill.yaml --axis X -o rip.csv
-      cncilc identify ripple rip.csv -c micromill.yaml --axis X -o m1.yaml
-      cncilc excite rigid-body -c micromill.yaml --axis X -o rb.csv
+      cncilc excite ripple -c configs/micromill.yaml --axis X -o rip.csv
+      cncilc identify ripple rip.csv -c configs/micromill.yaml --axis X -o m1.yaml
+      cncilc excite rigid-body -c configs/micromill.yaml --axis X -o rb.csv
       cncilc identify rigid-body rb.csv -c m1.yaml --axis X -o m2.yaml
     """
     from ..errors import IdentError

@@ -24,7 +24,7 @@ def inspect(program, config, sets, coords, interpreter, as_json, jobs):
     \b
     Example:
       cncilc inspect gcode_samples/saddle.nc --json
-      cncilc inspect boat.ngc -c bc-trt.yaml --coords tcp
+      cncilc inspect gcode_samples/oword-pocket.ngc --interpreter linuxcnc
     """
     from ..report import inspect_program
 

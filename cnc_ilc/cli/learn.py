@@ -49,7 +49,10 @@ def learn(original, current, log, old_trace, config, sets, coords, interpreter, 
 
     \b
     Example:
-      cncilc learn saddle.nc --current saddle.iter2.nc --log run2.csv -o saddle.iter3.nc
+      cncilc run gcode_samples/saddle.nc --trace run0.csv
+      cncilc learn gcode_samples/saddle.nc --current gcode_samples/saddle.nc --log run0.csv -o saddle.iter1.nc
+
+    A log of a real machine's run takes the place of run0.csv (its columns mapped in trace:).
     """
     from ..compensate import learn as run_learn
 

@@ -22,7 +22,7 @@ from .options import (
               show_default=True, help="Feed override, percent of every programmed F.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
 @click.option("--trace", "trace", type=click.Path(dir_okay=False), default=None,
-              help="Write one CSV row per servo sample (columns in the README).")
+              help="Write one CSV row per servo sample (columns: docs/reference.md, '--trace columns').")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
               help="Write a PNG of the contour errors against arc length.")
 @click.option("--log", "log", type=InputFile(), multiple=True,
@@ -43,8 +43,9 @@ def run(program, config, sets, controller, coords, interpreter, feed_override, a
     \b
     Example:
       cncilc run gcode_samples/saddle.nc --trace saddle.csv --plot saddle.png
-      cncilc run saddle.nc --log machine-run.csv --json
-      cncilc run saddle.nc --log run-a.csv --log run-b.csv
+      cncilc run gcode_samples/saddle.nc --log saddle.csv --json
+      cncilc run gcode_samples/saddle.nc --set sim.noise.seed=2 --trace saddle-b.csv
+      cncilc run gcode_samples/saddle.nc --log saddle.csv --log saddle-b.csv
     """
     from ..compensate import original_of
     from ..programs import read

@@ -31,11 +31,11 @@ def sample(name, config, sets, feed, step, radius, output):
     """Write a sample path as an axis-coordinate G01 program.
 
     saddle and butterfly are [L]'s five-axis paths (seed-notes §7); guitar,
-    dogbone, dogbone3d and circle are [Z]'s micro-mill paths (README).
+    dogbone, dogbone3d and circle are [Z]'s micro-mill paths (docs/controllers.md).
 
     \b
     Example:
-      cncilc sample butterfly --feed 1500 -o gcode_samples/butterfly.nc
+      cncilc sample butterfly --feed 1500 -o butterfly.nc
       cncilc sample guitar -c configs/micromill.yaml --feed 1800 -o guitar.nc
     """
     from ..io import write_atomic

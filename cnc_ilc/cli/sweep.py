@@ -31,7 +31,7 @@ def sweep(spec, scheduler, workers, output, as_json, plot, quiet):
       options: {iters: 3}
       grid: {ilc.alpha: [0.3, 0.5, 0.7], ilc.q_filter_cutoff_mm: [0.25, 0.5, 1.0]}
     \b
-      cncilc sweep sweep.yaml -o results.csv --plot sweep.png
+      cncilc sweep docs/sweep-saddle.yaml -o results.csv --plot sweep.png
     """
     from pathlib import Path
 

@@ -33,7 +33,7 @@ class StaticCfg:
     speeds: int = 20              # in all, half of each sign
     v_min: float = 0.2            # mm/s
     v_max: float = 25.0           # mm/s
-    bias_rounds: int = 6          # noise-bias correction rounds (0: off; README "Noise bias")
+    bias_rounds: int = 6          # noise-bias correction rounds (0: off; docs "Noise bias")
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,7 @@ def gcode(name: str, cfg: Config, axis: str) -> str:
     """The experiment as a G-code program (the constant-speed jogs)."""
     proc = procedure(name)
     if proc.gcode is None:
-        raise IdentError(f"{name} is an open-loop (or special-loop) experiment with no G-code form; the README "
+        raise IdentError(f"{name} is an open-loop (or special-loop) experiment with no G-code form; the docs "
                          f"says how to run it on LinuxCNC with halstreamer and halsampler")
     return proc.gcode(cfg, axis)
 

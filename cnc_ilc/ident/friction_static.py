@@ -85,7 +85,7 @@ def excite(cfg: Config, axis: str) -> Excitation:
 def gcode(cfg: Config, axis: str) -> str:
     x0, jogs = _jogs(cfg, axis)
     out = [f"(cncilc excite friction-static, axis {axis}: constant-speed runs, [Z] 2.5)",
-           "(log the position and the drive command every servo period, see README)",
+           "(log the position and the drive command every servo period, see docs/identification.md)",
            "G21 G90 G94 G61", f"G0 {axis}{x0:.4f}"]
     for j in jogs:
         out += [f"G1 {axis}{j.target:.4f} F{j.speed * 60:.2f}", "G4 P0.3"]
@@ -178,7 +178,7 @@ def _same_experiment(v_log: np.ndarray, v_sim: np.ndarray) -> bool:
 
 def debias(logs: list[AxisLog], v: np.ndarray, f: np.ndarray, fit0: StaticFit, cfg: Config,
            axis: str) -> tuple[StaticFit, dict]:
-    """Remove the noise bias of the steady commands by simulating the experiment (README "Noise bias").
+    """Remove the noise bias of the steady commands by simulating the experiment (docs "Noise bias").
 
     Encoder noise dithers the axis under its position loop, and friction averaged over the dither
     is below the static curve at the mean speed, by more as the speed falls (at 0.05 µm on the

@@ -8,8 +8,8 @@ print its constants). The search box is finite; a particle that leaves it is
 put back on the boundary and its velocity component reversed ("bounced back",
 [Z] §2.5). Seeded: the same seed gives the same swarm, bit for bit.
 
-Written here rather than taken from a library (README, "What cncilc writes
-itself"): pyswarms, the best-known one, was last released in 2021 and draws
+Written here rather than taken from a library (docs/design.md says why for each such piece):
+pyswarms, the best-known one, was last released in 2021 and draws
 from NumPy's global random state, so its runs cannot be seeded in isolation.
 """
 

@@ -62,7 +62,7 @@ def gcode(cfg: Config, axis: str) -> str:
     x0, jogs = _jogs(cfg, axis)
     f = cfg.identify.ripple.speed * 60.0
     out = [f"(cncilc excite ripple, axis {axis}: constant-speed jogs, [Z] 2.3)",
-           "(log the position and the drive command every servo period, see README)",
+           "(log the position and the drive command every servo period, see docs/identification.md)",
            "G21 G90 G94 G61", f"G0 {axis}{x0:.4f}"]
     for i, j in enumerate(jogs):
         if i % 2 == 0:

@@ -15,7 +15,7 @@ class LearningLaw:
     name : str
         The ``--method`` / ``ilc.method`` value.
     summary : str
-        One line for ``--help`` and the README.
+        One line for ``--help`` and the docs.
     state : callable(o, c) -> ContourState
         The reference program K carries, on the original's desired samples (``o``: the original's
         :class:`~cnc_ilc.feed.ContourRef`, ``c``: program K's).

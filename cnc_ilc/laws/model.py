@@ -14,7 +14,7 @@ contours' slow starts; the spatial part is read :data:`LEAD_S` ahead, a phase le
 exact model the first machine run (γ_0 = 1 at α = 0.5) takes the repeating error to the floor of
 the program's resolution; with a wrong model the
 increments, not the absolute errors, must be right, which makes it robust (measured ±30 % in
-inertia, friction and Kv: see the README).
+inertia, friction and Kv: see the docs).
 
 Up to K = W − 1 the gain, 1/(K+1), is that of the running mean: what a run measures is
 the repeating error plus the run's own noise, and a full inversion of every run would write each
@@ -29,7 +29,7 @@ K missed of its target (its 0.1 µm rounding, the inner iterations' residual) st
 target with weight 1 − γ_K: with γ_K → 0 those misses add up run after run, a random walk that
 made ε_p RMS creep up over 20 runs (last / best 1.28 on the saddle, 1.40 on the butterfly, noise
 on; 1.63 and 1.51 noise off). With the floor they decay as (2/3)^k, for 1/5 of one run's noise
-variance carried instead of 1/(K+1). Measured, README "Gain window". Departure from [L]: [L] has
+variance carried instead of 1/(K+1). Measured, docs "Gain window". Departure from [L]: [L] has
 no model-based law.
 """
 
@@ -51,7 +51,7 @@ INNER_GAIN = 0.8
 #: from rest) has knots to live on: sILC's 0.02 mm keeps at most two there. The first knot
 #: after the start is where the correction can first differ from the original's start point:
 #: at the saddle's start the tip covers 1 µm in 13 ms, 0.5 µm in 10 ms (saddle ε_o MAX, noise on,
-#: best of 4 runs: 1 µm knots −89.0 %, 0.5 µm −91.0 %, 0.3 µm −90.7 %; README "Start-up peaks")
+#: best of 4 runs: 1 µm knots −89.0 %, 0.5 µm −91.0 %, 0.3 µm −90.7 %; docs "Start-up peaks")
 MIN_CHORD_MM = 0.0005
 #: phase lead of the inner iterations' update, s: the error LEAD_S later corrects the reference now
 #: (linear phase-lead ILC, Wang & Longman). A P-type step contracts only where the loop's phase lag
@@ -59,12 +59,12 @@ MIN_CHORD_MM = 0.0005
 #: iterations diverged (6 and 10 inner iterations: 1.18 and 2.50 µm at the second run, noise off).
 #: A lead of τ adds ωτ of phase there. Measured, bc5's noise on, ε_p RMS after 3 runs at 0, 4, 6, 8,
 #: 12 ms: butterfly 0.371, 0.246, 0.237, 0.274 µm, diverged (0.741 at run 2); saddle 0.140, 0.131,
-#: 0.126, 0.131, 0.202 µm. README "Phase lead"
+#: 0.126, 0.131, 0.202 µm. docs "Phase lead"
 LEAD_S = 0.006
 #: the model law's gain stops falling at min(2α, 1) / GAIN_WINDOW (module docstring). 3 keeps the
 #: first three runs as the running mean has them; measured over 20 noisy runs, seeds 1–3, mean
 #: ε_p RMS of runs 10–20 in µm for W = 3, 5, 8 and none: saddle 0.135, 0.141, 0.148, 0.152;
-#: butterfly 0.207, 0.223, 0.240, 0.263 (README "Gain window")
+#: butterfly 0.207, 0.223, 0.240, 0.263 (docs "Gain window")
 GAIN_WINDOW = 3
 
 
@@ -79,7 +79,7 @@ def loop_cutoff_hz(cfg) -> float:
     ε_p peak is the B cradle's break-away seen through its 60 mm lever). Above the bandwidth
     the inner P-type iterations stop contracting where the tool axis swings fast (at twice it,
     15.9 Hz on bc5, the tool-axis error of boat-xyzbc.ngc rose again at the second run; at B's
-    11.9 Hz likewise). Measured, noise on: README "Start-up peaks".
+    11.9 Hz likewise). Measured, noise on: docs "Start-up peaks".
     """
     return min(a.kv for a in cfg.axes) / (2.0 * np.pi)
 

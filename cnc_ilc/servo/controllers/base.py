@@ -61,7 +61,7 @@ class ControllerType:
     name : str
         The ``controller.type`` value.
     summary : str
-        One line for ``--help`` and the README.
+        One line for ``--help`` and the docs.
     drive : str
         ``velocity`` (the drive closes a PI velocity loop on the command) or
         ``current`` (the command is the drive force).

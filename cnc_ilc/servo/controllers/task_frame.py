@@ -36,7 +36,7 @@ S = a − G γ − v̇_r, and
 
 where ∫S dt = −γ − G ∫γ dt exactly (v_r and v start equal), so the measured
 acceleration a is needed only inside sign(S). [Z] gives no G, G_I, G_S; the
-values in ``configs/micromill.yaml`` are chosen (README).
+values in ``configs/micromill.yaml`` are chosen (docs).
 
 The velocity Q̇ comes from :func:`.common.zoh_velocity`.
 """

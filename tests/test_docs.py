@@ -1,0 +1,69 @@
+"""The documentation: a short README, a site that builds strictly, command outputs that are current."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from .conftest import ROOT
+
+
+def _docs_outputs():
+    spec = importlib.util.spec_from_file_location("docs_outputs", ROOT / "scripts" / "docs_outputs.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_readme_is_short():
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 300
+
+
+def test_every_page_is_in_the_site_and_every_link_resolves(tmp_path):
+    # mkdocs --strict: a page left out of the nav, a broken link or anchor is an error
+    mkdocs = str(Path(sys.executable).with_name("mkdocs"))
+    if not Path(mkdocs).exists():
+        pytest.skip("mkdocs is not installed (pip install -e '.[test]')")
+    res = subprocess.run([mkdocs, "build", "--strict", "-q", "-d", str(tmp_path / "site")], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "site" / "design" / "index.html").exists()
+
+
+def test_every_command_output_in_the_docs_is_a_fresh_run():
+    mod = _docs_outputs()
+    found = [m.group(1) for p in mod.doc_files() for m in mod.blocks(p.read_text())]
+    assert "compensate gcode_samples/saddle.nc --iters 7 --quiet" in found      # the README's real run
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "docs_outputs.py"), "--check"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_a_drifted_figure_is_caught_and_a_last_digit_is_not():
+    mod = _docs_outputs()
+    assert not mod.agree("eps_p [um]      6.401", "eps_p [um]      6.429")    # the README's old drift
+    assert mod.agree("eps_p [um]      6.4240", "eps_p [um]      6.4241")     # a last digit rounded apart
+    assert not mod.agree("wrote a.nc", "wrote b.nc")
+    row = "   3     1.4565 ( 77.3)     0.5292 ( 87.0)  1.4320e-04 ( 67.3)  3.8341e-05 ( 87.3)     0.39"
+    assert mod.agree(row, row.replace("0.39", "1.27"))                         # wall time is not compared
+    assert not mod.agree(row, row.replace("0.5292", "0.5392"))
+
+
+def test_the_api_examples_run(tmp_path, monkeypatch):
+    import re
+    import shutil
+
+    text = (ROOT / "docs" / "api.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) >= 6          # reading, reference, running, measuring, learning, identifying
+    for sub in ("gcode_samples", "configs"):
+        shutil.copytree(ROOT / sub, tmp_path / sub)
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    for code in blocks:
+        exec(compile(code, "docs/api.md", "exec"), ns)   # the page's own examples
+    assert (tmp_path / "saddle.learned" / "saddle.iter3.nc").exists()
