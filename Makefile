@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/cncilc compensate gcode_samples/saddle.nc --iters 7
+	$(BIN)/cncilc compensate gcode_samples/saddle.nc --iters 7 --overwrite
 
 # LinuxCNC 2.9 (Debian packages) for the LinuxCNC tests: installed when this runs as root and it is
 # missing (elsewhere those tests are skipped, saying why; under CI=true they must run)
@@ -48,8 +48,8 @@ lint: $(STAMP)
 	$(BIN)/ruff check cnc_ilc tests benchmarks scripts
 
 samples: $(STAMP)
-	$(BIN)/cncilc sample saddle --feed 1000 -o gcode_samples/saddle.nc
-	$(BIN)/cncilc sample butterfly --feed 1500 -o gcode_samples/butterfly.nc
+	$(BIN)/cncilc sample saddle --feed 1000 -o gcode_samples/saddle.nc --overwrite
+	$(BIN)/cncilc sample butterfly --feed 1500 -o gcode_samples/butterfly.nc --overwrite
 
 bench: $(STAMP)
 	@$(BIN)/python benchmarks/bench.py

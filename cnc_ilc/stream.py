@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -82,29 +83,33 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     return oj.k, st, text, steps, warn, float(c.t[-1])
 
 
-def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine):
-    """Check, simulate and measure one built contour: (ContourRun, sub-steps, warnings)."""
+def _run_contour(job: ContourJob, c, desired, cfg: Config, machine: Machine, progress=None):
+    """Check, simulate and measure one built contour: (ContourRun, sub-steps, warnings).
+    ``progress``: called with the servo periods simulated, as the simulation goes."""
     from .limits import check_reference_travel
 
     check_reference_travel(job, c, cfg)
-    run, steps, settled = simulate_contour(c, desired, cfg, machine, job.k, run=(job.iteration, job.repeat))
+    run, steps, settled = simulate_contour(c, desired, cfg, machine, job.k, progress,
+                                           run=(job.iteration, job.repeat))
     warn = list(c.plan.warnings)
     if not settled:
         warn.append(not_settled(job.k, cfg.sim.settle_max))
     return run, steps, warn
 
 
-def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool, desired: ContourJob | None = None):
+def run_job(job: ContourJob, cfg: Config, machine: Machine, trace: bool, desired: ContourJob | None = None,
+            progress=None):
     """Build, simulate and measure one contour: (k, stats, trace rows or None, steps, warnings, duration).
 
     ``desired``: the same contour of the original part program, to measure against (a compensated
-    program's run is measured against the part, not against its own path)."""
+    program's run is measured against the part, not against its own path). ``progress``: called
+    with the servo periods simulated, as the simulation goes (in this process only)."""
     c = contour_reference(job, job.k, cfg, machine)
     o = c if desired is None else contour_reference(desired, desired.k, cfg, machine)
     if c is None or o is None:
         line = job.lines[job.block_idx[0]]
         return job.k, None, None, 0, [skipped(line)], 0.0
-    run, steps, warn = _run_contour(job, c, o, cfg, machine)
+    run, steps, warn = _run_contour(job, c, o, cfg, machine, progress)
     rows = _trace_rows(run, cfg, cfg.joint_offset(job.tool)) if trace else None
     return job.k, contour_stats(run, cfg), rows, steps, warn, float(c.t[-1])
 
@@ -132,11 +137,11 @@ def _whole_program(program, cfg, machine, progress, trace, original) -> RunResul
     return res
 
 
-def _worker(task):
+def _worker(task, progress=None):
     from .parallel import machine_for
 
     job, cfg, trace, desired = task
-    return run_job(job, cfg, machine_for(cfg.kinematics), trace, desired)
+    return run_job(job, cfg, machine_for(cfg.kinematics), trace, desired, progress)
 
 
 def _trace_rows(c, cfg: Config, off: np.ndarray) -> np.ndarray:
@@ -259,7 +264,10 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
             fh.write(",".join(result.trace_columns()) + "\n")
         t0 = 0.0
         jobs = jobs if len(program.contours) > 1 else 1
-        for _k, st, rows, steps, warn, dur in ordered_map(_worker, tasks, jobs):
+        # in this process, the bar moves with the servo samples; on workers, contour by contour
+        by_sample = jobs == 1 and progress is not None
+        worker = functools.partial(_worker, progress=progress) if by_sample else _worker
+        for _k, st, rows, steps, warn, dur in ordered_map(worker, tasks, jobs):
             if not acc.add(st, steps, warn, dur):
                 continue
             if fh is not None:
@@ -267,7 +275,7 @@ def stream_program(program: Program, cfg: Config, machine: Machine | None = None
                 block = np.column_stack([np.full(len(rows), i), rows[:, :1] + t0, rows[:, 1:]])
                 np.savetxt(fh, block, fmt=["%d"] + ["%.12g"] * (block.shape[1] - 1), delimiter=",")
                 t0 += rows[-1, 0] + Ts
-            if progress is not None:
+            if progress is not None and not by_sample:
                 progress(round(dur / Ts))
         acc.finish()
     return result

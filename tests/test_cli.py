@@ -237,8 +237,65 @@ def test_run_names_every_file_it_writes(runner, tmp_path):
     res = runner.invoke(main, ["run", str(SAMPLES / "saddle.nc"), "--trace", str(trace), "--plot", str(plot),
                                "--quiet", "--json"])
     assert res.exit_code == 0, res.stderr
-    json.loads(res.stdout)                                   # stdout stays one JSON object
-    assert f"wrote {trace} (trace)" in res.stderr
-    assert f"wrote {plot} (plot)" in res.stderr
+    json.loads(res.stdout)                       # --json: the run's object alone, the paths are the caller's
+    assert res.stderr == ""
+    text = runner.invoke(main, ["run", str(SAMPLES / "saddle.nc"), "--trace", str(trace), "--plot", str(plot),
+                                "--quiet", "--overwrite"])
+    assert text.stdout.rstrip().endswith(f"wrote {trace} (trace)\nwrote {plot} (plot)")
     assert trace.stat().st_size > 0
     assert plot.stat().st_size > 0
+
+
+def test_an_output_that_exists_is_refused_without_overwrite(runner, tmp_path):
+    out = tmp_path / "s.nc"
+    out.write_text("keep me\n")
+    res = runner.invoke(main, ["sample", "saddle", "-o", str(out)])
+    assert res.exit_code == 2
+    assert res.stderr == f"cncilc: error: {out}: exists; give --overwrite to replace it\n"
+    assert out.read_text() == "keep me\n"                       # nothing lost
+    ok = runner.invoke(main, ["sample", "saddle", "-o", str(out), "--overwrite"])
+    assert ok.exit_code == 0, ok.stderr
+    assert out.read_text().startswith("%")
+
+
+def test_compensate_refuses_an_out_dir_holding_another_programs_iterations(runner, tmp_path):
+    # before: the butterfly's iterations were replaced by the saddle's without a word
+    d = tmp_path / "out"
+    d.mkdir()
+    other = d / "saddle.iter1.nc"
+    other.write_text("% another saddle's program\n%\n")
+    args = ["compensate", str(SAMPLES / "saddle.nc"), "--iters", "1", "--out-dir", str(d), "--quiet"]
+    res = runner.invoke(main, args)
+    assert res.exit_code == 2
+    assert res.stderr == f"cncilc: error: {other}: exists; give --overwrite to replace it\n"
+    assert sorted(p.name for p in d.iterdir()) == ["saddle.iter1.nc"]
+    assert other.read_text() == "% another saddle's program\n%\n"
+    ok = runner.invoke(main, [*args, "--overwrite"])
+    assert ok.exit_code == 0, ok.stderr
+    assert sorted(p.name for p in d.iterdir()) == ["saddle.iter1.nc", "saddle.iter2.nc"]
+
+
+def test_every_output_option_follows_the_overwrite_policy():
+    # one policy: every file option that is not an input is an OutputFile, on a command with --overwrite
+    import click
+
+    from cnc_ilc.cli.options import Command, InputFile, OutputFile
+
+    def commands(cmd):
+        if isinstance(cmd, click.Group):
+            for sub in cmd.commands.values():
+                yield from commands(sub)
+        else:
+            yield cmd
+
+    exempt = {("sweep", "output"),          # RESULTS.csv is resumed, not replaced (documented)
+              ("learn", "old_trace")}       # the former name of --log, refused with a message
+    for cmd in commands(main):
+        for p in cmd.params:
+            if not isinstance(p.type, click.Path) or isinstance(p.type, InputFile) or p.name == "config":
+                continue
+            if (cmd.name, p.name) in exempt or not p.type.file_okay:
+                continue
+            assert isinstance(p.type, OutputFile), (cmd.name, p.name)
+            assert isinstance(cmd, Command), cmd.name              # which checks them before it runs
+            assert "overwrite" in {o.lstrip("-") for q in cmd.params for o in q.opts}, cmd.name

@@ -338,7 +338,7 @@ def test_travel_limit_is_refused(tmp_path):
     stale = out / "butterfly.iter9.nc"            # left by an earlier, longer run
     stale.write_text("(cncilc 0.1.0: compensated program, iteration 9 after 9 learning updates)\nM30\n")
     res = CliRunner().invoke(main, ["compensate", BUTTERFLY, "-c", str(cfgp), "--out-dir", str(out),
-                                    "--quiet"])
+                                    "--quiet", "--overwrite"])      # the stale program may be replaced
     assert res.exit_code == 2
     err = res.stderr.strip()
     assert "\n" not in err
@@ -361,7 +361,7 @@ def test_travel_limit_is_refused(tmp_path):
     for p in written:
         assert not travel_violations(read_program(p, cfg.kinematics.axes), cfg, Machine(cfg.kinematics)), p
     js = CliRunner().invoke(main, ["compensate", BUTTERFLY, "-c", str(cfgp), "--out-dir", str(out),
-                                   "--quiet", "--json"])
+                                   "--quiet", "--json", "--overwrite"])     # the same out-dir again
     assert js.exit_code == 2
     d = json.loads(js.stdout)
     assert d["error"] == err.removeprefix("cncilc: error: ")

@@ -201,3 +201,17 @@ def test_a_program_measured_against_an_original_of_other_contours_is_refused(tmp
     assert res.exit_code == 2
     assert "has 2 contour(s), its original" in res.stderr
     assert "pair one to one" in res.stderr
+
+
+def test_the_progress_of_a_one_contour_run_moves_with_its_servo_samples(quiet):
+    # a one-contour program's bar went from 0 % to 100 % at its end; it now moves every
+    # simulation chunk, and adds up to the samples simulated
+    from cnc_ilc.programs import read
+    from cnc_ilc.stream import stream_program
+
+    prog = read(SAMPLES / "saddle.nc", quiet)
+    calls = []
+    res = stream_program(prog, quiet, progress=calls.append, jobs=2)
+    samples = res.stats[0].n
+    assert len(calls) >= 4                                     # 2000-period chunks of 8108 samples
+    assert samples <= sum(calls) <= samples + quiet.sim.settle_max / quiet.feed.servo_period

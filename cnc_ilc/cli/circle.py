@@ -5,7 +5,17 @@ from __future__ import annotations
 import click
 
 from ..errors import CncIlcError
-from .options import InputFile, config_from, config_opt, emit, set_opt
+from .options import (
+    Command,
+    InputFile,
+    OutputFile,
+    config_from,
+    config_opt,
+    emit,
+    overwrite_opt,
+    refuse_existing,
+    set_opt,
+)
 
 
 def _center(_ctx, _param, value):
@@ -18,7 +28,7 @@ def _center(_ctx, _param, value):
     return (a, b)
 
 
-@click.command("circle-test")
+@click.command("circle-test", cls=Command)
 @config_opt
 @set_opt
 @click.option("--radius", "radius", type=click.FloatRange(0, 1e4, min_open=True), default=40.0, show_default=True,
@@ -33,7 +43,8 @@ def _center(_ctx, _param, value):
 @click.option("--write-programs", "write_dir", type=click.Path(file_okay=False), default=None,
               help="Write the two test programs (circle-cw.nc, circle-ccw.nc) to this directory.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+@overwrite_opt
+@click.option("--plot", "plot", type=OutputFile(), default=None,
               help="Write the polar plot of both directions (deviation magnified) as PNG.")
 def circle_test(config, sets, radius, feed, plane, center, logs, write_dir, as_json, plot):
     """Circular test of ISO 230-4: circular deviation G (CW, CCW, bidirectional), hysteresis H,
@@ -55,6 +66,10 @@ def circle_test(config, sets, radius, feed, plane, center, logs, write_dir, as_j
     if logs and len(logs) != 2:
         raise CncIlcError(f"circle-test: --log is given twice (the CW log, then the CCW log), not {len(logs)} time(s)")
     cfg = config_from(config, sets)
+    if write_dir is not None:
+        from pathlib import Path
+
+        refuse_existing(Path(write_dir) / "circle-cw.nc", Path(write_dir) / "circle-ccw.nc")
     res = run_test(cfg, radius, feed, plane, center, tuple(logs) if logs else None, write_dir)
     if plot:
         from ..plot import plot_circle

@@ -6,7 +6,9 @@ import click
 
 from ..errors import LimitError
 from .options import (
+    Command,
     InputFile,
+    OutputFile,
     Progress,
     config_from,
     emit,
@@ -17,10 +19,12 @@ from .options import (
     model_config_opt,
     model_from,
     model_set_opt,
+    overwrite_opt,
+    refuse_existing,
 )
 
 
-@click.command()
+@click.command(cls=Command)
 @click.argument("program", type=InputFile())
 @machine_options()
 @click.option("--iters", type=click.IntRange(0, 100), default=None,
@@ -33,7 +37,8 @@ from .options import (
 @click.option("--target-um", "target_um", type=click.FloatRange(0, min_open=True), default=None,
               help="Stop once the tool-tip contour error MAX is at most this, µm.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+@overwrite_opt
+@click.option("--plot", "plot", type=OutputFile(), default=None,
               help="PNG of the contour errors of every iteration against arc length.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @model_config_opt
@@ -59,8 +64,13 @@ def compensate(program, config, sets, controller, coords, interpreter, iters, me
       cncilc compensate gcode_samples/saddle.nc --iters 7 --plot saddle-silc.png
       cncilc compensate gcode_samples/butterfly.nc --method tracking --iters 6
     """
+    from pathlib import Path
+
     from ..compensate import compensate as run_compensate
 
+    stem = Path(program).stem
+    written = Path(out_dir) if out_dir is not None else Path(f"{stem}.cncilc")
+    refuse_existing(*sorted(written.glob(f"{stem}.iter*.nc")))      # an earlier run's, or another program's
     cfg = config_from(config, sets, controller, interpreter)
     runner = None
     if lcnc_ini is not None:

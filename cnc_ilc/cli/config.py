@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import click
 
-from .options import InputFile, config_opt, set_opt
+from .options import Group, InputFile, OutputFile, config_opt, overwrite_opt, set_opt
 
 
-@click.group("config")
+@click.group("config", cls=Group)
 def config_group():
     """Machine configs: the effective one shown, one from a LinuxCNC INI.
 
@@ -41,7 +41,8 @@ def show(config, sets):
 
 @config_group.command("from-ini")
 @click.argument("ini", type=InputFile())
-@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+@overwrite_opt
+@click.option("-o", "--output", "output", required=True, type=OutputFile(),
               help="The cncilc config to write (YAML).")
 def from_ini(ini, output):
     """Read a LinuxCNC INI (kinematics and its parameters, joint and axis limits, servo period)

@@ -11,7 +11,7 @@ import json
 import click
 
 from ..ident import REGISTRY
-from .options import InputFile, config_from, config_opt, set_opt
+from .options import Command, InputFile, OutputFile, config_from, config_opt, overwrite_opt, set_opt
 
 _proc_arg = click.argument("procedure", type=click.Choice(list(REGISTRY)))
 _axis_opt = click.option("--axis", "axis", required=True, metavar="AXIS",
@@ -26,14 +26,15 @@ _EXCITE_HELP = ("Run an identification experiment on the simulated machine and l
                 "  cncilc excite ripple -c configs/micromill.yaml --axis X -o rip.csv --gcode rip.nc")
 
 
-@click.command(help=_EXCITE_HELP)
+@click.command(cls=Command, help=_EXCITE_HELP)
 @_proc_arg
 @config_opt
 @set_opt
 @_axis_opt
-@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
+@overwrite_opt
+@click.option("-o", "--output", "output", type=OutputFile(), required=True,
               help="The log to write (CSV: t_s, <AXIS>_act_mm, <AXIS>_cmd[, <AXIS>_ref_mm]).")
-@click.option("--gcode", "gcode_out", type=click.Path(dir_okay=False), default=None,
+@click.option("--gcode", "gcode_out", type=OutputFile(), default=None,
               help="Also write the experiment as a G-code program (ripple, friction-static).")
 @click.option("--model", "model", type=InputFile(), default=None,
               help="validate: the identified config whose feedforward and gains the loop uses "
@@ -56,7 +57,7 @@ def excite(procedure, config, sets, axis, output, gcode_out, model):
                + (f" and {gcode_out}" if gcode_out else ""), err=True)
 
 
-@click.command()
+@click.command(cls=Command)
 @_proc_arg
 @click.argument("logs", nargs=-1, required=True, type=InputFile())
 @config_opt
@@ -65,9 +66,10 @@ def excite(procedure, config, sets, axis, output, gcode_out, model):
 @click.option("--json", "as_json", is_flag=True,
               help='Print one JSON object: {"procedure", "axis", "params", "fit", "config_sha256", '
                    '"warnings"}.')
-@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
+@overwrite_opt
+@click.option("-o", "--output", "output", type=OutputFile(), default=None,
               help="Write the complete config with the identified values (never over the input).")
-@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+@click.option("--plot", "plot", type=OutputFile(), default=None,
               help="PNG of measured against fitted, and the residual.")
 def identify(procedure, logs, config, sets, axis, as_json, output, plot):
     """Fit a procedure's model to logs and print the parameters with their fit figures.

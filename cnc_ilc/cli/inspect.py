@@ -4,16 +4,10 @@ from __future__ import annotations
 
 import click
 
-from .options import (
-    InputFile,
-    emit,
-    jobs_opt,
-    load_program,
-    machine_options,
-)
+from .options import Command, InputFile, emit, jobs_opt, load_program, machine_options
 
 
-@click.command()
+@click.command(cls=Command)
 @click.argument("program", type=InputFile())
 @machine_options(controller=False)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")

@@ -6,7 +6,9 @@ import click
 
 from ..errors import CncIlcError
 from .options import (
+    Command,
     InputFile,
+    OutputFile,
     config_from,
     echo_json,
     law_choices,
@@ -15,11 +17,12 @@ from .options import (
     model_config_opt,
     model_from,
     model_set_opt,
+    overwrite_opt,
     two_logs,
 )
 
 
-@click.command()
+@click.command(cls=Command)
 @click.argument("original", type=InputFile())
 @click.option("--current", "current", type=InputFile(), required=True,
               help="The program that was run on the machine (iteration K).")
@@ -32,7 +35,8 @@ from .options import (
 @machine_options(controller=False)
 @click.option("--method", type=click.Choice(law_choices()), default=None, help=method_help())
 @click.option("--alpha", type=click.FloatRange(0, 2, min_open=True), default=None)
-@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), required=True,
+@overwrite_opt
+@click.option("-o", "--output", "output", type=OutputFile(), required=True,
               help="The next program (iteration K+1).")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's metrics as JSON.")
 @click.option("--iteration", "iteration", type=click.IntRange(0, None), default=None,

@@ -4,10 +4,22 @@ from __future__ import annotations
 
 import click
 
-from .options import InputFile, config_from, config_opt, echo_json, interpreter_opt, load_program, set_opt
+from .options import (
+    Group,
+    InputFile,
+    OutputFile,
+    config_from,
+    config_opt,
+    echo_json,
+    interpreter_opt,
+    load_program,
+    overwrite_opt,
+    refuse_existing,
+    set_opt,
+)
 
 
-@click.group("linuxcnc")
+@click.group("linuxcnc", cls=Group)
 def linuxcnc():
     """A LinuxCNC machine for a cncilc config, and programs run on it headless.
 
@@ -27,6 +39,7 @@ def linuxcnc():
               help="The directory the machine goes into (created).")
 @click.option("--hal-only", is_flag=True, help="Write only cncilc-sampler.hal, the sampler part, for your own machine.")
 @click.option("--json", "as_json", is_flag=True, help="Print the files written as JSON.")
+@overwrite_opt
 def config_cmd(config_path, sets, out_dir, hal_only, as_json):
     """Write a LinuxCNC machine for CONFIG.yaml: INI, HAL, drives and the sampler.
 
@@ -38,6 +51,10 @@ def config_cmd(config_path, sets, out_dir, hal_only, as_json):
     from ..linuxcnc.machine import drive_module, write_machine
 
     cfg = config_from(config_path, sets)
+    from pathlib import Path
+
+    if Path(out_dir).is_dir():                # the machine's files, or another machine's
+        refuse_existing(*sorted(Path(out_dir).iterdir()))
     wm = write_machine(cfg, out_dir, hal_only=hal_only)
     if not hal_only:
         drive_module()
@@ -55,7 +72,8 @@ def config_cmd(config_path, sets, out_dir, hal_only, as_json):
 @click.argument("program", type=InputFile())
 @click.option("--ini", "ini", required=True, type=InputFile(),
               help="The LinuxCNC machine (an INI written by cncilc linuxcnc config).")
-@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+@overwrite_opt
+@click.option("-o", "--output", "output", required=True, type=OutputFile(),
               help="The log to write (CSV: t_s, program_line, <AXIS>_ref_*, <AXIS>_act_*).")
 @click.option("--timeout", "timeout_s", type=click.FloatRange(1, 86400), default=3600.0, show_default=True,
               help="The longest the program may run, s.")
@@ -83,7 +101,8 @@ def run_cmd(program, ini, output, timeout_s, as_json):
 @click.argument("program", type=InputFile())
 @config_opt
 @set_opt
-@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+@overwrite_opt
+@click.option("-o", "--output", "output", required=True, type=OutputFile(),
               help="The CSV to write: t_s, program_line, <AXIS>_ref_* (LinuxCNC's log columns).")
 @click.option("--json", "as_json", is_flag=True, help="Print the prediction's figures as JSON.")
 @interpreter_opt

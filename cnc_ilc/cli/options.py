@@ -11,7 +11,7 @@ import sys
 
 import click
 
-from ..errors import CncIlcError, InputError
+from ..errors import CncIlcError, InputError, OutputError
 
 
 class InputFile(click.Path):
@@ -32,6 +32,81 @@ class InputFile(click.Path):
             what = "is a directory" if os.path.isdir(value) else "no such file"
             name = param.human_readable_name if param is not None else "input"
             raise InputError(f"{value}: {what} ({name})") from None
+
+
+_OVERWRITE = "cncilc.overwrite"
+
+
+def _overwrite_cb(ctx, _param, value):
+    ctx.meta[_OVERWRITE] = bool(value)
+
+
+#: one overwrite policy for every output (rasterio's): an output file that exists is refused,
+#: naming it, unless --overwrite is given; read before any other option (is_eager)
+overwrite_opt = click.option("--overwrite", is_flag=True, is_eager=True, expose_value=False,
+                             callback=_overwrite_cb,
+                             help="Replace output files that exist (without it, an output that exists "
+                                  "is refused, naming it).")
+
+
+def overwrite_allowed() -> bool:
+    """Whether this command was given ``--overwrite``."""
+    ctx = click.get_current_context(silent=True)
+    return bool(ctx is not None and ctx.meta.get(_OVERWRITE))
+
+
+def refuse_existing(*paths) -> None:
+    """Refuse outputs that exist, unless ``--overwrite`` (the files a command writes into a
+    directory, which no option names one by one).
+
+    Raises
+    ------
+    OutputError
+        Naming the first that exists.
+    """
+    import os
+
+    if overwrite_allowed():
+        return
+    for p in paths:
+        if p is not None and os.path.exists(p):
+            raise OutputError(f"{p}: exists; give --overwrite to replace it")
+
+
+class OutputFile(click.Path):
+    """An output file option: one that exists is refused unless ``--overwrite``, and one that is
+    an input of the command always (checked by :class:`Command` once every option is read)."""
+
+    def __init__(self):
+        super().__init__(dir_okay=False)
+
+
+class Command(click.Command):
+    """A cncilc command: before it runs, its outputs (:class:`OutputFile` options) are checked
+    against its inputs (:class:`InputFile`) and, without ``--overwrite``, against the files there."""
+
+    def invoke(self, ctx):
+        import os
+
+        inputs = []
+        for p in self.params:
+            given = ctx.params.get(p.name)
+            if isinstance(p.type, InputFile) and given:
+                inputs += list(given) if isinstance(given, (tuple, list)) else [given]
+        for p in self.params:
+            out = ctx.params.get(p.name)
+            if not isinstance(p.type, OutputFile) or not out:
+                continue
+            if os.path.exists(out) and any(os.path.samefile(out, i) for i in inputs):
+                raise OutputError(f"{out}: refusing to overwrite an input file")
+            refuse_existing(out)
+        return super().invoke(ctx)
+
+
+class Group(click.Group):
+    """A group of cncilc commands (:class:`Command`)."""
+
+    command_class = Command
 
 
 config_opt = click.option("-c", "--config", "config", type=click.Path(dir_okay=False),
@@ -149,13 +224,16 @@ class Progress:
 
     def __init__(self, total: int, label: str, quiet: bool):
         self.bar = None
+        self.left = max(int(total), 1)          # a run's settling may add periods past the planned total
         if not quiet and sys.stderr.isatty():
-            self.bar = click.progressbar(length=max(int(total), 1), label=label, file=sys.stderr)
+            self.bar = click.progressbar(length=self.left, label=label, file=sys.stderr)
             self.bar.__enter__()
 
     def __call__(self, n: int) -> None:
         if self.bar is not None:
-            self.bar.update(n)
+            step = min(int(n), self.left)
+            self.left -= step
+            self.bar.update(step)
 
     def close(self) -> None:
         if self.bar is not None:

@@ -5,25 +5,29 @@ from __future__ import annotations
 import click
 
 from .options import (
+    Command,
     InputFile,
+    OutputFile,
     Progress,
     emit,
     jobs_opt,
     load_program,
     machine_options,
+    overwrite_opt,
     two_logs,
 )
 
 
-@click.command()
+@click.command(cls=Command)
 @click.argument("program", type=InputFile())
 @machine_options()
 @click.option("--feed-override", "feed_override", type=click.FloatRange(1, 1000), default=100.0,
               show_default=True, help="Feed override, percent of every programmed F.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-@click.option("--trace", "trace", type=click.Path(dir_okay=False), default=None,
+@click.option("--trace", "trace", type=OutputFile(), default=None,
               help="Write one CSV row per servo sample (columns: docs/reference.md, '--trace columns').")
-@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+@overwrite_opt
+@click.option("--plot", "plot", type=OutputFile(), default=None,
               help="Write a PNG of the contour errors against arc length.")
 @click.option("--log", "log", type=InputFile(), multiple=True,
               help="Measure a real machine's log of this program instead of simulating; given twice "
@@ -103,7 +107,7 @@ def _run_log(prog, orig, logs, cfg, program, trace, plot, as_json) -> None:
 
 def _report_run(res, program, trace, plot, as_json, streamed_trace=None) -> None:
     """The run's trace and plot written (``streamed_trace``: a trace the streamed run wrote
-    already), its table or JSON on stdout, then each file written, named on stderr."""
+    already), then its table and each file written (``wrote …``), or its JSON."""
     if trace:
         res.to_csv(trace)
     if plot:
@@ -111,6 +115,7 @@ def _report_run(res, program, trace, plot, as_json, streamed_trace=None) -> None
 
         plot_run(res, plot, protect=(program,))
     emit(res, as_json)
-    for path, what in ((trace or streamed_trace, "trace"), (plot, "plot")):
-        if path:
-            click.echo(f"wrote {path} ({what})", err=True)
+    if not as_json:                        # the JSON is the run's, whichever file it was written to
+        for path, what in ((trace or streamed_trace, "trace"), (plot, "plot")):
+            if path:
+                click.echo(f"wrote {path} ({what})")

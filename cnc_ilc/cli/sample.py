@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .options import config_from, config_opt, set_opt
+from .options import Command, OutputFile, config_from, config_opt, overwrite_opt, set_opt
 
 
 def _sample_names() -> list[str]:
@@ -13,7 +13,7 @@ def _sample_names() -> list[str]:
     return list(SAMPLES)
 
 
-@click.command()
+@click.command(cls=Command)
 @click.argument("name", type=click.Choice(_sample_names()))
 @config_opt
 @set_opt
@@ -25,7 +25,8 @@ def _sample_names() -> list[str]:
                    "dog bones, 0.05 circle).")
 @click.option("--radius", "radius", type=click.FloatRange(min=0.01, max=1000), default=2.0,
               show_default=True, help="Circle radius, mm (circle only).")
-@click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
+@overwrite_opt
+@click.option("-o", "--output", "output", type=OutputFile(), default=None,
               help="Output file (default: stdout).")
 def sample(name, config, sets, feed, step, radius, output):
     """Write a sample path as an axis-coordinate G01 program.

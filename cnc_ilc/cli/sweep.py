@@ -6,10 +6,10 @@ import sys
 
 import click
 
-from .options import InputFile, echo_json
+from .options import Command, InputFile, OutputFile, echo_json, overwrite_opt
 
 
-@click.command()
+@click.command(cls=Command)
 @click.argument("spec", type=InputFile())
 @click.option("--scheduler", "scheduler", default=None, metavar="ADDRESS",
               help="A running Dask distributed scheduler (default: a local cluster sized to the machine).")
@@ -18,7 +18,8 @@ from .options import InputFile, echo_json
 @click.option("-o", "--output", "output", type=click.Path(dir_okay=False), default=None,
               help="RESULTS.csv: rewritten after every cell; a rerun skips the cells done in it.")
 @click.option("--json", "as_json", is_flag=True, help="Print the rows as one JSON list.")
-@click.option("--plot", "plot", type=click.Path(dir_okay=False), default=None,
+@overwrite_opt
+@click.option("--plot", "plot", type=OutputFile(), default=None,
               help="PNG of eps_p RMS against the first grid key, a line per value of the second.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sweep(spec, scheduler, workers, output, as_json, plot, quiet):
