@@ -26,9 +26,10 @@ linuxcnc-deps:
 	  DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends linuxcnc-uspace linuxcnc-uspace-dev >/dev/null; \
 	fi
 
-# the documentation site: every command output in README.md and docs/ regenerated from a fresh
-# run, then built strictly (a warning, a broken link, a page outside the nav is an error) into site/
+# the documentation site: the configuration reference regenerated from the code that validates
+# the YAML, every command output in README.md and docs/ from a fresh run, then built strictly (a warning, a broken link, a page outside the nav is an error) into site/
 docs: $(STAMP)
+	$(BIN)/python scripts/config_reference.py --write
 	$(BIN)/python scripts/docs_outputs.py --write
 	$(BIN)/mkdocs build --strict -q
 

@@ -15,6 +15,7 @@ nav:
   - Getting started: getting-started.md
   - The G-code read: gcode.md
   - Machine configuration: machine.md
+  - Configuration reference: config-reference.md
   - Controllers: controllers.md
   - The reference and the contour errors: reference.md
   - Learning: learning.md

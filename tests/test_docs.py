@@ -67,3 +67,20 @@ def test_the_api_examples_run(tmp_path, monkeypatch):
     for code in blocks:
         exec(compile(code, "docs/api.md", "exec"), ns)   # the page's own examples
     assert (tmp_path / "saddle.learned" / "saddle.iter3.nc").exists()
+
+
+def test_the_configuration_reference_is_what_the_code_says():
+    # one source for every key's meaning, unit, range and default: the line that validates it
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "config_reference.py"), "--check"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    from cnc_ilc.config import default_config_text
+    from cnc_ilc.config.reference import key_specs
+
+    texts = [(default_config_text(), "bc5")] + [(p.read_text(), str(p)) for p in (ROOT / "configs").glob("*.yaml")]
+    specs = key_specs(texts)
+    assert [k for k, s in specs.items() if not s["doc"]] == []               # every key says what it is
+    assert specs["axes.<AXIS>.kv_1_s"]["kind"] == "number in (0, 2000]"
+    assert specs["ilc.alpha"]["default"] == 0.5
+    for key in ("controller.pid.<AXIS>.kp", "controller.task_frame.ismc.g_1_s", "kinematics.x_offset"):
+        assert key in specs                                                  # every controller, both chains

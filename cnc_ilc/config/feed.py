@@ -49,12 +49,19 @@ def parse_feed(fd: Section) -> FeedCfg:
         raise ConfigError("feed.default_feed_mm_min: no longer read (a feed move with no F in effect is an "
                           "error, as on a controller); remove the key")
     feed = FeedCfg(
-        servo_period=fd.num("servo_period_s", 0.002, lo=1e-5, hi=0.1),
-        rapid_feed=fd.num("rapid_feed_mm_min", 10000.0, lo=0, hi=1e6, lo_open=True) / 60.0,
-        path_tolerance=fd.num("path_tolerance_mm", 0.01, lo=0, hi=10.0, lo_open=True),
-        path_tolerance_o=math.radians(fd.num("path_tolerance_deg", 0.1, lo=0, hi=10.0, lo_open=True)),
-        corners=fd.choice("corners", ("controller", "spline"), "controller"),
-        planner=fd.choice("planner", PLANNERS, "cncilc"),
+        servo_period=fd.num("servo_period_s", 0.002, lo=1e-5, hi=0.1, doc="servo (interpolation) period, s"),
+        rapid_feed=fd.num("rapid_feed_mm_min", 10000.0, lo=0, hi=1e6, lo_open=True,
+            doc="G00 feed, mm/min (positioning; not a contour)") / 60.0,
+        path_tolerance=fd.num("path_tolerance_mm", 0.01, lo=0, hi=10.0, lo_open=True,
+            doc="blending tolerance of a program that sets no G61/G64, and how far the reference may leave the "
+                "programmed path before inspect warns, mm"),
+        path_tolerance_o=math.radians(fd.num("path_tolerance_deg", 0.1, lo=0, hi=10.0, lo_open=True,
+            doc="the same for the tool axis, deg")),
+        corners=fd.choice("corners", ("controller", "spline"), "controller",
+            doc="controller: stop and blend at corners as G61/G64 say; spline: one spline through every programmed "
+                "point ([Z] 1.1.2)"),
+        planner=fd.choice("planner", PLANNERS, "cncilc",
+            doc="whose trajectory planner makes the reference: cncilc's, or LinuxCNC 2.9's restated"),
     )
     fd.done()
     return feed

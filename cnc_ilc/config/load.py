@@ -28,11 +28,12 @@ from .sim import parse_sim
 from .trace import parse_trace
 
 
-def parse_config(text: str, source: str, record: dict | None = None) -> Config:
+def parse_config(text: str, source: str, record: dict | None = None, spec: dict | None = None) -> Config:
     """Validate YAML text into a :class:`Config`.
 
     ``record``: a dict that receives the effective config, every key read with the value it takes
-    (given or default), in the YAML's units (:class:`~.schema.Section`).
+    (given or default), in the YAML's units; ``spec``: one that receives every key's kind, range,
+    default and meaning, by path (:class:`~.schema.Section`).
 
     Raises
     ------
@@ -45,28 +46,35 @@ def parse_config(text: str, source: str, record: dict | None = None) -> Config:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
         raise ConfigError(f"{source}:{where} is not valid YAML ({getattr(exc, 'problem', exc)})") from None
-    root = Section(data, "", record)
-    name = root.text("name", "machine")
-    km = root.sub("kinematics")
+    root = Section(data, "", record, spec)
+    name = root.text("name", "machine", doc="the machine's name, shown in reports")
+    km = root.sub("kinematics", doc="the kinematic chain")
     kin = parse_kinematics(km)
-    axs = root.sub("axes")
+    axs = root.sub("axes", doc="one section per axis of the chain, by name")
     axes = []
     for ax in kin.axes:
-        axes.append(parse_axis(ax, axs.sub(ax)))
+        axes.append(parse_axis(ax, axs.sub(ax, doc="one axis: travel, limits, servo model")))
     axs.done()
-    home = parse_home(root.sub("home"), axes)
-    tools = parse_tools(root.raw("tools", {}))
-    coords = root.choice("coords", ("axis", "tcp"), "axis")
-    decimals = root.num("decimals", 4, lo=1, hi=8, integer=True)
-    gc = root.sub("gcode")
-    gcode = GcodeCfg(gc.choice("interpreter", INTERPRETERS, "native"))
+    home = parse_home(root.sub("home", doc="where G28/G30 go, per axis, program coordinates"), axes)
+    tools = parse_tools(root.raw("tools", {},
+        doc="tool number -> {length_mm: L}: the lengths G43 H applies (none: lengths 0)"))
+    coords = root.choice("coords", ("axis", "tcp"), "axis",
+        doc="how a program's X Y Z are read: as joints (axis) or as the tool tip in the workpiece frame (tcp)")
+    decimals = root.num("decimals", 4, lo=1, hi=8, integer=True,
+        doc="digits after the point in the programs cncilc writes")
+    gc = root.sub("gcode", doc="how programs are read")
+    gcode = GcodeCfg(gc.choice("interpreter", INTERPRETERS, "native",
+        doc="cncilc's reader of the RS274NGC subset (native) or LinuxCNC 2.9's interpreter, the whole language "
+            "(linuxcnc)"))
     gc.done()
-    feed = parse_feed(root.sub("feed"))
-    sim = parse_sim(root.sub("sim"), kin, feed)
-    ilc = parse_ilc(root.sub("ilc"))
-    trace = parse_trace(root.sub("trace"), kin)
-    controller_sec = root.sub("controller")
-    ident = parse_identify(root.sub("identify"))
+    feed = parse_feed(root.sub("feed", doc="feed planning"))
+    sim = parse_sim(root.sub("sim", doc="the servo simulation"), kin, feed)
+    ilc = parse_ilc(root.sub("ilc", doc="the learning law"))
+    trace = parse_trace(root.sub("trace",
+        doc="the columns of a controller's log (learn, run --log, circle-test --log, identify)"), kin)
+    controller_sec = root.sub("controller", doc="the servo controller and its gains")
+    ident = parse_identify(root.sub("identify",
+        doc="the identification experiments and fits of excite and identify ([Z] ch. 2)"))
     root.done()
     cfg = Config(
         name=name, kinematics=kin, axes=tuple(axes), coords=coords, decimals=decimals, feed=feed,
@@ -197,7 +205,9 @@ def parse_controller(sec: Section, cfg: Config) -> ControllerCfg:
     controller; the chosen type's must be complete and fit the machine."""
     from ..servo.controllers import REGISTRY
 
-    kind = sec.choice("type", tuple(REGISTRY), "cascade")
+    kind = sec.choice("type", tuple(REGISTRY), "cascade",
+        doc="the servo controller: cascade (position P + velocity PI per axis, the axes' gains), pid, dsmcc or "
+            "task_frame (their sub-sections)")
     ctl = REGISTRY[kind]
     if ctl.kinematics and cfg.kinematics.type not in ctl.kinematics:
         raise ConfigError(f"controller.type: {kind} {ctl.needs}; this config's kinematics.type is "
@@ -207,7 +217,7 @@ def parse_controller(sec: Section, cfg: Config) -> ControllerCfg:
     for name, ctl in REGISTRY.items():
         if name in given or name == kind:
             try:
-                settings[name] = ctl.parse(sec.sub(name), cfg.kinematics.axes)
+                settings[name] = ctl.parse(sec.sub(name, doc="the gains of one controller type"), cfg.kinematics.axes)
             except ConfigError as exc:
                 if name in given or "missing" not in str(exc):
                     raise

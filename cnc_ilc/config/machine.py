@@ -114,35 +114,44 @@ def parse_axis(name: str, sec: Section) -> Axis:
     rotary = name in ROTARY_AXES
     u = "deg" if rotary else "mm"
     sc = DEG if rotary else 1.0
-    travel = sec.vec(f"travel_{u}", 2)
+    travel = sec.vec(f"travel_{u}", 2,
+        doc="[min, max] travel, mm (deg on a rotary axis); programs beyond it are refused")
     if travel[0] >= travel[1]:
         raise ConfigError(f"{sec.path}.travel_{u}: {list(travel)} must be [min, max] with min < max")
-    vmax = sec.num(f"vmax_{u}_s", lo=0, lo_open=True) * sc
-    amax = sec.num(f"amax_{u}_s2", lo=0, lo_open=True) * sc
-    jmax = sec.num(f"jmax_{u}_s3", lo=0, lo_open=True) * sc
-    kv = sec.num("kv_1_s", lo=0, hi=2000, lo_open=True)
-    kff = sec.num("kff", 0.0, lo=0, hi=1.5)
-    vel_kp = sec.num("vel_kp", lo=0, lo_open=True)
-    vel_ti = sec.num("vel_ti_s", lo=0, hi=10, lo_open=True)
-    force_unit = "N" if rotary else sec.choice("force_unit", ("N", "V"), "N")
-    inertia = sec.num("inertia", lo=0, lo_open=True)
-    viscous = sec.num("viscous", 0.0, lo=0)
-    force_max = sec.num("force_max", lo=0, lo_open=True)
+    vmax = sec.num(f"vmax_{u}_s", lo=0, lo_open=True, doc="velocity limit, mm/s (deg/s)") * sc
+    amax = sec.num(f"amax_{u}_s2", lo=0, lo_open=True, doc="acceleration limit, mm/s^2 (deg/s^2)") * sc
+    jmax = sec.num(f"jmax_{u}_s3", lo=0, lo_open=True, doc="jerk limit of cncilc's planner, mm/s^3 (deg/s^3)") * sc
+    kv = sec.num("kv_1_s", lo=0, hi=2000, lo_open=True, doc="position-loop gain Kv, 1/s")
+    kff = sec.num("kff", 0.0, lo=0, hi=1.5, doc="velocity feedforward, fraction of the reference velocity")
+    vel_kp = sec.num("vel_kp", lo=0, lo_open=True,
+        doc="velocity-loop P gain, force unit per mm/s (N*m per rad/s on a rotary axis)")
+    vel_ti = sec.num("vel_ti_s", lo=0, hi=10, lo_open=True, doc="velocity-loop integral time, s")
+    force_unit = "N" if rotary else sec.choice("force_unit", ("N", "V"), "N",
+        doc="the drive's force unit: N (mass in kg) or V (normalised drive volts, [Z] eq 14)")
+    inertia = sec.num("inertia", lo=0, lo_open=True, doc="moving mass: kg (kg*m^2 rotary; V*s^2/mm with force_unit V)")
+    viscous = sec.num("viscous", 0.0, lo=0, doc="viscous friction, force unit per mm/s (per rad/s)")
+    force_max = sec.num("force_max", lo=0, lo_open=True, doc="drive force limit (current limit), force unit")
     if rotary:
-        res = 2 * math.pi / sec.num("encoder_counts_rev", lo=1, integer=True)
+        res = 2 * math.pi / sec.num("encoder_counts_rev", lo=1, integer=True,
+            doc="encoder counts per revolution (rotary axes)")
     else:
-        res = sec.num("encoder_res_mm", lo=0)
-    lg = sec.sub("lugre")
+        res = sec.num("encoder_res_mm", lo=0, doc="encoder resolution, mm per count (linear axes; 0: ideal)")
+    lg = sec.sub("lugre", doc="LuGre friction, [Z] eq 29 with the static map of eq 31/37")
     lugre = LuGre(
-        fc=lg.num("fc", 0.0, lo=0), fs=lg.num("fs", 0.0, lo=0),
-        vs=lg.num("vs", 1.0, lo=0, lo_open=True),
-        sigma0=lg.num("sigma0", 0.0, lo=0), sigma1=lg.num("sigma1", 0.0, lo=0),
-        a3=lg.num("a3", 0.0, lo=-1e6, hi=1e6),
+        fc=lg.num("fc", 0.0, lo=0, doc="Coulomb level a0, force unit"),
+        fs=lg.num("fs", 0.0, lo=0, doc="Stribeck excess a1, force unit"),
+        vs=lg.num("vs", 1.0, lo=0, lo_open=True, doc="Stribeck velocity v0, mm/s (rad/s)"),
+        sigma0=lg.num("sigma0", 0.0, lo=0, doc="bristle stiffness, force unit per mm (per rad)"),
+        sigma1=lg.num("sigma1", 0.0, lo=0, doc="bristle damping, force unit per mm/s (per rad/s)"),
+        a3=lg.num("a3", 0.0, lo=-1e6, hi=1e6,
+            doc="asymmetry of [Z] eq 37-38: |F| raised by a3 for v < 0 only, force unit"),
     )
     lg.done()
-    rp = sec.sub("ripple")
-    pitch = rp.num("pitch_mm", 1.0, lo=0, lo_open=True)
-    harm = rp.raw("harmonics", []) or []
+    rp = sec.sub("ripple", doc="linear-motor force ripple, [Z] eq 16-17")
+    pitch = rp.num("pitch_mm", 1.0, lo=0, lo_open=True, doc="ripple pitch p, mm")
+    harm = rp.raw("harmonics", [],
+        doc="[[n, a_n, b_n, q_n], ...]: F = sum (a_n u + b_n) sin(2 pi n x / p + q_n); a_n per unit of "
+            "command, b_n force unit, q_n rad") or []
     h: list[tuple[float, float, float, float]] = []
     if not isinstance(harm, list):
         raise ConfigError(f"{rp.path}.harmonics: expected a list of [n, a_n, b_n, q_n]")
@@ -154,8 +163,10 @@ def parse_axis(name: str, sec: Section) -> Axis:
     rp.done()
     if h and rotary:
         raise ConfigError(f"{rp.path}: force ripple applies to linear-motor axes only")
-    ds = sec.sub("disturbance")
-    terms = ds.raw("terms", []) or []
+    ds = sec.sub("disturbance", doc="position-dependent repetitive disturbance, [L] Assumption 1")
+    terms = ds.raw("terms", [],
+        doc="[[amplitude, wavelength, phase_rad], ...]: sum A sin(2 pi x / wavelength + phase); amplitude "
+            "force unit, wavelength mm (deg)") or []
     t: list[tuple[float, float, float]] = []
     if not isinstance(terms, list):
         raise ConfigError(f"{ds.path}.terms: expected a list of [amplitude, wavelength, phase_rad]")
@@ -189,15 +200,20 @@ def parse_kinematics(km: Section) -> Kinematics:
     c_offset = −offset (a test pins the two forward kinematics together). The offset is
     ``x_offset`` for BC and ``y_offset`` for AC; ``conventional_directions`` is LinuxCNC's.
     """
-    typ = km.choice("type", ("bc_trt", "ac_trt", "xyz"))
+    typ = km.choice("type", ("bc_trt", "ac_trt", "xyz"),
+        doc="bc_trt (B cradle about Y carrying C about Z), ac_trt (A cradle about X carrying C) or xyz (three linear"
+            " axes, tool along +Z)")
     given = [k for k in _LCNC_KEYS if k in km.data]
-    conventional = bool(km.num("conventional_directions", 0, lo=0, hi=1, integer=True))
+    conventional = bool(km.num("conventional_directions", 0, lo=0, hi=1, integer=True,
+        doc="LinuxCNC's conventional_directions: 1 reverses the rotary senses"))
     if given and ("pivot_mm" in km.data or "c_offset_mm" in km.data):
         raise ConfigError(f"{km.path}.{given[0]}: LinuxCNC parameters and pivot_mm/c_offset_mm are two "
                           f"descriptions of one chain; give one of them")
     if not given:
-        kin = Kinematics(typ, km.vec("pivot_mm", 3, (0.0, 0.0, 0.0)), km.vec("c_offset_mm", 3, (0.0, 0.0, 0.0)),
-                         conventional)
+        pivot = km.vec("pivot_mm", 3, (0.0, 0.0, 0.0),
+                       doc="a point on the tilt axis, machine frame at all joints zero, mm")
+        c_off = km.vec("c_offset_mm", 3, (0.0, 0.0, 0.0), doc="from the pivot to a point on the C axis, mm")
+        kin = Kinematics(typ, pivot, c_off, conventional)
         km.done()
         return kin
     wrong = "y_offset" if typ == "bc_trt" else "x_offset"
@@ -205,10 +221,14 @@ def parse_kinematics(km: Section) -> Kinematics:
         raise ConfigError(f"{km.path}.{wrong}: not a parameter of {typ} (LinuxCNC's "
                           f"{'xyzbc' if typ == 'bc_trt' else 'xyzac'}-trt takes "
                           f"{'x_offset' if typ == 'bc_trt' else 'y_offset'} and z_offset)")
-    r = [km.num(k, 0.0, lo=-1e5, hi=1e5) for k in ("x_rot_point", "y_rot_point", "z_rot_point")]
-    off = [km.num("x_offset", 0.0, lo=-1e5, hi=1e5) if typ == "bc_trt" else 0.0,
-           km.num("y_offset", 0.0, lo=-1e5, hi=1e5) if typ == "ac_trt" else 0.0,
-           km.num("z_offset", 0.0, lo=-1e5, hi=1e5)]
+    r = [km.num(k, 0.0, lo=-1e5, hi=1e5,
+                doc=f"LinuxCNC's trt {k}: the tilt axis's rotation point, {k[0]}, mm (instead of pivot_mm)")
+         for k in ("x_rot_point", "y_rot_point", "z_rot_point")]
+    off = [km.num("x_offset", 0.0, lo=-1e5, hi=1e5,
+        doc="LinuxCNC's xyzbc-trt x_offset, mm") if typ == "bc_trt" else 0.0,
+           km.num("y_offset", 0.0, lo=-1e5, hi=1e5,
+               doc="LinuxCNC's xyzac-trt y_offset, mm") if typ == "ac_trt" else 0.0,
+           km.num("z_offset", 0.0, lo=-1e5, hi=1e5, doc="LinuxCNC's trt z_offset, mm")]
     km.done()
     return Kinematics(typ, tuple(float(a + b) for a, b in zip(r, off, strict=True)),
                       tuple(float(-b) + 0.0 for b in off), conventional)
@@ -226,7 +246,7 @@ def parse_tools(raw) -> tuple[tuple[int, float], ...]:
         if isinstance(num, bool) or not isinstance(num, int) or num < 1:
             raise ConfigError(f"tools.{key}: a tool number is a whole number >= 1")
         sec = Section(val, f"tools.{key}")
-        out.append((num, sec.num("length_mm", lo=0, hi=2000)))
+        out.append((num, sec.num("length_mm", lo=0, hi=2000, doc="the tool's length, mm")))
         sec.done()
     return tuple(sorted(out))
 
@@ -238,6 +258,7 @@ def parse_home(sec: Section, axes: list[Axis]) -> tuple[float, ...]:
     for ax in axes:
         u, sc = ("deg", DEG) if ax.rotary else ("mm", 1.0)
         lo, hi = ax.travel[0] / sc, ax.travel[1] / sc
-        out.append(sec.num(f"{ax.name}_{u}", 0.0 if lo <= 0.0 <= hi else lo, lo=lo, hi=hi) * sc)
+        out.append(sec.num(f"{ax.name}_{u}", 0.0 if lo <= 0.0 <= hi else lo, lo=lo, hi=hi,
+            doc="where G28/G30 send this axis, mm (deg), program coordinates with zero work offsets") * sc)
     sec.done()
     return tuple(out)

@@ -38,9 +38,14 @@ class Section:
     ``record``: a dict that receives every key as it is read, with the value it takes (the
     given one, or the default), in the YAML's units, sub-sections as nested dicts: the effective
     config (``cncilc config show``). The accessors return what they record.
+
+    ``spec``: a dict that receives every key's description as it is read, by its full path: its
+    kind, allowed range or choices, default and ``doc`` (what it means, in what unit) — the
+    configuration reference is generated from it (:mod:`.reference`), so each key's meaning,
+    unit, range and default have one source, the line that validates it.
     """
 
-    def __init__(self, data: Any, path: str, record: dict | None = None):
+    def __init__(self, data: Any, path: str, record: dict | None = None, spec: dict | None = None):
         if data is None:
             data = {}
         if not isinstance(data, dict):
@@ -49,6 +54,11 @@ class Section:
         self.path = path
         self.allowed: list[str] = []
         self.record = record
+        self.spec = spec
+
+    def _note(self, key: str, kind: str, default, doc: str) -> None:
+        if self.spec is not None:
+            self.spec.setdefault(self._key(key), {"kind": kind, "default": default, "doc": doc})
 
     def _keep(self, key: str, value):
         if self.record is not None:
@@ -58,8 +68,9 @@ class Section:
     def _key(self, key: str) -> str:
         return f"{self.path}.{key}" if self.path else key
 
-    def num(self, key, default=None, lo=-math.inf, hi=math.inf, integer=False, lo_open=False):
+    def num(self, key, default=None, lo=-math.inf, hi=math.inf, integer=False, lo_open=False, doc=""):
         self.allowed.append(key)
+        self._note(key, f"{'integer' if integer else 'number'} in {rng_text(lo, hi, lo_open)}", default, doc)
         if key not in self.data:
             if default is None:
                 raise ConfigError(f"{self._key(key)}: missing (required number in {rng_text(lo, hi, lo_open)})")
@@ -73,8 +84,9 @@ class Section:
             raise ConfigError(f"{self._key(key)}: {v!r} is out of range; allowed {rng_text(lo, hi, lo_open)}")
         return self._keep(key, int(v) if integer else float(v))
 
-    def choice(self, key, choices, default=None):
+    def choice(self, key, choices, default=None, doc=""):
         self.allowed.append(key)
+        self._note(key, "one of " + " | ".join(map(str, choices)), default, doc)
         if key not in self.data:
             if default is None:
                 raise ConfigError(f"{self._key(key)}: missing (one of {', '.join(choices)})")
@@ -84,8 +96,9 @@ class Section:
             raise ConfigError(f"{self._key(key)}: {v!r} is not allowed; one of {', '.join(map(str, choices))}")
         return self._keep(key, v)
 
-    def text(self, key, default=None):
+    def text(self, key, default=None, doc=""):
         self.allowed.append(key)
+        self._note(key, "string", default, doc)
         if key not in self.data:
             if default is None:
                 raise ConfigError(f"{self._key(key)}: missing (a string)")
@@ -95,8 +108,9 @@ class Section:
             raise ConfigError(f"{self._key(key)}: expected a string, got {v!r}")
         return self._keep(key, v)
 
-    def flag(self, key, default):
+    def flag(self, key, default, doc=""):
         self.allowed.append(key)
+        self._note(key, "true | false", default, doc)
         if key not in self.data:
             return self._keep(key, default)
         v = self.data.pop(key)
@@ -104,8 +118,9 @@ class Section:
             raise ConfigError(f"{self._key(key)}: expected true or false, got {v!r}")
         return self._keep(key, v)
 
-    def vec(self, key, n, default=None, lo=-math.inf, hi=math.inf):
+    def vec(self, key, n, default=None, lo=-math.inf, hi=math.inf, doc=""):
         self.allowed.append(key)
+        self._note(key, f"list of {n} numbers in {rng_text(lo, hi)}", None if default is None else list(default), doc)
         if key not in self.data:
             if default is None:
                 raise ConfigError(f"{self._key(key)}: missing (a list of {n} numbers)")
@@ -119,15 +134,17 @@ class Section:
                 raise ConfigError(f"{self._key(key)}: {x!r} is out of range; allowed {rng_text(lo, hi)}")
         return self._keep(key, tuple(float(x) for x in v))
 
-    def sub(self, key) -> Section:
+    def sub(self, key, doc="") -> Section:
         self.allowed.append(key)
+        self._note(key, "section", None, doc)
         rec = None
         if self.record is not None:
             rec = self.record.setdefault(key, {})
-        return Section(self.data.pop(key, None), self._key(key), rec)
+        return Section(self.data.pop(key, None), self._key(key), rec, self.spec)
 
-    def raw(self, key, default=None):
+    def raw(self, key, default=None, kind="list", doc=""):
         self.allowed.append(key)
+        self._note(key, kind, default, doc)
         return self._keep(key, self.data.pop(key, default))
 
     def done(self):

@@ -43,22 +43,33 @@ class SimCfg:
 
 def parse_sim(sm: Section, kin, feed: FeedCfg) -> SimCfg:
     """The ``sim`` section, its ``noise`` and its ``disturbances``; the substep must divide the servo period."""
-    nz = sm.sub("noise")
+    nz = sm.sub("noise", doc="non-repeating terms: encoder noise and a drive force disturbance")
     sim = SimCfg(
-        substep=sm.num("substep_s", 1e-4, lo=1e-7, hi=1e-3),
-        settle_tol=sm.num("settle_tol_mm", 1e-4, lo=0, lo_open=True),
-        settle_max=sm.num("settle_max_s", 2.0, lo=0, hi=60),
-        noise=nz.flag("enabled", False),
-        noise_std_mm=nz.num("std_mm", 0.0, lo=0, hi=1),
-        noise_std_rad=nz.num("std_rad", 0.0, lo=0, hi=0.1),
-        seed=nz.num("seed", 0, lo=0, hi=2**32 - 1, integer=True),
-        noise_force_std=nz.num("force_std", 0.0, lo=0, hi=1e4),
-        noise_torque_std=nz.num("torque_std", 0.0, lo=0, hi=1e4),
-        noise_bandwidth_hz=nz.num("bandwidth_hz", 50.0, lo=0, hi=1e4, lo_open=True),
+        substep=sm.num("substep_s", 1e-4, lo=1e-7, hi=1e-3,
+            doc="drive and plant integration step, s; divides the servo period"),
+        settle_tol=sm.num("settle_tol_mm", 1e-4, lo=0, lo_open=True,
+            doc="the axes have settled within this, mm (rotary: 1/100 of it in rad)"),
+        settle_max=sm.num("settle_max_s", 2.0, lo=0, hi=60,
+            doc="the longest run-out after the last reference sample, s"),
+        noise=nz.flag("enabled", False, doc="the noise terms on; every term below is off without it"),
+        noise_std_mm=nz.num("std_mm", 0.0, lo=0, hi=1, doc="encoder noise of linear axes, mm RMS"),
+        noise_std_rad=nz.num("std_rad", 0.0, lo=0, hi=0.1, doc="encoder noise of rotary axes, rad RMS"),
+        seed=nz.num("seed", 0, lo=0, hi=2**32 - 1, integer=True,
+            doc="seed of every random term: a run is reproducible from it"),
+        noise_force_std=nz.num("force_std", 0.0, lo=0, hi=1e4,
+            doc="drive force disturbance of linear axes, N RMS (force unit)"),
+        noise_torque_std=nz.num("torque_std", 0.0, lo=0, hi=1e4,
+            doc="drive torque disturbance of rotary axes, N*m RMS"),
+        noise_bandwidth_hz=nz.num("bandwidth_hz", 50.0, lo=0, hi=1e4, lo_open=True,
+            doc="first-order bandwidth of that disturbance, Hz"),
     )
     nz.done()
-    sim = dataclasses.replace(sim, disturbances=_disturbances(sm.raw("disturbances", []), kin.axes),
-                              start=sm.choice("start", ("rest", "approach"), "rest"))
+    sim = dataclasses.replace(sim, disturbances=_disturbances(sm.raw("disturbances", [],
+        doc="[{axis, start_s, end_s, force}]: force steps on a drive, force unit, times from the contour"
+            " start, s"), kin.axes),
+                              start=sm.choice("start", ("rest", "approach"), "rest",
+                                  doc="how a contour's axes start: at rest, unloaded, or loaded by the approach "
+                                      "move"))
     sm.done()
     if sim.substep > feed.servo_period:
         raise ConfigError(
@@ -79,8 +90,10 @@ def _disturbances(raw, axes) -> tuple[StepDisturbance, ...]:
     out = []
     for i, row in enumerate(raw):
         sec = Section(row, f"sim.disturbances[{i}]")
-        d = StepDisturbance(axis=sec.choice("axis", axes), start_s=sec.num("start_s", lo=0),
-                            end_s=sec.num("end_s", lo=0), force=sec.num("force", lo=-1e9, hi=1e9))
+        d = StepDisturbance(axis=sec.choice("axis", axes, doc="the axis whose drive the step acts on"),
+                            start_s=sec.num("start_s", lo=0, doc="the step's start after the contour's, s"),
+                            end_s=sec.num("end_s", lo=0, doc="its end, s"),
+                            force=sec.num("force", lo=-1e9, hi=1e9, doc="its force, the axis's force unit"))
         sec.done()
         if d.end_s <= d.start_s:
             raise ConfigError(f"sim.disturbances[{i}].end_s: {d.end_s:g} must be after start_s = {d.start_s:g}")

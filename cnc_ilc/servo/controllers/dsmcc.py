@@ -172,30 +172,37 @@ def step(k, Ts, ref, geo, enc, par, st, cmd):  # pragma: no cover - compiled
         pid_axis(2, k, Ts, ref, enc, par[Q_ZKP], par[Q_ZKD], par[Q_ZKI], par[Q_UZ], st, S_ZE, cmd)
 
 
-def _pair(sec, key, lo, hi, lo_open=False, default=None):
-    v = sec.vec(key, 2, default, lo=lo, hi=hi)
+def _pair(sec, key, lo, hi, lo_open=False, default=None, doc=""):
+    v = sec.vec(key, 2, default, lo=lo, hi=hi, doc=doc)
     if lo_open and min(v) <= lo:
         raise ConfigError(f"{sec.path}.{key}: {list(v)} is out of range; allowed ({lo:g}, {hi:g}]")
     return v
 
 
 def _parse(sec, axes):
-    c1p = _pair(sec, "c1p", 0.0, 1.0, lo_open=True)
+    c1p = _pair(sec, "c1p", 0.0, 1.0, lo_open=True, doc="(tangent, normal) sliding-surface pole c1', in (0, 1)")
     if max(c1p) >= 1.0:
         raise ConfigError(f"{sec.path}.c1p: {list(c1p)} is out of range; allowed (0, 1) each")
     s = DsmccSettings(
-        b=_pair(sec, "b", 0.0, 1e9, lo_open=True), c1p=c1p,
-        q=_pair(sec, "q_1_s", 0.0, 1e6), eta=_pair(sec, "eta", 0.0, 1e9),
-        switch_cutoff_hz=sec.num("switch_cutoff_hz", 0.0, lo=0, hi=1e6),
-        disturbance_cutoff_hz=sec.num("disturbance_cutoff_hz", 0.0, lo=0, hi=1e6),
-        d_lower=_pair(sec, "d_lower", -1e9, 0.0, default=(0.0, 0.0)),
-        d_upper=_pair(sec, "d_upper", 0.0, 1e9, default=(0.0, 0.0)),
+        b=_pair(sec, "b", 0.0, 1e9, lo_open=True,
+                doc="(tangent, normal) the controller's model b_x, b_y, mm/(V s^2)"), c1p=c1p,
+        q=_pair(sec, "q_1_s", 0.0, 1e6, doc="(tangent, normal) reaching-law gain q, 1/s"),
+        eta=_pair(sec, "eta", 0.0, 1e9, doc="(tangent, normal) switching gain eta, force unit"),
+        switch_cutoff_hz=sec.num("switch_cutoff_hz", 0.0, lo=0, hi=1e6,
+            doc="low-pass of the switching term, Hz (0: off)"),
+        disturbance_cutoff_hz=sec.num("disturbance_cutoff_hz", 0.0, lo=0, hi=1e6,
+            doc="low-pass of the one-step-delayed disturbance estimate, Hz (0: off, [Z]'s law)"),
+        d_lower=_pair(sec, "d_lower", -1e9, 0.0, default=(0.0, 0.0),
+                      doc="(tangent, normal) lower bound of the disturbance, [Z] eq 81-83, force unit"),
+        d_upper=_pair(sec, "d_upper", 0.0, 1e9, default=(0.0, 0.0),
+                      doc="(tangent, normal) upper bound of the disturbance, force unit"),
         z=None)
     if "Z" in axes:
-        zs = sec.sub("z")
+        zs = sec.sub("z", doc="the PID gains of Z, which runs the PID law")
         s = DsmccSettings(**{**s.__dict__, "z": AxisPid(
-            kp=zs.num("kp", lo=0, lo_open=True, hi=1e9), kd=zs.num("kd", lo=0, hi=1e9),
-            ki=zs.num("ki", lo=0, hi=1e12))})
+            kp=zs.num("kp", lo=0, lo_open=True, hi=1e9, doc="P gain, force unit per mm"),
+            kd=zs.num("kd", lo=0, hi=1e9, doc="D gain, force unit per mm/s"),
+            ki=zs.num("ki", lo=0, hi=1e12, doc="I gain, force unit per mm*s"))})
         zs.done()
     sec.done()
     return s

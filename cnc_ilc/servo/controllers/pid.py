@@ -52,9 +52,10 @@ def parse_axes(sec, axes) -> tuple[tuple[str, AxisPid], ...]:
     """``{X: {kp, kd, ki}, ...}`` for every axis of the machine."""
     out = []
     for ax in axes:
-        a = sec.sub(ax)
-        out.append((ax, AxisPid(kp=a.num("kp", lo=0, lo_open=True, hi=1e9),
-                                kd=a.num("kd", lo=0, hi=1e9), ki=a.num("ki", lo=0, hi=1e12))))
+        a = sec.sub(ax, doc="one axis's PID gains")
+        out.append((ax, AxisPid(kp=a.num("kp", lo=0, lo_open=True, hi=1e9, doc="P gain, force unit per mm"),
+                                kd=a.num("kd", lo=0, hi=1e9, doc="D gain, force unit per mm/s"),
+                                ki=a.num("ki", lo=0, hi=1e12, doc="I gain, force unit per mm*s"))))
         a.done()
     return tuple(out)
 

@@ -212,25 +212,30 @@ def step(k, Ts, ref, geo, enc, par, st, cmd):  # pragma: no cover - compiled
         st[S_VPREV + a] = v[a]
 
 
-def _vec3(sec, key, lo, hi, lo_open=False):
-    v = sec.vec(key, 3, lo=lo, hi=hi)
+def _vec3(sec, key, lo, hi, lo_open=False, doc=""):
+    v = sec.vec(key, 3, lo=lo, hi=hi, doc=doc)
     if lo_open and min(v) <= lo:
         raise ConfigError(f"{sec.path}.{key}: {list(v)} is out of range; allowed ({lo:g}, {hi:g}] each")
     return v
 
 
 def _parse(sec, axes):
-    frame = sec.choice("frame", ("frenet", "optimal"), "optimal")
-    error = sec.choice("error", ("linear", "substitute"), "substitute")
-    inner = sec.choice("inner", ("none", "ismc"), "ismc")
-    kp = _vec3(sec, "kp_1_s2", 0.0, 1e12, lo_open=True)
-    kd = _vec3(sec, "kd_1_s", 0.0, 1e9)
-    b = _vec3(sec, "b", 0.0, 1e9, lo_open=True)
-    c = _vec3(sec, "c_1_s", 0.0, 1e6)
-    v_min = sec.num("v_min_mm_s", 0.5, lo=0, hi=1e4)
-    ism = sec.sub("ismc")
-    gains = IsmcGains(g=ism.num("g_1_s", lo=0, hi=1e6), gi=ism.num("gi_1_s", lo=0, hi=1e6),
-                      gs=ism.num("gs_mm_s3", lo=0, hi=1e9)) if inner == "ismc" or ism.data else \
+    frame = sec.choice("frame", ("frenet", "optimal"), "optimal",
+        doc="the task frame: the path's Frenet frame, or the optimal frame of [Z] ch. 4")
+    error = sec.choice("error", ("linear", "substitute"), "substitute",
+        doc="the contour error: linear, or the substitute of [Z] ch. 4")
+    inner = sec.choice("inner", ("none", "ismc"), "ismc", doc="the inner loop: none, or integral sliding mode (ismc)")
+    kp = _vec3(sec, "kp_1_s2", 0.0, 1e12, lo_open=True, doc="(tangent, normal, binormal) P gains, 1/s^2")
+    kd = _vec3(sec, "kd_1_s", 0.0, 1e9, doc="(tangent, normal, binormal) D gains, 1/s")
+    b = _vec3(sec, "b", 0.0, 1e9, lo_open=True, doc="(tangent, normal, binormal) the model's b, mm/(V s^2)")
+    c = _vec3(sec, "c_1_s", 0.0, 1e6, doc="(tangent, normal, binormal) the model's c (b times viscous), 1/s")
+    v_min = sec.num("v_min_mm_s", 0.5, lo=0, hi=1e4,
+                    doc="below this path speed the substitute error falls back to the linear one, mm/s")
+    ism = sec.sub("ismc", doc="the integral sliding-mode gains")
+    gains = IsmcGains(g=ism.num("g_1_s", lo=0, hi=1e6, doc="sliding-surface gain, 1/s"),
+                      gi=ism.num("gi_1_s", lo=0, hi=1e6, doc="integral gain, 1/s"),
+                      gs=ism.num("gs_mm_s3", lo=0, hi=1e9, doc="switching gain, mm/s^3")) \
+        if inner == "ismc" or ism.data else \
         IsmcGains(0.0, 0.0, 0.0)
     ism.done()
     sec.done()
