@@ -73,6 +73,13 @@ reproduce-zhao: $(STAMP)
 identify-demo: $(STAMP)
 	$(BIN)/python -m cnc_ilc.ident.demo
 
+# the figures the reproducing page shows, copied from results/ into docs/figures/ by reproduce-paper,
+# which also writes its tables into that page
+DOC_FIGURES := table1-rms table1-silc table2-rms table2-silc table3 zhao-guitar-F1200 zhao-circle-C zhao-ch4
+
 reproduce-paper: $(STAMP)
 	$(BIN)/python -m cnc_ilc.reproduce paper
 	$(BIN)/python -m cnc_ilc.reproduce_zhao
+	mkdir -p docs/figures
+	for f in $(DOC_FIGURES); do cp results/$$f.png docs/figures/$$f.png; done
+	$(BIN)/python scripts/docs_outputs.py --tables results

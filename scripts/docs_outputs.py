@@ -14,6 +14,10 @@ texts must agree word for word, numbers within 0.1 % or two units of their last 
 (another CPU may round a last digit the other way), and wall times (the ``time s`` column of
 ``compensate``'s table) are not compared.
 
+The tables of ``make reproduce-paper`` are blocks too, between ``<!-- cncilc-table: NAME -->``
+and ``<!-- /cncilc-table -->``: ``--tables DIR`` replaces each with ``DIR/NAME.md`` (what the
+reproduction wrote there), ``--check-tables DIR`` compares them in the same way.
+
     python scripts/docs_outputs.py --write
     python scripts/docs_outputs.py --check
 """
@@ -32,6 +36,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 EXE = str(Path(sys.executable).with_name("cncilc"))
 MARK = re.compile(r"^<!-- cncilc-output: (.+?) -->\n```\n(.*?)```\n", re.M | re.S)
+TABLE = re.compile(r"^<!-- cncilc-table: (\S+) -->\n(.*?)<!-- /cncilc-table -->\n", re.M | re.S)
 #: compensate's table rows: the iteration, four "value (pct)" pairs, then the wall time
 _ROW = re.compile(r"^(\s*\d+(?:\s+\S+\s+\(\s*-?[\d.]+\)){4}\s+)(\d+\.\d+)", re.M)
 _NUM = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
@@ -82,12 +87,40 @@ def scratch_dir() -> Path:
     return d
 
 
+def tables(src: Path, write: bool) -> list[str]:
+    """Replace (``write``) or compare every table block with ``src/NAME.md``: the drifted ones."""
+    drifted = []
+    for path in doc_files():
+        text = path.read_text(encoding="utf-8")
+        def fill(m, path=path):
+            fresh = (src / f"{m.group(1)}.md").read_text(encoding="utf-8").strip() + "\n"
+            if not agree(m.group(2), fresh):
+                drifted.append(f"{path.relative_to(ROOT)}: table {m.group(1)}")
+            return f"<!-- cncilc-table: {m.group(1)} -->\n{fresh}<!-- /cncilc-table -->\n"
+        new = TABLE.sub(fill, text)
+        if write and new != text:
+            tmp = path.with_suffix(".md.tmp")
+            tmp.write_text(new, encoding="utf-8")
+            tmp.replace(path)
+            print(f"wrote {path.relative_to(ROOT)}")
+    return drifted
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     mode = ap.add_mutually_exclusive_group(required=True)
     mode.add_argument("--write", action="store_true", help="regenerate every block in place")
     mode.add_argument("--check", action="store_true", help="exit 1 if a block has drifted")
+    mode.add_argument("--tables", type=Path, metavar="DIR", help="fill the table blocks from DIR/NAME.md")
+    mode.add_argument("--check-tables", type=Path, metavar="DIR", help="exit 1 if a table block differs from DIR's")
     opts = ap.parse_args(argv)
+    if opts.tables or opts.check_tables:
+        drifted = tables(opts.tables or opts.check_tables, write=bool(opts.tables))
+        if opts.check_tables and drifted:
+            print("drifted from a fresh reproduction (make reproduce-paper regenerates them):\n  "
+                  + "\n  ".join(drifted))
+            return 1
+        return 0
     drifted = []
     for path in doc_files():
         text = path.read_text(encoding="utf-8")

@@ -84,3 +84,15 @@ def test_the_configuration_reference_is_what_the_code_says():
     assert specs["ilc.alpha"]["default"] == 0.5
     for key in ("controller.pid.<AXIS>.kp", "controller.task_frame.ismc.g_1_s", "kinematics.x_offset"):
         assert key in specs                                                  # every controller, both chains
+
+
+def test_the_reproduction_tables_in_the_docs_are_a_fresh_reproduction(tmp_path):
+    # make reproduce-paper writes them into docs/reproducing.md; a drifted one fails here
+    for mod in ("cnc_ilc.reproduce", "cnc_ilc.reproduce_zhao"):
+        args = [sys.executable, "-m", mod, *(["paper"] if mod == "cnc_ilc.reproduce" else []), "--out", str(tmp_path)]
+        subprocess.run(args, check=True, capture_output=True, cwd=ROOT)
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "docs_outputs.py"), "--check-tables", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+    page = (ROOT / "docs" / "reproducing.md").read_text()
+    assert page.count("<!-- cncilc-table: ") == 8
