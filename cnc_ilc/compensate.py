@@ -504,6 +504,11 @@ class _Loop:
         return prog if name is None else dataclasses.replace(prog, path=str(name))
 
 
+def out_dir_for(program_path: str | Path, out_dir: str | Path | None = None) -> Path:
+    """Where ``compensate`` writes a program's iterations: ``out_dir``, else ``./<stem>.cncilc``."""
+    return Path(out_dir) if out_dir is not None else Path(f"{Path(program_path).stem}.cncilc")
+
+
 def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                iters: int | None = None, alpha: float | None = None,
                out_dir: str | Path | None = None, target_um: float | None = None,
@@ -539,7 +544,7 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
         runner = PredictedRunner()
     original = read(src, cfg, coords)
     lp = _Loop(original, cfg, Machine(cfg.kinematics), method, jobs, model,
-               Path(out_dir) if out_dir is not None else Path(f"{src.stem}.cncilc"), src,
+               out_dir_for(src, out_dir), src,
                file_sha256(src), CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256),
                alpha, current=original, runner=runner)
     while not lp.step(iters, target_um, progress):

@@ -7,6 +7,7 @@ first. A package's ``__init__`` importing its own submodules is not a cycle by t
 
 from __future__ import annotations
 
+import graphlib
 import subprocess
 import sys
 
@@ -33,55 +34,25 @@ def _edges(graph) -> dict[str, set[str]]:
     return edges
 
 
-def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
-    """The strongly connected components of more than one module (Tarjan's algorithm, iterative)."""
-    index, low, stack, on, out, counter = {}, {}, [], set(), [], [0]
-    for root in sorted(edges):
-        if root in index:
-            continue
-        work = [(root, iter(sorted(edges[root])))]
-        index[root] = low[root] = counter[0]
-        counter[0] += 1
-        stack.append(root)
-        on.add(root)
-        while work:
-            v, it = work[-1]
-            w = next(it, None)
-            if w is not None:
-                if w not in index:
-                    index[w] = low[w] = counter[0]
-                    counter[0] += 1
-                    stack.append(w)
-                    on.add(w)
-                    work.append((w, iter(sorted(edges[w]))))
-                elif w in on:
-                    low[v] = min(low[v], index[w])
-                continue
-            work.pop()
-            if work:
-                low[work[-1][0]] = min(low[work[-1][0]], low[v])
-            if low[v] == index[v]:
-                comp = []
-                while True:
-                    w = stack.pop()
-                    on.discard(w)
-                    comp.append(w)
-                    if w == v:
-                        break
-                if len(comp) > 1:
-                    out.append(sorted(comp))
-    return out
+def _cycle(edges: dict[str, set[str]]) -> list[str]:
+    """One import cycle of the graph (a module -> the modules it imports), or [] if it has none:
+    the standard library's topological sort refuses a graph with a cycle, naming one."""
+    try:
+        graphlib.TopologicalSorter(edges).prepare()
+    except graphlib.CycleError as exc:
+        return list(exc.args[1])
+    return []
 
 
 def test_the_cycle_finder_finds_a_cycle():
-    edges = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
-    assert _cycles(edges) == [["a", "b", "c"]]
-    assert _cycles({"a": {"b"}, "b": set()}) == []
+    cyc = _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}})
+    assert set(cyc) == {"a", "b", "c"}
+    assert _cycle({"a": {"b"}, "b": set()}) == []
 
 
 def test_the_package_has_no_import_cycle(graph):
-    cycles = _cycles(_edges(graph))
-    assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
+    cyc = _cycle(_edges(graph))
+    assert not cyc, "import cycle: " + " -> ".join(cyc)
 
 
 def test_only_the_command_line_imports_click(graph):

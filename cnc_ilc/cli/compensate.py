@@ -67,10 +67,10 @@ def compensate(program, config, sets, controller, coords, interpreter, iters, me
     from pathlib import Path
 
     from ..compensate import compensate as run_compensate
+    from ..compensate import out_dir_for
 
     stem = Path(program).stem
-    written = Path(out_dir) if out_dir is not None else Path(f"{stem}.cncilc")
-    refuse_existing(*sorted(written.glob(f"{stem}.iter*.nc")))      # an earlier run's, or another program's
+    refuse_existing(*sorted(out_dir_for(program, out_dir).glob(f"{stem}.iter*.nc")))   # an earlier run's, or another's
     cfg = config_from(config, sets, controller, interpreter)
     runner = None
     if lcnc_ini is not None:

@@ -219,7 +219,7 @@ def parse_controller(sec: Section, cfg: Config) -> ControllerCfg:
             try:
                 settings[name] = ctl.parse(sec.sub(name, doc="the gains of one controller type"), cfg.kinematics.axes)
             except ConfigError as exc:
-                if name in given or "missing" not in str(exc):
+                if name in given:             # its own section: the error as it stands
                     raise
                 raise ConfigError(f"{exc}: this config ({cfg.source}) has no controller.{name} section; "
                                   f"it has gains for {', '.join(sorted(given | {'cascade'}))} only. Give them "
