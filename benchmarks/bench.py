@@ -191,6 +191,10 @@ def bench_long(out: dict) -> None:
         out["compensate_1h_model_silc_iters0_s"], out["compensate_1h_model_silc_rss_mb"] = _time_rss(
             ["compensate", str(one), "--quiet", "-j", "1", "--iters", "0", "--method", "model-silc",
              "--out-dir", str(Path(d) / "m")])
+        # a learning pass beside its run, in a fresh process with start-up left out (learn_cost.py)
+        got = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "learn_cost.py"), str(one)], check=True,
+                             capture_output=True, text=True, cwd=ROOT).stdout
+        out.update(json.loads(got))
         out["run_long_s"], out["run_long_rss_mb"] = _time_rss(["run", str(ten), "--quiet", "-j", "1"])
         out["run_long_over_1h_rss"] = round(out["run_long_rss_mb"] / out["run_1h_rss_mb"], 3)
         out["compensate_over_run_rss_1h"] = round(out["compensate_1h_rss_mb"] / out["run_1h_rss_mb"], 3)

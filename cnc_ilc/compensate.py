@@ -60,7 +60,8 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
         check_travel(current, cfg, machine)
     check_contour_pairs(current.path, len(current.contours), original.path, len(original.contours))
     what = f"iteration {k} ({method})"
-    tasks = ((job_of(original, i), job_of(current, i), cfg, method, alpha, what, model, k, floor)
+    same = current is original        # iteration 0 runs the original: its reference is built once
+    tasks = ((job_of(original, i), None if same else job_of(current, i), cfg, method, alpha, what, model, k, floor)
              for i in range(len(original.contours)))
     acc = StreamedRun(current, cfg)
     texts = TextSpool()

@@ -58,16 +58,36 @@ MIN_CHORD_MM = 0.02
 
 def _spaced(P: np.ndarray, idx: np.ndarray, min_chord: float = MIN_CHORD_MM) -> np.ndarray:
     """Subset of knot indices idx whose tool tips P are at least min_chord apart (last kept)."""
-    keep = [int(idx[0])]
-    for i in idx[1:-1]:
-        if np.linalg.norm(P[i] - P[keep[-1]]) >= min_chord:
-            keep.append(int(i))
-    last = int(idx[-1])
-    if len(keep) > 1 and np.linalg.norm(P[last] - P[keep[-1]]) < min_chord:
-        keep[-1] = last
-    elif last != keep[-1]:
-        keep.append(last)
-    return np.array(keep)
+    return _spaced_kernel(np.ascontiguousarray(P, dtype=float), np.asarray(idx, dtype=np.int64), float(min_chord))
+
+
+@numba.njit(cache=True)
+def _spaced_kernel(P, idx, min_chord):  # pragma: no cover - compiled
+    """:func:`_spaced`, compiled: a greedy walk (each knot against the last one kept), which in
+    Python was a tenth of a learning pass."""
+    keep = np.empty(len(idx), np.int64)
+    keep[0] = idx[0]
+    n = 1
+    for t in range(1, len(idx) - 1):
+        if _dist(P, idx[t], keep[n - 1]) >= min_chord:
+            keep[n] = idx[t]
+            n += 1
+    last = idx[-1]
+    if n > 1 and _dist(P, last, keep[n - 1]) < min_chord:
+        keep[n - 1] = last
+    elif last != keep[n - 1]:
+        keep[n] = last
+        n += 1
+    return keep[:n].copy()
+
+
+@numba.njit(cache=True, inline="always")
+def _dist(P, i, j):  # pragma: no cover - compiled
+    acc = 0.0
+    for e in range(P.shape[1]):
+        d = P[i, e] - P[j, e]
+        acc += d * d
+    return np.sqrt(acc)
 
 
 @dataclass

@@ -46,6 +46,8 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     another run of the same program (``repeat`` 1), and its stats carry the two runs' difference
     (:func:`~cnc_ilc.floor.runs_part`).
 
+    ``cj`` None: program K is the original (``oj``), whose reference is then built once.
+
     Returns (k, stats, ContourText, steps, warnings, duration); stats and text are None for a
     contour whose feed moves do not move the tool tip; text is the LimitError when the learned
     blocks would break a travel or clamp limit.
@@ -53,7 +55,8 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     from .laws import contour_text, learned_state_contour, update_contour
 
     o = contour_reference(oj, oj.k, cfg, machine)
-    c = contour_reference(cj, cj.k, cfg, machine)
+    c = o if cj is None else contour_reference(cj, cj.k, cfg, machine)
+    cj = oj if cj is None else cj
     if o is None or c is None:
         line = oj.lines[oj.block_idx[0]]
         return oj.k, None, None, 0, [skipped(line)], 0.0

@@ -3,6 +3,7 @@ contour is built, simulated and learned from on any worker (:mod:`cnc_ilc.stream
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,18 +61,34 @@ class ContourJob:
 
     def __post_init__(self):
         self.contours = {self.k: _Contour(self.block_idx)}
-        first = {}                                   # the first span of each block
-        for j, b in enumerate(self.knot_blocks[1:]):
-            first.setdefault(int(b), j)
-        self.blocks = {i: _Block(n, float(self.feed[first[i]]), bool(self.inverse_time[first[i]]), self.tool)
-                       for i, n in self.lines.items()}
+        self.blocks = _Blocks(self)
+
+
+class _Blocks(Mapping):
+    """A job's blocks by program index, each built when asked for (a learned program's contour has
+    thousands, of which a message reads one or two): its line, and the feed of its first span."""
+
+    def __init__(self, job: ContourJob):
+        self._job = job
+        kb, first = np.unique(np.asarray(job.knot_blocks[1:], dtype=np.int64), return_index=True)
+        self._first = dict(zip(kb.tolist(), first.tolist(), strict=True))
+
+    def __getitem__(self, i) -> _Block:
+        j, job = self._first[i], self._job
+        return _Block(job.lines[i], float(job.feed[j]), bool(job.inverse_time[j]), job.tool)
+
+    def __iter__(self):
+        return iter(self._job.lines)
+
+    def __len__(self) -> int:
+        return len(self._job.lines)
 
 
 def job_of(program: Program, k: int) -> ContourJob:
     q, f, inv, kb = program.contour_knot_data(k)
     idx = tuple(int(i) for i in program.contours[k].blocks)
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
-                      {i: program.blocks[i].line_no for i in idx}, kb, program.contour_tool(k),
+                      dict(zip(idx, program.block_line_nos(idx), strict=True)), kb, program.contour_tool(k),
                       program.contour_approach(k), program.iteration, path_modes=program.path_modes)
 
 

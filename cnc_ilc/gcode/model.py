@@ -114,6 +114,18 @@ class CompactBlocks(Sequence):
         if b.tool:
             self._tool[i] = b.tool
 
+    def extend_feeds(self, line_nos: list[int], targets: np.ndarray, feed: float, tool: int) -> None:
+        """Append G01 blocks with one feed and tool, no via points: what :meth:`append` would store for
+        each of ``targets`` (m, n), mm and rad, without building the :class:`Block`."""
+        start = len(self._line)
+        self._line.extend(line_nos)
+        self._motion.frombytes(np.full(len(line_nos), MOTIONS.index("feed"), np.int8).tobytes())
+        self._target.frombytes(np.ascontiguousarray(targets, dtype=np.float64).tobytes())
+        self._feed.frombytes(np.full(len(line_nos), feed, np.float64).tobytes())
+        self._inv.frombytes(np.zeros(len(line_nos), np.int8).tobytes())
+        if tool:
+            self._tool.update(dict.fromkeys(range(start, len(self._line)), tool))
+
     def __len__(self) -> int:
         return len(self._line)
 
@@ -135,6 +147,27 @@ class CompactBlocks(Sequence):
         if not self._via:
             return idx, kind[idx].copy(), targets[idx]
         return _expand_via(idx, kind[idx], targets[idx], self._via, self._n)
+
+    def line_nos(self, idx) -> list[int]:
+        """The line numbers of blocks ``idx``."""
+        return np.frombuffer(self._line, dtype=np.int64)[np.asarray(idx, dtype=np.int64)].tolist()
+
+    def feed_rows(self, idx) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Targets (m, n) mm and rad, feeds (m,) and G93 flags (m,) of blocks ``idx``, as arrays; None
+        when one of them has via points (an arc or a curve: its points are not in the arrays)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        if self._via and any(int(i) in self._via for i in idx):
+            return None
+        targets = np.frombuffer(self._target, dtype=float).reshape(-1, self._n)
+        return (targets[idx], np.frombuffer(self._feed, dtype=float)[idx],
+                np.frombuffer(self._inv, dtype=np.int8)[idx].astype(bool))
+
+    def split_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each block's motion (index into :data:`MOTIONS`) (N,), target (N, n) mm and rad, and
+        the indices of the blocks with a dwell: what splitting into contours reads."""
+        dwells = np.array(sorted(i for i, d in self._dwell.items() if d > 0), dtype=np.int64)
+        return (np.frombuffer(self._motion, dtype=np.int8),
+                np.frombuffer(self._target, dtype=float).reshape(-1, self._n), dwells)
 
     def tools_of(self, idx) -> np.ndarray:
         return np.array([self._tool.get(int(i), 0) for i in idx], dtype=int)
@@ -275,6 +308,12 @@ class Program:
         """The length-offset tool in effect over contour k (that of its first feed move)."""
         return int(self.blocks[self.contours[k].blocks[0]].tool)
 
+    def block_line_nos(self, idx) -> list[int]:
+        """The source line of each block of ``idx``."""
+        if isinstance(self.blocks, CompactBlocks):
+            return self.blocks.line_nos(idx)
+        return [self.blocks[int(i)].line_no for i in idx]
+
     def motion_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every point the motion blocks pass, as arrays: the block index (P,) into :attr:`blocks`
         of each, its kind (P,) (1 rapid, 2 feed) and the point (P, n), mm and rad, program
@@ -335,6 +374,11 @@ class Program:
         """:meth:`contour_knots` of contour k, and the block index (M+1,) of each knot (-1 for the
         start), from one pass."""
         c = self.contours[k]
+        rows = self.blocks.feed_rows(c.blocks) if isinstance(self.blocks, CompactBlocks) else None
+        if rows is not None:                  # G01 only, from the arrays: one knot a block
+            t, f, inv = rows
+            return (np.vstack([np.asarray(c.start, float)[None], t]), f, inv,
+                    np.concatenate([[-1], np.asarray(c.blocks, dtype=int)]))
         q, f, inv, kb = [c.start], [], [], [-1]
         for i, pts in self._contour_points(k):
             b = self.blocks[i]

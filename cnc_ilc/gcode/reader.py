@@ -600,7 +600,11 @@ def parse_text(text, path: str, axes: tuple[str, ...], coords: str = "axis",
     lines = text.splitlines() if isinstance(text, str) else text
     iteration = 0
     percent = False
-    for no, raw in enumerate(lines, start=1):
+    for item in _runs(lines, st):
+        if isinstance(item, list):
+            read_plain(st, item, ctx, blocks)
+            continue
+        no, raw = item
         k = header_iteration(raw) if no <= HEADER_LINES else None
         iteration = iteration if k is None else k
         percent = percent or (not st.ended and raw.strip() == "%")
@@ -624,8 +628,93 @@ def header_iteration(line: str) -> int | None:
     return int(m.group(1)) if m else None
 
 
+#: a line of axis words alone, upper case, as cncilc writes a polyline's blocks
+_PLAIN = re.compile(r"(?: *[XYZABCUVW][-+]?(?:\d+\.?\d*|\.\d+))+ *")
+#: the axis letters of a plain line blanked: its numbers, space-separated
+_LETTERS_OUT = str.maketrans(dict.fromkeys("XYZABCUVW", " "))
+#: how many plain lines are read together at most (bounds the memory of a batch; 4096 gave the same peak)
+PLAIN_BATCH = 1024
+
+
+def plain_state(st: ModalState) -> bool:
+    """Whether a line of axis words alone is a G01 feed move to absolute coordinates (G90, G94, no
+    NURBS block open, an F in effect) here: then :func:`read_plain` reads such lines together."""
+    return (st.motion == "G1" and st.absolute and not st.inverse_time and st.nurbs is None
+            and not st.ended and not math.isnan(st.feed))
+
+
+def _runs(lines, st: ModalState):
+    """The lines numbered from 1, each as (line number, line), except that consecutive lines of axis
+    words alone met in :func:`plain_state` come as one list of them (at most :data:`PLAIN_BATCH`).
+    Lazy: the state is asked when a line is reached, after the lines before it were read."""
+    numbered = enumerate(lines, start=1)
+    pending = None
+    while True:
+        item = pending if pending is not None else next(numbered, None)
+        pending = None
+        if item is None:
+            return
+        if not (plain_state(st) and _PLAIN.fullmatch(item[1])):
+            yield item
+            continue
+        run = [item]
+        for item in numbered:
+            if len(run) >= PLAIN_BATCH or not _PLAIN.fullmatch(item[1]):
+                pending = item
+                break
+            run.append(item)
+        yield run
+
+
+def read_plain(st: ModalState, run: list[tuple[int, str]], ctx: Ctx, blocks) -> None:
+    """Read consecutive lines of axis words alone (``run``: (line number, line), each matching
+    :data:`_PLAIN`, in :func:`plain_state`) into ``blocks``, vectorised: the same blocks and state as
+    :func:`read_line` on each (``tests/test_gcode.py`` compares them). Reading back a compensated
+    program, tens of thousands of such lines, spent its time lexing them one by one.
+    """
+    text = "\n".join(raw for _, raw in run)
+    buf = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+    at = np.flatnonzero((buf >= 65) & (buf <= 90))        # each word's letter
+    row = np.cumsum(buf == 10)[at]                        # its line in the run
+    col = _axis_columns(ctx.axes)[buf[at]]
+    n, m = len(ctx.axes), len(run)
+    if (col < 0).any() or np.bincount(row * n + np.maximum(col, 0), minlength=m * n).max() > 1:
+        for no, raw in run:                               # a word the machine lacks, or one given twice:
+            blocks.append(_read_full(st, no, raw, ctx))  # the full reading names it
+        return
+    scale = np.array([st.scale(a) for a in ctx.axes])
+    given = np.zeros((m, n), bool)
+    given[row, col] = True
+    vals = np.zeros((m, n))
+    vals[row, col] = np.fromstring(text.translate(_LETTERS_OUT), sep=" ") * scale[col]   # as float() reads them
+    last = np.maximum.accumulate(np.where(given, np.arange(m)[:, None], -1), axis=0)
+    q = np.where(last >= 0, vals[np.maximum(last, 0), np.arange(n)], np.asarray(st.pos, float))
+    tool = int(st.length_offset or 0)
+    nos = [no for no, _ in run]
+    if isinstance(blocks, CompactBlocks):
+        blocks.extend_feeds(nos, q, st.feed, tool)
+    else:
+        blocks.extend(Block(no, raw, "feed", tuple(t), st.feed, False, (), (), 0.0, tool, None)
+                      for (no, raw), t in zip(run, q.tolist(), strict=True))
+    st.g5_last = None
+    st.pos = q[-1].tolist()
+
+
+def _axis_columns(axes: tuple[str, ...]) -> np.ndarray:
+    """A byte → axis column table (-1: not one of the machine's axes)."""
+    lut = np.full(256, -1, dtype=np.int64)
+    for j, a in enumerate(axes):
+        lut[ord(a)] = j
+    return lut
+
+
 def read_line(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:
     """Read one line into a :class:`Block` (the state moves on)."""
+    return _read_full(st, no, raw, ctx)
+
+
+def _read_full(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:
+    """:func:`read_line` for any line: lexed into words, executed in LinuxCNC's order."""
     if st.ended:
         return Block(no, raw, None, tuple(st.pos))
     body = strip_comments(raw, ctx.path, no)
@@ -651,6 +740,8 @@ def read_line(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:
 
 def split_contours(blocks, n_axes: int, compact: bool) -> tuple[Contour, ...]:
     """Maximal runs of feed moves; a rapid, a dwell (G04) or a homing move ends one."""
+    if isinstance(blocks, CompactBlocks):
+        return _split_arrays(*blocks.split_arrays())
     contours = []
     run: list[int] = []
     start = approach = None
@@ -670,6 +761,33 @@ def split_contours(blocks, n_axes: int, compact: bool) -> tuple[Contour, ...]:
     if run:
         contours.append(Contour(start, _indices(run, compact), approach))
     return tuple(contours)
+
+
+def _split_arrays(kind: np.ndarray, targets: np.ndarray, dwells: np.ndarray) -> tuple[Contour, ...]:
+    """:func:`split_contours` from a compact program's arrays (kind (N,) of
+    :data:`~cnc_ilc.gcode.model.MOTIONS` indices, targets (N, n), the indices of the blocks that
+    dwell), vectorised, without a copy of the targets."""
+    n = targets.shape[1]
+    moved = np.any(targets[1:] != targets[:-1], axis=1)           # views: no copy of the targets
+    changed = np.flatnonzero(np.r_[np.any(targets[:1] != 0.0), moved])   # blocks that moved
+
+    def before(i: int) -> tuple[float, ...]:                     # the target before block i
+        return tuple(targets[i - 1].tolist()) if i > 0 else (0.0,) * n
+
+    feeds = np.flatnonzero(kind == 2)
+    if not len(feeds):
+        return ()
+    ends = kind == 1                                             # a rapid or a dwell closes a contour
+    ends[dwells] = True
+    group = np.cumsum(ends)[feeds]
+    first = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
+    out = []
+    for a, b in zip(first, [*first[1:], len(feeds)], strict=True):
+        i0 = int(feeds[a])
+        j = np.searchsorted(changed, i0) - 1                     # the last block before i0 that moved
+        approach = None if j < 0 else before(int(changed[j]))
+        out.append(Contour(before(i0), feeds[a:b].astype(np.int64), approach))
+    return tuple(out)
 
 
 def _indices(run: list[int], compact: bool):

@@ -9,6 +9,7 @@ no longer an arc.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,57 @@ def format_move(axes, q, decimals, metric, feed_word=None, prefix="G1") -> str:
     if feed_word is not None:
         parts.append(feed_word)
     return " ".join(parts)
+
+
+#: the zeros ending a number (every number of the text has its point and decimals > 0 digits after it)
+_TRAILING_ZEROS = re.compile(r"0+(?=[ \n]|$)")
+_MINUS_ZERO = re.compile(r"(?<=[A-Z])-0\.?(?=[ \n]|$)")
+
+
+def format_moves(axes, q, decimals: int, metric: bool, feed_words=None) -> list[str]:
+    """:func:`format_move` (no prefix) for each row of q (M, 5), mm and rad, formatted together: the
+    same text, a line a row (``feed_words``: M words or None, appended where not None). Writing a
+    long learned contour spent its time formatting its words one by one."""
+    q = np.asarray(q, dtype=float)
+    lines = _moves_text(axes, q, decimals, metric).split("\n") if len(q) else []
+    if feed_words is not None:
+        lines = [ln if fw is None else f"{ln} {fw}" for ln, fw in zip(lines, feed_words, strict=True)]
+    return lines
+
+
+def _moves_text(axes, q: np.ndarray, decimals: int, metric: bool) -> str:
+    """The lines of :func:`format_moves` (q (M, 5), M ≥ 1), joined by newlines."""
+    axes = tuple(axes)[:q.shape[1]]
+    div = np.array([DEG if is_rotary(a) else (1.0 if metric else INCH) for a in axes])
+    tmpl = " ".join(f"{a}{{:.{decimals}f}}" for a in axes)
+    return _strip_zeros("\n".join(tmpl.format(*row) for row in (q[:, :len(axes)] / div).tolist()), decimals)
+
+
+def _move_pieces(axes, q, decimals: int, metric: bool, words: list[str | None]):
+    """A replaced contour's G01 blocks (q (M, 5), mm and rad; ``words``: each block's F word or None)
+    as pieces of text, each the lines from one F word to the next joined (no final newline): the
+    same lines as one :func:`format_move` each, the first with G1, without a string a line."""
+    starts = [j for j, w in enumerate(words) if w is not None]
+    if not starts or starts[0] != 0:
+        starts = [0, *starts]
+    for a, b in zip(starts, [*starts[1:], len(q)], strict=True):
+        head, sep, rest = _moves_text(axes, q[a:b], decimals, metric).partition("\n")
+        head = ("G1 " if a == 0 else "") + head + (f" {words[a]}" if words[a] is not None else "")
+        yield head + sep + rest
+
+
+def format_numbers(values, decimals: int) -> list[str]:
+    """:func:`_fmt` of each of ``values`` (M,), formatted together."""
+    text = "\n".join(f"F{v:.{decimals}f}" for v in np.asarray(values, dtype=float).tolist())
+    return [w[1:] for w in _strip_zeros(text, decimals).split("\n")] if len(values) else []
+
+
+def _strip_zeros(text: str, decimals: int) -> str:
+    """What :func:`_fmt` does to each number of ``text`` (each after a letter): trailing zeros of its
+    fraction dropped (its point kept), a negative zero written 0."""
+    if decimals > 0:
+        text = _TRAILING_ZEROS.sub("", text)
+    return _MINUS_ZERO.sub("0.", text)
 
 
 @dataclass(frozen=True)
@@ -91,17 +143,12 @@ def _replaced_contour(program: Program, c, rep: ContourText, st: ModalState, ctx
         yield format_move(axes, rep.start_q, decimals, st.units_mm, prefix="G0") + " (cncilc: learned contour start)"
     yield "G93" if rep.inverse_time else "G94"
     qs = np.asarray(rep.q)
-    fs = np.asarray(rep.feed)
-    prev_f = None
-    for j in range(qs.shape[0]):
-        if rep.inverse_time:
-            fw = f"F{_fmt(fs[j] * 60.0, decimals)}"
-        else:
-            fv = fs[j] * 60.0 / (1.0 if st.units_mm else INCH)
-            fw = f"F{_fmt(fv, decimals)}"
-            fw = None if fw == prev_f else fw
-            prev_f = fw if fw is not None else prev_f
-        yield format_move(axes, qs[j], decimals, st.units_mm, fw, "G1" if j == 0 else "")
+    fs = np.asarray(rep.feed, dtype=float)
+    words = ["F" + w for w in format_numbers(fs * 60.0 if rep.inverse_time
+                                             else fs * 60.0 / (1.0 if st.units_mm else INCH), decimals)]
+    if not rep.inverse_time:         # G94: F where it changes
+        words = [w if j == 0 or w != words[j - 1] else None for j, w in enumerate(words)]
+    yield from _move_pieces(axes, np.asarray(qs, dtype=float), decimals, st.units_mm, words)
     for j in range(i, last + 1):     # the state of the original at the end of the contour
         _follow(st, program.blocks[j], ctx)
     restore = []
@@ -117,7 +164,8 @@ def _replaced_contour(program: Program, c, rep: ContourText, st: ModalState, ctx
 
 def render_lines(program: Program, replacements: dict[int, ContourText], header: list[str],
                  decimals: int):
-    """The lines (without newlines) of ``program`` with the feed moves of some contours replaced.
+    """The text of ``program`` with the feed moves of some contours replaced, in pieces without their
+    last newline: a line each, but a replaced contour's G01 blocks in a few pieces of many lines.
 
     Non-motion lines, rapids and untouched contours are kept verbatim, so the
     preamble and postamble (units, offsets, spindle, M30) survive. New blocks
