@@ -117,9 +117,14 @@ def _perturbed_reader(request):
             new[i] += amp * unit * perturbation(new[i], i, seed)
         return tuple(new)
 
+    # lines of axis words alone are read in batches that never call _axis_target (the same blocks as
+    # the line-by-line reading, tests/test_fast_io.py): perturbed, every line is read line by line
+    batched = reader.plain_state
     reader._axis_target = perturbed
+    reader.plain_state = lambda st: False
     yield
     reader._axis_target = plain
+    reader.plain_state = batched
 
 
 def three_axis_config(directory: Path) -> Path:
