@@ -14,7 +14,7 @@ import pytest
 import cnc_ilc.gcode.reader as reader
 from cnc_ilc.errors import GcodeError
 from cnc_ilc.gcode import parse_text
-from cnc_ilc.gcode.writer import _fmt, format_move, format_moves, format_numbers
+from cnc_ilc.gcode.writer import _fmt, _move_pieces, format_move, format_moves, format_numbers
 
 AX = ("X", "Y", "Z", "B", "C")
 
@@ -128,10 +128,13 @@ def _values(rng, n: int) -> np.ndarray:
 def test_moves_formatted_together_as_one_by_one(decimals, metric):
     rng = np.random.default_rng(decimals * 2 + metric)
     q = _values(rng, 500)
-    words = [None if rng.random() < 0.5 else f"F{j}" for j in range(len(q))]
-    got = format_moves(AX, q, decimals, metric, words)
-    want = [format_move(AX, row, decimals, metric, w, prefix="") for row, w in zip(q, words, strict=True)]
-    assert got == want
+    assert format_moves(AX, q, decimals, metric) == [format_move(AX, row, decimals, metric, prefix="") for row in q]
+    # a replaced contour's blocks as the writer passes them on: F words where given, G1 on the first
+    words = [None if j and rng.random() < 0.5 else f"F{j}" for j in range(len(q))]
+    got = "\n".join(_move_pieces(AX, q, decimals, metric, words))
+    want = [format_move(AX, row, decimals, metric, w, prefix="G1" if j == 0 else "")
+            for j, (row, w) in enumerate(zip(q, words, strict=True))]
+    assert got == "\n".join(want)
     f = q[:, 0] * 60.0
     assert format_numbers(f, decimals) == [_fmt(v, decimals) for v in f]
     assert format_moves(AX, q[:0], decimals, metric) == []

@@ -669,7 +669,7 @@ def _runs(lines, st: ModalState):
 def read_plain(st: ModalState, run: list[tuple[int, str]], ctx: Ctx, blocks) -> None:
     """Read consecutive lines of axis words alone (``run``: (line number, line), each matching
     :data:`_PLAIN`, in :func:`plain_state`) into ``blocks``, vectorised: the same blocks and state as
-    :func:`read_line` on each (``tests/test_gcode.py`` compares them). Reading back a compensated
+    :func:`read_line` on each (``tests/test_fast_io.py`` compares them). Reading back a compensated
     program, tens of thousands of such lines, spent its time lexing them one by one.
     """
     text = "\n".join(raw for _, raw in run)
@@ -680,7 +680,7 @@ def read_plain(st: ModalState, run: list[tuple[int, str]], ctx: Ctx, blocks) -> 
     n, m = len(ctx.axes), len(run)
     if (col < 0).any() or np.bincount(row * n + np.maximum(col, 0), minlength=m * n).max() > 1:
         for no, raw in run:                               # a word the machine lacks, or one given twice:
-            blocks.append(_read_full(st, no, raw, ctx))  # the full reading names it
+            blocks.append(read_line(st, no, raw, ctx))   # the full reading names it
         return
     scale = np.array([st.scale(a) for a in ctx.axes])
     given = np.zeros((m, n), bool)
@@ -709,12 +709,8 @@ def _axis_columns(axes: tuple[str, ...]) -> np.ndarray:
 
 
 def read_line(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:
-    """Read one line into a :class:`Block` (the state moves on)."""
-    return _read_full(st, no, raw, ctx)
-
-
-def _read_full(st: ModalState, no: int, raw: str, ctx: Ctx) -> Block:
-    """:func:`read_line` for any line: lexed into words, executed in LinuxCNC's order."""
+    """Read one line into a :class:`Block` (the state moves on): lexed into words, executed in
+    LinuxCNC's order."""
     if st.ended:
         return Block(no, raw, None, tuple(st.pos))
     body = strip_comments(raw, ctx.path, no)

@@ -54,15 +54,12 @@ _TRAILING_ZEROS = re.compile(r"0+(?=[ \n]|$)")
 _MINUS_ZERO = re.compile(r"(?<=[A-Z])-0\.?(?=[ \n]|$)")
 
 
-def format_moves(axes, q, decimals: int, metric: bool, feed_words=None) -> list[str]:
+def format_moves(axes, q, decimals: int, metric: bool) -> list[str]:
     """:func:`format_move` (no prefix) for each row of q (M, 5), mm and rad, formatted together: the
-    same text, a line a row (``feed_words``: M words or None, appended where not None). Writing a
-    long learned contour spent its time formatting its words one by one."""
+    same text, a line a row. Writing a long learned contour spent its time formatting its words one
+    by one."""
     q = np.asarray(q, dtype=float)
-    lines = _moves_text(axes, q, decimals, metric).split("\n") if len(q) else []
-    if feed_words is not None:
-        lines = [ln if fw is None else f"{ln} {fw}" for ln, fw in zip(lines, feed_words, strict=True)]
-    return lines
+    return _moves_text(axes, q, decimals, metric).split("\n") if len(q) else []
 
 
 def _moves_text(axes, q: np.ndarray, decimals: int, metric: bool) -> str:
