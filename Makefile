@@ -59,16 +59,16 @@ clean:
 	rm -rf $(VENV) results site .pytest_cache
 
 reproduce-table1: $(STAMP)
-	$(BIN)/python -m cnc_ilc.reproduce table1
+	$(BIN)/python -m cnc_ilc.experiments.reproduce table1
 
 reproduce-table2: $(STAMP)
-	$(BIN)/python -m cnc_ilc.reproduce table2
+	$(BIN)/python -m cnc_ilc.experiments.reproduce table2
 
 reproduce-table3: $(STAMP)
-	$(BIN)/python -m cnc_ilc.reproduce table3
+	$(BIN)/python -m cnc_ilc.experiments.reproduce table3
 
 reproduce-zhao: $(STAMP)
-	$(BIN)/python -m cnc_ilc.reproduce_zhao
+	$(BIN)/python -m cnc_ilc.experiments.reproduce_zhao
 
 identify-demo: $(STAMP)
 	$(BIN)/python -m cnc_ilc.ident.demo
@@ -78,8 +78,8 @@ identify-demo: $(STAMP)
 DOC_FIGURES := table1-rms table1-silc table2-rms table2-silc table3 zhao-guitar-F1200 zhao-circle-C zhao-ch4
 
 reproduce-paper: $(STAMP)
-	$(BIN)/python -m cnc_ilc.reproduce paper
-	$(BIN)/python -m cnc_ilc.reproduce_zhao
+	$(BIN)/python -m cnc_ilc.experiments.reproduce paper
+	$(BIN)/python -m cnc_ilc.experiments.reproduce_zhao
 	mkdir -p docs/figures
 	for f in $(DOC_FIGURES); do cp results/$$f.png docs/figures/$$f.png; done
 	$(BIN)/python scripts/docs_outputs.py --tables results

@@ -39,9 +39,9 @@ def _wall(args, repeat=3):
 
 def bench_sim():
     from cnc_ilc.config import load_config
-    from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.reference.feed import build_reference
     from cnc_ilc.servo.loop import simulate
 
     cfg = load_config(None)
@@ -86,7 +86,7 @@ def _kdtree_nearest(Pd, Pa):
 
 def bench_contour(step_mm: float) -> tuple[float, float]:
     """Points/s of cncilc's estimator and of the KD-tree search, on the same data."""
-    from cnc_ilc.contour import estimate
+    from cnc_ilc.contour.estimate import estimate
 
     Pd, O, Pa = _contour_case(step_mm)
     n = len(Pd)
@@ -119,7 +119,7 @@ def long_program(hours: float, path: Path) -> int:
     """The saddle (F1000, 5 mm chords, about 100 blocks a minute like a CAM finishing pass) repeated
     as separate contours, each reached by a rapid, for at least ``hours`` of cycle time; the repeats."""
     from cnc_ilc.config import load_config
-    from cnc_ilc.samples import sample_program
+    from cnc_ilc.experiments.samples import sample_program
 
     lines = sample_program("saddle", load_config(None), 1000.0, 5.0).splitlines()
     i0 = next(i for i, ln in enumerate(lines) if ln.startswith("G0 "))
@@ -148,11 +148,11 @@ def _time_rss(args) -> tuple[float, float]:
 REFERENCE_RATE = """
 import sys, time
 from cnc_ilc.config import load_config
-from cnc_ilc.feed import contour_reference
+from cnc_ilc.reference.feed import contour_reference
 from cnc_ilc.gcode import read_program
-from cnc_ilc.parallel import default_jobs, machine_for
+from cnc_ilc.run.parallel import default_jobs, machine_for
 from cnc_ilc.gcode.jobs import job_of
-from cnc_ilc.stream import ordered_map
+from cnc_ilc.run.stream import ordered_map
 
 def build(task):
     cfg, items = task
@@ -177,7 +177,7 @@ def bench_long(out: dict) -> None:
     import cnc_ilc.servo.loop as loop
     from cnc_ilc.config import load_config
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.stream import stream_program
+    from cnc_ilc.run.stream import stream_program
 
     with tempfile.TemporaryDirectory() as d:
         one, ten = Path(d) / "saddle_1h.nc", Path(d) / "saddle_10h.nc"
@@ -222,8 +222,8 @@ def bench_long(out: dict) -> None:
         # the figure does not depend on what this process did before
         for key, jobs in (("inspect_samples_per_s", 0), ("inspect_samples_per_s_j1", 1)):
             code = ("import sys, time; from cnc_ilc.config import load_config; "
-                    "from cnc_ilc.gcode import read_program; from cnc_ilc.report import inspect_program; "
-                    "from cnc_ilc.parallel import default_jobs; cfg = load_config(None); "
+                    "from cnc_ilc.gcode import read_program; from cnc_ilc.run.report import inspect_program; "
+                    "from cnc_ilc.run.parallel import default_jobs; cfg = load_config(None); "
                     "p = read_program(sys.argv[1], cfg.kinematics.axes); j = int(sys.argv[2]) or default_jobs(); "
                     "inspect_program(p, cfg, jobs=j); t = time.perf_counter(); r = inspect_program(p, cfg, jobs=j); "
                     "print(r.cycle_time_s / cfg.feed.servo_period / (time.perf_counter() - t))")
@@ -272,8 +272,8 @@ def bench_read(out: dict) -> None:
     """Reading the 1-hour program: the native reader and LinuxCNC's interpreter (a child process,
     gcode.interpreter: linuxcnc), best of 3 each, in process; issue 23 asks ≤ 2×."""
     from cnc_ilc.config import load_config
+    from cnc_ilc.gcode.programs import read
     from cnc_ilc.linuxcnc.interp import interpreter_missing
-    from cnc_ilc.programs import read
 
     with tempfile.TemporaryDirectory() as d:
         one = Path(d) / "saddle_1h.nc"
@@ -309,7 +309,7 @@ def main():
         # ~1 s of interpreter start-up whose jitter blurs the wall times above
         from cnc_ilc.config import load_config
         from cnc_ilc.gcode import read_program
-        from cnc_ilc.run import run_program
+        from cnc_ilc.run.simulate import run_program
 
         cfg = load_config(None)
         inproc = {}

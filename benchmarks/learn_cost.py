@@ -39,12 +39,12 @@ def _timed(mod, name: str, acc: dict, key: str):
 
 
 def main(program: str) -> dict:
-    import cnc_ilc.run as run_mod
-    import cnc_ilc.stream as stream_mod
-    from cnc_ilc.compensate import compensate
+    import cnc_ilc.run.simulate as run_mod
+    import cnc_ilc.run.stream as stream_mod
     from cnc_ilc.config import load_config
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.stream import stream_program
+    from cnc_ilc.ilc.compensate import compensate
+    from cnc_ilc.run.stream import stream_program
 
     cfg = load_config(None)
     root = Path(__file__).resolve().parents[1]

@@ -138,8 +138,8 @@ def _read(path: Path, cfg, interpreter: str, ref: dict, inspect: bool) -> Readin
     import dataclasses
 
     from cnc_ilc.errors import CncIlcError
-    from cnc_ilc.programs import read
-    from cnc_ilc.report import inspect_program
+    from cnc_ilc.gcode.programs import read
+    from cnc_ilc.run.report import inspect_program
 
     c = dataclasses.replace(cfg, gcode=dataclasses.replace(cfg.gcode, interpreter=interpreter))
     try:

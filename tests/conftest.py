@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from cnc_ilc.config import load_config
-from cnc_ilc.machine import Machine
+from cnc_ilc.machine.kinematics import Machine
 
 ROOT = Path(__file__).resolve().parents[1]
 WILD = ROOT.parent / "shared" / "gcode-wild"

@@ -12,9 +12,9 @@ import pytest
 
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config
-from cnc_ilc.feed import build_reference
 from cnc_ilc.gcode import parse_text, read_program
-from cnc_ilc.machine import Machine
+from cnc_ilc.machine.kinematics import Machine
+from cnc_ilc.reference.feed import build_reference
 
 from .conftest import CONFIGS
 

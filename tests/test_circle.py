@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from cnc_ilc.circle import CirclePath, analyse, lsq_circle
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config
+from cnc_ilc.experiments.circle import CirclePath, analyse, lsq_circle
 
 from .conftest import CONFIGS
 

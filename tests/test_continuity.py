@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from cnc_ilc.cli import main
-from cnc_ilc.compensate import compensate
 from cnc_ilc.config import load_config
+from cnc_ilc.ilc.compensate import compensate
 
 from .conftest import SAMPLES
 from .conftest import ok as _ok
@@ -128,7 +128,7 @@ def test_a_learning_run_does_not_hang_on_a_last_bit(tmp_path, name, method, iter
 
 def test_knot_windows_cut_each_window_into_equal_parts_of_its_measure():
     # each window [a, b] holds ceil(its knot measure) knots, equally spaced in that measure, the last at b
-    from cnc_ilc.ilc import _knots_in_windows
+    from cnc_ilc.ilc.learned import _knots_in_windows
 
     rng = np.random.default_rng(11)
     for K in (2, 3, 65, 1000, 8108):
@@ -148,7 +148,7 @@ def test_knot_windows_cut_each_window_into_equal_parts_of_its_measure():
 
 def test_knots_keep_the_polyline_within_the_tolerance_of_every_sample():
     # seeded random smooth paths with a bend of their own: every sample within tol of its span's chord
-    from cnc_ilc.ilc import _span_deviation, place_knots
+    from cnc_ilc.ilc.learned import _span_deviation, place_knots
 
     rng = np.random.default_rng(5)
     for _ in range(5):

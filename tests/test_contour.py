@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from cnc_ilc.contour import estimate, exact_error_span, exact_error_to_spline, tangent_error
-from cnc_ilc.spline import PathSpline
+from cnc_ilc.contour.estimate import estimate, exact_error_span, exact_error_to_spline, tangent_error
+from cnc_ilc.reference.spline import PathSpline
 
 # [Z] eq 8: plane quintic span, power basis A..F (highest power first)
 Z_COEF = np.array([[-0.0040146, 0.031059], [-0.0027863, -0.10998], [0.00740748, 0.152731],

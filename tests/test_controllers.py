@@ -17,9 +17,9 @@ from click.testing import CliRunner
 from cnc_ilc.cli import main
 from cnc_ilc.config import LuGre, Ripple, load_config
 from cnc_ilc.errors import ConfigError
+from cnc_ilc.experiments.samples import sample_program
 from cnc_ilc.gcode import parse_text
-from cnc_ilc.run import run_program
-from cnc_ilc.samples import sample_program
+from cnc_ilc.run.simulate import run_program
 from cnc_ilc.servo.controllers import REGISTRY
 from cnc_ilc.servo.controllers.task_frame import frame_cost, optimal_frames
 from cnc_ilc.servo.loop import frenet_frames, simulate

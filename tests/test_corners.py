@@ -10,12 +10,12 @@ import pytest
 
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config
-from cnc_ilc.corners import PATH_STOP, corner_path, corner_plan, effective_tolerance, turn_deg
-from cnc_ilc.feed import build_reference
 from cnc_ilc.gcode import parse_text, read_program
-from cnc_ilc.machine import Machine
-from cnc_ilc.path import BLEND_DEV, BlendedPath, CornerBlend, blend_reach
-from cnc_ilc.report import path_deviation
+from cnc_ilc.machine.kinematics import Machine
+from cnc_ilc.reference.corners import PATH_STOP, corner_path, corner_plan, effective_tolerance, turn_deg
+from cnc_ilc.reference.feed import build_reference
+from cnc_ilc.reference.path import BLEND_DEV, BlendedPath, CornerBlend, blend_reach
+from cnc_ilc.run.report import path_deviation
 
 from .conftest import CONFIGS, SAMPLES
 from .conftest import ok as _ok
@@ -201,7 +201,7 @@ def test_a_negative_p_is_a_one_line_error(runner, tmp_path):
 def test_smooth_curves_are_not_broken():
     """The saddle's and the butterfly's evenly spaced points turn gently: no break, the reference is
     the one spline through them (the saddle's length as before: 266.3668 mm)."""
-    from cnc_ilc.feed import _contour_path
+    from cnc_ilc.reference.feed import _contour_path
 
     cfg = load_config(None)
     machine = Machine(cfg.kinematics)
@@ -270,7 +270,7 @@ def test_learning_on_the_blended_square_falls_every_iteration(mill, tmp_path):
     no knot within the blend's reach, so the controller blends it again with the same tolerance.
     ε_p RMS falls at every iteration (measured 0.458, 0.365, 0.340, 0.330 µm: the blend's own shape
     cannot be commanded, only its corner)."""
-    from cnc_ilc.compensate import compensate
+    from cnc_ilc.ilc.compensate import compensate
 
     cfg, _ = mill
     p = tmp_path / "sq.nc"
@@ -281,14 +281,14 @@ def test_learning_on_the_blended_square_falls_every_iteration(mill, tmp_path):
     assert r[3] < r[2] < r[1] < r[0]
     # the learned program keeps the three corners and blends them as the original does
     learned = read_program(res.outputs[0], cfg.kinematics.axes)
-    from cnc_ilc.feed import _contour_path
+    from cnc_ilc.reference.feed import _contour_path
     _ck, cp, _ = _contour_path(learned, 0, cfg, mill[1])
     assert sum(1 for s in cp.stops if not s) == 3
 
 
 def test_learning_on_the_square_with_exact_stops_falls_every_iteration(mill, tmp_path):
     """G61: measured 0.302, 0.130, 0.076, 0.050 µm (silc)."""
-    from cnc_ilc.compensate import compensate
+    from cnc_ilc.ilc.compensate import compensate
 
     cfg, _ = mill
     p = tmp_path / "sq61.nc"
@@ -304,8 +304,8 @@ def test_the_model_law_keeps_the_stops_of_a_g61_square(mill, tmp_path):
     clearance around the stop corner the learned program's corners were hidden among them, not
     stopped, and its run rose to 7.6 µm. With it: measured 0.302, 0.026, 0.024, 0.026 µm, and every
     learned program stops at the three corners."""
-    from cnc_ilc.compensate import compensate
-    from cnc_ilc.feed import _contour_path
+    from cnc_ilc.ilc.compensate import compensate
+    from cnc_ilc.reference.feed import _contour_path
 
     cfg, machine = mill
     p = tmp_path / "sq61.nc"
@@ -326,7 +326,7 @@ POCKET = ("G21 G90 G94 G17\nG0 X3 Y0 Z0\nG1 X27 F{f}\nG3 X30 Y3 R3\nG1 Y15\nG3 X
 def test_a_pocket_with_tangent_arcs_keeps_its_limits_and_learns(runner, tmp_path, feed):
     """A 30 × 20 mm pocket with R3 and R5 arcs tangent to its sides: every axis within its
     acceleration limit, no saturated servo period, and ε_p RMS falls at every iteration."""
-    from cnc_ilc.compensate import compensate
+    from cnc_ilc.ilc.compensate import compensate
 
     d = _inspect(runner, tmp_path, POCKET.format(f=feed))
     assert d["warnings"] == []
@@ -346,8 +346,8 @@ def test_learned_programs_of_a_smooth_curve_have_no_corners(tmp_path, method):
     """A learned program's knots (down to 0.5 µm apart for model-silc) wiggle at the µm scale near
     the start; its reference is still the one spline, as the original's (a stop there took the
     butterfly's model-silc from 0.234 to 0.278 µm at iteration 3)."""
-    from cnc_ilc.compensate import compensate
-    from cnc_ilc.feed import _contour_path
+    from cnc_ilc.ilc.compensate import compensate
+    from cnc_ilc.reference.feed import _contour_path
 
     cfg = load_config(None)
     machine = Machine(cfg.kinematics)
@@ -365,7 +365,7 @@ REAL = {"boat-xyzbc.ngc": ("xyzbc-trt.yaml", "tcp"), "mill3.ngc": ("micromill.ya
 
 def _programmed_length(prog, machine) -> float:
     """The feed moves' programmed length (mm): the polyline of their tool tips (arcs as sampled)."""
-    from cnc_ilc.machine import program_to_pose
+    from cnc_ilc.machine.kinematics import program_to_pose
 
     total = 0.0
     for k in range(len(prog.contours)):
@@ -380,7 +380,7 @@ def test_every_real_program_stays_within_its_tolerances():
     of the programmed path (0.01 mm; the boat measured 0.0099 mm and 0.099°, 46.42 mm and 9.04° on
     the one spline), and its feed path within 0.5 % of the programmed length (the boat 1925.82 mm;
     LinuxCNC 1926)."""
-    from cnc_ilc.report import inspect_program
+    from cnc_ilc.run.report import inspect_program
 
     from .conftest import wild
 

@@ -11,10 +11,10 @@ import pytest
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config
 from cnc_ilc.errors import ConfigError
-from cnc_ilc.feed import build_reference
 from cnc_ilc.gcode import read_program
-from cnc_ilc.machine import Machine
-from cnc_ilc.report import path_deviation, programmed_path
+from cnc_ilc.machine.kinematics import Machine
+from cnc_ilc.reference.feed import build_reference
+from cnc_ilc.run.report import path_deviation, programmed_path
 
 from .conftest import CONFIGS, SAMPLES
 from .conftest import ok as _ok

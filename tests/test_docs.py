@@ -88,8 +88,9 @@ def test_the_configuration_reference_is_what_the_code_says():
 
 def test_the_reproduction_tables_in_the_docs_are_a_fresh_reproduction(tmp_path):
     # make reproduce-paper writes them into docs/reproducing.md; a drifted one fails here
-    for mod in ("cnc_ilc.reproduce", "cnc_ilc.reproduce_zhao"):
-        args = [sys.executable, "-m", mod, *(["paper"] if mod == "cnc_ilc.reproduce" else []), "--out", str(tmp_path)]
+    for mod in ("cnc_ilc.experiments.reproduce", "cnc_ilc.experiments.reproduce_zhao"):
+        paper = ["paper"] if mod == "cnc_ilc.experiments.reproduce" else []
+        args = [sys.executable, "-m", mod, *paper, "--out", str(tmp_path)]
         subprocess.run(args, check=True, capture_output=True, cwd=ROOT)
     res = subprocess.run([sys.executable, str(ROOT / "scripts" / "docs_outputs.py"), "--check-tables", str(tmp_path)],
                          capture_output=True, text=True)

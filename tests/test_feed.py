@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cnc_ilc.feed import build_reference
 from cnc_ilc.gcode import parse_text, read_program
+from cnc_ilc.reference.feed import build_reference
 
 from .conftest import SAMPLES
 
@@ -78,7 +78,7 @@ def test_inverse_time_blocks_take_their_time(cfg, machine):
 def test_shared_edge_fit_is_savgol_filter(seed, win):
     from scipy.signal import savgol_filter
 
-    from cnc_ilc.feed import _sg_derivs
+    from cnc_ilc.reference.feed import _sg_derivs
 
     rng = np.random.default_rng(seed)
     q = np.cumsum(rng.normal(size=(int(rng.integers(win, 800)), 5)), axis=0)
@@ -110,7 +110,7 @@ def test_row_reductions_are_numpys_bit_for_bit(seed):
 def test_compiled_ppoly_is_scipys_bit_for_bit(seed):
     from scipy.interpolate import CubicHermiteSpline
 
-    from cnc_ilc.spline import ppoly
+    from cnc_ilc.reference.spline import ppoly
 
     rng = np.random.default_rng(seed)
     x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 1.0, 400))])
@@ -121,7 +121,7 @@ def test_compiled_ppoly_is_scipys_bit_for_bit(seed):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_difference_peaks_are_numpys_where_bit_for_bit(seed):
-    from cnc_ilc.feed import _keep_difference_peaks
+    from cnc_ilc.reference.feed import _keep_difference_peaks
 
     rng = np.random.default_rng(seed)
     q = np.cumsum(rng.normal(size=(700, 5)), axis=0)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from cnc_ilc.cli import main
-from cnc_ilc.compensate import compensate
 from cnc_ilc.config import load_config
-from cnc_ilc.floor import BATCH, NoiseFloor, floor_part
+from cnc_ilc.contour.floor import BATCH, NoiseFloor, floor_part
+from cnc_ilc.ilc.compensate import compensate
 
 from .conftest import SAMPLES
 from .conftest import ok as _ok

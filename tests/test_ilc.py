@@ -13,9 +13,9 @@ import pytest
 from click.testing import CliRunner
 
 from cnc_ilc.cli import main
-from cnc_ilc.compensate import compensate
 from cnc_ilc.config import LuGre, load_config
 from cnc_ilc.gcode import read_program
+from cnc_ilc.ilc.compensate import compensate
 
 from .conftest import CONFIGS, SAMPLES, saddle_contours, wild
 
@@ -91,13 +91,13 @@ def test_learn_matches_compensate(cfg, tmp_path, method):
         return
     # the model-based law re-reduces knots inside its model loop, which turns the trace's 12-digit
     # rounding into last-digit differences: the two programs' paths agree to the 0.1 µm resolution
-    from cnc_ilc.feed import build_reference
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.reference.feed import build_reference
 
     m = Machine(cfg.kinematics)
     a, b = (build_reference(read_program(p, cfg.kinematics.axes), cfg, m).contours[0]
             for p in (nxt, out / "saddle.iter2.nc"))
-    from cnc_ilc.contour import estimate
+    from cnc_ilc.contour.estimate import estimate
 
     assert abs(len(a.P) - len(b.P)) <= 2                     # the same time law, to a sample or two
     assert estimate(a.P, a.O, b.P, b.O).eps_p.max() < 3e-4    # one path within 0.3 µm of the other
@@ -195,9 +195,9 @@ def test_halve_takes_a_smaller_step_where_the_whole_one_breaks_the_clamp(tmp_pat
     """With ``ilc.divergence: halve`` a step beyond ilc.total_clamp_um is halved, not refused,
     and no written program's correction exceeds the clamp; ``stop`` still refuses it."""
     from cnc_ilc.errors import LimitError
-    from cnc_ilc.feed import build_reference
-    from cnc_ilc.laws import learned_state_contour
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.ilc.laws import learned_state_contour
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.reference.feed import build_reference
 
     cfg = load_config(None, ["ilc.total_clamp_um=1", "ilc.divergence=halve", "sim.noise.enabled=false"])
     res = compensate(SADDLE, cfg, iters=2, out_dir=tmp_path / "h")
@@ -237,8 +237,8 @@ def test_halve_lets_a_refusal_stand_when_a_smaller_step_does_not_help(tmp_path):
     # much: one halving, then the refusal stands, saying so
     from types import SimpleNamespace
 
-    from cnc_ilc.compensate import CompensateResult, _Loop
     from cnc_ilc.errors import LimitError
+    from cnc_ilc.ilc.compensate import CompensateResult, _Loop
 
     cfg = load_config(None, ["ilc.divergence=halve"])
     lp = _Loop(None, cfg, None, "silc", 1, None, tmp_path, Path(SADDLE), "",
@@ -283,8 +283,8 @@ def test_a_g94_tracking_program_is_clamped_by_its_distance_from_the_path(machine
     # a G94 program carries no time base: a reference slid along the original path is no correction
     # (the G93 law's time-indexed clamp would call it one); one moved off the path by 2 µm is
     from cnc_ilc.errors import LimitError
-    from cnc_ilc.feed import build_reference
-    from cnc_ilc.ilc import ContourState, tracking_contour_text
+    from cnc_ilc.ilc.learned import ContourState, tracking_contour_text
+    from cnc_ilc.reference.feed import build_reference
 
     cfg = load_config(None, ["ilc.total_clamp_um=1", "sim.noise.enabled=false"])
     prog = read_program(SADDLE, cfg.kinematics.axes)
@@ -304,9 +304,9 @@ def test_a_g94_tracking_program_is_clamped_by_its_distance_from_the_path(machine
 
 def _b_extremes(path, cfg):
     """B's lowest value, degrees, on a program's sampled reference and among its words."""
-    from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.reference.feed import build_reference
 
     prog = read_program(path, cfg.kinematics.axes)
     ref = build_reference(prog, cfg, Machine(cfg.kinematics), check=False)
@@ -351,8 +351,8 @@ def test_travel_limit_is_refused(tmp_path):
     assert not stale.exists()
     # the iterations written before stay inside the travel; the refused one is not written
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.limits import travel_violations
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.machine.limits import travel_violations
 
     cfg = load_config(cfgp)
     written = sorted(out.iterdir())
@@ -400,7 +400,7 @@ def test_the_divergence_guard_compares_with_the_best_so_far(cfg, tmp_path):
     # a slow creep (+4 % a run) is caught once it is 10 % above the best, not only a 10 % step
     from types import SimpleNamespace
 
-    from cnc_ilc.compensate import CompensateResult, _Loop
+    from cnc_ilc.ilc.compensate import CompensateResult, _Loop
 
     lp = _Loop(None, cfg, None, "silc", 1, None, tmp_path, Path(SADDLE), "", CompensateResult(SADDLE, "silc", 0.5),
                0.5)
@@ -442,7 +442,7 @@ def test_tracking_without_time_base_slides_back(quiet, machine, tmp_path):
     g94 = compensate(src, cfg, method="tracking-g94", iters=3, out_dir=tmp_path / "g94")
     g93 = compensate(src, cfg, method="tracking", iters=3, out_dir=tmp_path / "g93")
     assert g94.iterations[3].metrics["eps_p_max_um"] > 2 * g93.iterations[3].metrics["eps_p_max_um"]
-    from cnc_ilc.feed import build_reference
+    from cnc_ilc.reference.feed import build_reference
 
     t0 = build_reference(read_program(src, cfg.kinematics.axes), cfg, machine)
     t1 = build_reference(read_program(g93.outputs[0], cfg.kinematics.axes), cfg, machine)
@@ -456,7 +456,7 @@ def test_tracking_without_time_base_slides_back(quiet, machine, tmp_path):
 def test_compensated_programs_keep_the_feed_profile(cfg, machine, tmp_path):
     # µm-level corrections and 4-decimal rounding must not slow the planned feed down:
     # the planner's limits follow the path at the scale the servo sees
-    from cnc_ilc.feed import build_reference
+    from cnc_ilc.reference.feed import build_reference
 
     src = str(SAMPLES / "butterfly.nc")
     res = compensate(src, cfg, iters=3, out_dir=tmp_path)
@@ -535,11 +535,11 @@ def test_compensate_jobs_give_byte_identical_programs(tmp_path):
 
 def test_streamed_learning_pass_writes_the_in_memory_program():
     """The contour-by-contour pass learns the same next program as the whole-program path."""
-    from cnc_ilc.compensate import file_sha256, header_lines, learning_pass, next_program
-    from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode import read_program, render_program
-    from cnc_ilc.machine import Machine
-    from cnc_ilc.run import run_program
+    from cnc_ilc.ilc.compensate import file_sha256, header_lines, learning_pass, next_program
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.reference.feed import build_reference
+    from cnc_ilc.run.simulate import run_program
 
     cfg = load_config(None)
     machine = Machine(cfg.kinematics)
@@ -558,7 +558,7 @@ def test_streamed_learning_pass_writes_the_in_memory_program():
 def test_text_spool_gives_back_the_arrays_bit_for_bit():
     # program K+1's blocks wait on disk, not in memory, until the program is rendered
     from cnc_ilc.gcode import ContourText
-    from cnc_ilc.passes import TextSpool
+    from cnc_ilc.ilc.passes import TextSpool
 
     rng = np.random.default_rng(4)
     texts = {k: ContourText(rng.normal(size=(int(rng.integers(1, 50)), 5)), rng.uniform(1, 30, 60)[:0 + 1 + k],
@@ -675,7 +675,7 @@ def test_the_divergence_guard_stops_before_a_limit_of_the_next_program(cfg, tmp_
     # (Before issue 20 this was tracking ILC on the butterfly, whose G93 program lost its time base at
     # iteration 6 all at once; the planner now stretches such blocks continuously and it no longer
     # diverges.)
-    import cnc_ilc.ilc as ilc
+    import cnc_ilc.ilc.learned as ilc
     from cnc_ilc.errors import LimitError
 
     plain = ilc._check_correction
@@ -715,7 +715,7 @@ def test_tracking_keeps_its_time_base_at_the_axis_limits(cfg, tmp_path):
 
 def test_learning_laws_are_listed_from_one_registry(runner):
     from cnc_ilc.errors import ConfigError
-    from cnc_ilc.laws import REGISTRY, LearningLaw
+    from cnc_ilc.ilc.laws import REGISTRY, LearningLaw
 
     assert list(REGISTRY) == ["silc", "tracking", "tracking-g94", "model-silc"]
     assert all(isinstance(law, LearningLaw) for law in REGISTRY.values())
@@ -772,9 +772,9 @@ def test_the_model_based_law_is_robust_to_a_30_percent_model_error(cfg, tmp_path
 
 def _mean_rms(program: str, cfg, seeds) -> float:
     """Mean ε_p RMS, µm, of runs of ``program`` (against the saddle) on noise realisations ``seeds``."""
-    from cnc_ilc.feed import build_reference
-    from cnc_ilc.machine import Machine
-    from cnc_ilc.run import run_program
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.reference.feed import build_reference
+    from cnc_ilc.run.simulate import run_program
 
     machine = Machine(cfg.kinematics)
     orig = build_reference(read_program(SADDLE, cfg.kinematics.axes), cfg, machine)
@@ -869,7 +869,7 @@ def test_the_model_based_law_on_the_boat_with_controller_corners(tmp_path):
 
 
 def test_the_model_law_gain_is_the_running_mean_then_holds():
-    from cnc_ilc.laws.model import GAIN_WINDOW, gain
+    from cnc_ilc.ilc.laws.model import GAIN_WINDOW, gain
 
     # the running mean's 1/(K+1) for the first GAIN_WINDOW runs, then 1/GAIN_WINDOW for good
     assert GAIN_WINDOW == 3
@@ -934,7 +934,7 @@ def test_on_a_linear_plant_one_run_of_the_model_based_law_reaches_the_floor(tmp_
 def test_learn_knows_the_iteration_of_a_renamed_program(cfg, tmp_path):
     # the model law's gain depends on K: a compensated program says its iteration in its header,
     # whatever it has been renamed to on the way to the machine
-    from cnc_ilc.compensate import _iteration_of
+    from cnc_ilc.ilc.compensate import _iteration_of
 
     res = compensate(SADDLE, cfg, method="silc", iters=1, out_dir=tmp_path)
     moved = tmp_path / "for-the-machine.nc"
@@ -955,7 +955,7 @@ def test_the_model_law_at_f3000_stays_near_its_best_over_twenty_runs(tmp_path):
     # own rounding slowed their plans by 2–5 % (the jerk limit, see feed.DERIV3_WINDOW_MM) and it rose
     # to 3.9 × its best; measured now: best 0.210 µm at run 9, last 0.221 (1.05 ×), at most 1.11 × after
     # the best
-    from cnc_ilc.samples import sample_program
+    from cnc_ilc.experiments.samples import sample_program
 
     c = load_config(None, ["ilc.divergence=continue"])
     src = tmp_path / "butterfly3000.nc"
@@ -971,11 +971,11 @@ def test_the_model_law_at_f3000_stays_near_its_best_over_twenty_runs(tmp_path):
 def _written_and_unrounded_corrections(cfg):
     """Saddle, sILC from one run: the largest tool-tip correction (µm) of program 1's knots before
     rounding and as written (read back from its text), and the program's text."""
-    from cnc_ilc.compensate import next_program
-    from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode.reader import parse_text
-    from cnc_ilc.machine import Machine, program_to_pose
-    from cnc_ilc.run import run_program
+    from cnc_ilc.ilc.compensate import next_program
+    from cnc_ilc.machine.kinematics import Machine, program_to_pose
+    from cnc_ilc.reference.feed import build_reference
+    from cnc_ilc.run.simulate import run_program
 
     machine = Machine(cfg.kinematics)
     prog = read_program(SADDLE, cfg.kinematics.axes)
@@ -1003,7 +1003,7 @@ def test_the_total_clamp_holds_for_the_words_as_written(tmp_path):
     not, and nothing is written.
     """
     from cnc_ilc.errors import LimitError
-    from cnc_ilc.ilc import check_written_corrections
+    from cnc_ilc.ilc.learned import check_written_corrections
 
     cfg = load_config(None, ["decimals=2", "sim.noise.enabled=false"])
     before, after, nxt, written, machine = _written_and_unrounded_corrections(cfg)
@@ -1045,9 +1045,9 @@ def test_knots_near_the_clamp_are_pulled_in_so_that_their_words_stay_within_it()
     words' rounding bound of the clamp are pulled in along their correction to the clamp less that
     bound, the others are untouched; then the words rounded to 4 decimals (as the writer rounds
     them, in mm and degrees) leave every knot within the clamp."""
-    from cnc_ilc.feed import build_reference
-    from cnc_ilc.ilc import _pulled_in, rounding_bound
-    from cnc_ilc.machine import Machine, pose_to_program, program_to_pose
+    from cnc_ilc.ilc.learned import _pulled_in, rounding_bound
+    from cnc_ilc.machine.kinematics import Machine, pose_to_program, program_to_pose
+    from cnc_ilc.reference.feed import build_reference
     from cnc_ilc.units import DEG, is_rotary
 
     cfg = load_config(None, ["ilc.total_clamp_um=1"])

@@ -65,12 +65,12 @@ def test_only_the_command_line_imports_click(graph):
 def test_the_config_validates_names_without_importing_the_laws():
     # the learning laws import the config; the config lists their names from the catalogue
     code = ("import sys; from cnc_ilc.config import load_config; load_config(None, ['ilc.method=model-silc']); "
-            "print(sorted(m for m in sys.modules if m.startswith('cnc_ilc.laws.') or m == 'cnc_ilc.ilc'))")
+            "print(sorted(m for m in sys.modules if m.startswith('cnc_ilc.ilc.laws.') or m == 'cnc_ilc.ilc.learned'))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "['cnc_ilc.laws.base']"
+    assert out.strip() == "['cnc_ilc.ilc.laws.base']"
 
 
 def test_every_law_in_the_catalogue_is_found_under_its_name():
-    from cnc_ilc.laws import CATALOGUE, REGISTRY
+    from cnc_ilc.ilc.laws import CATALOGUE, REGISTRY
 
     assert [REGISTRY[n].name for n in CATALOGUE] == list(CATALOGUE)

@@ -109,7 +109,7 @@ def test_an_oword_program_inspects_runs_and_compensates_through_linuxcnc(interp,
     assert (ins["motion_blocks"], ins["contours"], ins["warnings"]) == (21, 1, [])
     # the wall: 2 x (4 x 28 mm sides + 4 quarter circles of 6 mm) + the 3 mm step down, 2 mm plunge
     wall = 4 * 28 + 2 * np.pi * 6
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
 
     assert read(OWORD, _lc()).feed_length_mm() == pytest.approx(2 * wall + 3 + 7, rel=1e-12)
     run = json.loads(_ok(r.invoke(main, ["run", str(OWORD), "--interpreter", "linuxcnc", "--json",
@@ -133,9 +133,9 @@ def test_an_oword_program_inspects_runs_and_compensates_through_linuxcnc(interp,
 
 def test_learning_through_linuxcnc_equals_learning_on_the_same_path_written_flat(interp, tmp_path):
     """The O-word program and its flattened twin (cncilc's writer, no learned contour) learn alike."""
-    from cnc_ilc.compensate import compensate
     from cnc_ilc.gcode import render_program
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
+    from cnc_ilc.ilc.compensate import compensate
 
     flat = tmp_path / "flat.ngc"
     flat.write_text(render_program(read(OWORD, _lc()), {}, ["flat twin"], 4))
@@ -156,7 +156,7 @@ def _write(tmp_path, name, text) -> Path:
 
 def test_units_offsets_and_cutter_compensation_are_applied_as_linuxcnc_applies_them(interp, tmp_path):
     """G20, G92, G10 L2 with a rotation, G41: cncilc's blocks are LinuxCNC's moves (scripts/lcnc_reference)."""
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
 
     p = _write(tmp_path, "off.ngc", "G20 G90 G17\nG10 L2 P1 X1 Y0.5 R30\nG54\nG0 X0 Y0 Z0.1\nG92 X0.2\n"
                                     "G1 X1 Y0 F20\nG3 X1 Y1 I0 J0.5\nG92.1\nG40 G1 X2 Y1\nG41 D1 G1 X2.5 Y2\n"
@@ -176,7 +176,7 @@ def test_units_offsets_and_cutter_compensation_are_applied_as_linuxcnc_applies_t
 def test_tools_come_from_the_config_and_an_unknown_length_is_refused(interp, tmp_path):
     """T1 M6 G43 H1 with the config's tools: the block's tool is 1 and Z the tip's (LinuxCNC's
     Z after G43 without a Z move is the programmed Z minus the length)."""
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
 
     p = _write(tmp_path, "t.ngc", "G21\nT1 M6\nG43 H1\nG0 X1 Y2\nG1 X3 F100\nG43.1 Z7\nG1 X4\nM2\n")
     cfg = _lc("tools.1.length_mm=12.5", "tools.2.length_mm=30")
@@ -209,7 +209,7 @@ def test_g33_inspects_at_its_f_and_nothing_runs_it(interp, tmp_path):
     """A G33 (spindle-synchronised) move: its path read, its lines kept, inspect warns in one line;
     run, compensate and learn refuse it at its first line, writing nothing. A G1 after it is not
     taken for G33 (the module's state comes a block late), nor a G1 in a subroutine."""
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
 
     r = CliRunner()
     src = ("G21 G90 G94\nS500 M3\nG0 X0 Y0 Z5\nG1 Z0 F100\nG33 Z-4 K1\nG1 X2\n"
@@ -235,7 +235,7 @@ def test_g33_inspects_at_its_f_and_nothing_runs_it(interp, tmp_path):
 
 def test_m428_switches_to_tcp_as_the_sample_configs_do(interp, tmp_path):
     """M428 (TCP kinematics) is accepted on a program read in tcp coordinates, refused in axis ones."""
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
 
     p = _write(tmp_path, "tcp.ngc", "G21\nM428\nG0 X0 Y0 Z10 B0 C0\nG1 X5 F100\nM429\nM2\n")
     cfg = load_config(str(ROOT / "configs/xyzbc-trt.yaml"), ("gcode.interpreter=linuxcnc",))
@@ -273,7 +273,7 @@ def test_a_cam_program_with_g93_reads_alike_through_both_readers(interp):
     """boat-xyzbc (G93 and G94, 15 contours): LinuxCNC's reading is the native one, block for block
     (targets to 1e-9 mm and rad, feeds to 1e-12 relative; measured 0 and 4e-16). Under G93 the
     interpreter sends length × F, from which F comes back."""
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
 
     boat = Path("../shared/gcode-wild/boat-xyzbc.ngc")
     if not boat.is_file():
@@ -294,7 +294,7 @@ def test_a_cam_program_with_g93_reads_alike_through_both_readers(interp):
 def test_path_control_and_inverse_time_on_the_moving_line_read_as_the_native_reader_reads_them(interp, tmp_path):
     """The preview module reports modes a line late; G61, G64 P, G93 on the moving line itself are
     taken from that line: every motion block has the native reader's tolerance, feed and G93 flag."""
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
 
     p = _write(tmp_path, "pm.ngc", "G21 G90\nG0 X0 Y0\nG61 G1 X10 F1000\nG64 P0.01 G1 Y10\nX0\n"
                                    "G93 G1 X5 F60\nG94 G1 X0 F500\nG20 G64 P0.001 G1 X0.1\nM2\n")
@@ -317,7 +317,7 @@ def test_curves_after_an_arc_keep_the_arcs_end_and_lie_on_the_native_readers_cub
     after an arc (a preview bug): cncilc keeps the position reached. The chords' ends lie on the
     cubic Bézier the native reader draws for the same G5 (start, start + (I, J), end + (P, Q), end),
     at the module's parameters, to 1e-9 mm."""
-    from cnc_ilc.programs import read
+    from cnc_ilc.gcode.programs import read
 
     p = _write(tmp_path, "curves.ngc", "G21 G90\nG0 X0 Y0 Z0\nG1 Z-1 F100\nG2 X10 Y0 Z-2 I5 J0\n"
                                        "G5.2 X10 Y0 P1 L3\nX15 Y5 P1\nX20 Y0 P1\nG5.3\nG5 X30 Y0 I2 J2 P2 Q-2\nM2\n")

@@ -191,8 +191,8 @@ def test_a_rapid_along_the_path_is_not_taken_for_the_contour(tmp_path):
     (LinuxCNC's motion.program-line), so the rapid is not taken for the second contour (by position
     alone it was, and the line check refused the run). Both laps measure alike: the same path, each
     started from rest after its approach (measured 3.315 and 3.04 µm RMS)."""
-    from cnc_ilc.machine import Machine
-    from cnc_ilc.run import run_program
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.run.simulate import run_program
 
     from .conftest import saddle_contours
 

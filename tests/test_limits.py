@@ -10,8 +10,8 @@ import pytest
 from cnc_ilc.cli import main
 from cnc_ilc.config import load_config
 from cnc_ilc.gcode import read_program
-from cnc_ilc.limits import runaway_contours, travel_violations
-from cnc_ilc.machine import Machine
+from cnc_ilc.machine.kinematics import Machine
+from cnc_ilc.machine.limits import runaway_contours, travel_violations
 
 from .conftest import SAMPLES
 from .conftest import ok as _ok
@@ -106,7 +106,7 @@ def test_warnings_are_named_by_kind(tmp_path):
     from cnc_ilc.config import load_config
     from cnc_ilc.gcode import read_program
     from cnc_ilc.notices import KINDS, Notice
-    from cnc_ilc.report import inspect_program
+    from cnc_ilc.run.report import inspect_program
 
     from .conftest import SAMPLES
 
@@ -152,7 +152,7 @@ def test_a_program_whose_rounded_words_leave_the_travel_is_not_written(runner, t
     # themselves (0.5 µm inside program 1's largest X as written), with the laws' own check (before
     # rounding) off, so that only the check as written can refuse: the outcome does not hang on
     # which way one knot rounds (issue 20; the test once pinned the knot X2.7819)
-    import cnc_ilc.ilc as ilc
+    import cnc_ilc.ilc.learned as ilc
 
     p = _saddle_in_inches(tmp_path)
     wide = tmp_path / "wide"

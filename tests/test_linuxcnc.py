@@ -341,9 +341,9 @@ def test_a_log_from_a_slower_linuxcnc_machine_is_measured_by_position(lcnc, tmp_
     program's joints linearly between its points, and its commanded tips lie 2.81 µm RMS from
     cncilc's reference (a quintic spline through the tips): the two agree once cncilc predicts
     LinuxCNC's path (``feed.planner: linuxcnc``, not written yet)."""
-    from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.reference.feed import build_reference
 
     slow = [f"axes.{a}.vmax_mm_s=20" for a in "XYZ"] + [f"axes.{a}.amax_mm_s2=300" for a in "XYZ"]
     slow += [f"axes.{a}.vmax_deg_s=20" for a in "BC"] + [f"axes.{a}.amax_deg_s2=300" for a in "BC"]

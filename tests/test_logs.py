@@ -60,9 +60,9 @@ def _controller_log(path, data, lines=None, idle=300):
 def _sample_lines(program, data):
     """The program line of the block each trace sample is in (by its reference arc length)."""
     from cnc_ilc.config import load_config
-    from cnc_ilc.feed import build_reference
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.machine import Machine
+    from cnc_ilc.machine.kinematics import Machine
+    from cnc_ilc.reference.feed import build_reference
 
     cfg = load_config(None)
     prog = read_program(program, cfg.kinematics.axes)
@@ -162,7 +162,7 @@ def test_placement_is_monotone_and_on_the_path(seed):
     within the tolerance, covering the path."""
     from types import SimpleNamespace
 
-    from cnc_ilc.logs import place_on_path
+    from cnc_ilc.contour.logs import place_on_path
 
     rng = np.random.default_rng(seed)
     s = np.linspace(0.0, 100.0, 5001)
@@ -187,7 +187,7 @@ def test_a_closed_contour_is_placed_from_its_start_though_the_approach_meets_its
     must start where the machine reaches the start point (before: 3.3 % covered, refused)."""
     from types import SimpleNamespace
 
-    from cnc_ilc.logs import place_on_path
+    from cnc_ilc.contour.logs import place_on_path
 
     a = np.linspace(0.0, 2 * np.pi, 4001)
     P = np.column_stack([10 * np.cos(a), 10 * np.sin(a), np.zeros_like(a)])   # closed, start = end

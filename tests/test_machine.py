@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from cnc_ilc.config import Kinematics
-from cnc_ilc.machine import Machine
+from cnc_ilc.machine.kinematics import Machine
 
 KINS = [
     Kinematics("bc_trt", (12.0, -7.0, -85.0), (3.5, -1.25, 4.0)),
@@ -215,7 +215,7 @@ def test_a_g43_program_maps_to_linuxcncs_joints_with_the_tools_table():
     puts them at the tool tip plus the tool offset."""
     from cnc_ilc.config import load_config
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.limits import block_joints
+    from cnc_ilc.machine.limits import block_joints
 
     from .conftest import wild
 

@@ -9,8 +9,8 @@ import pytest
 
 from cnc_ilc.config import load_config
 from cnc_ilc.gcode import parse_text
-from cnc_ilc.machine import Machine
-from cnc_ilc.run import run_program
+from cnc_ilc.machine.kinematics import Machine
+from cnc_ilc.run.simulate import run_program
 
 from .conftest import CONFIGS
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from cnc_ilc.cli import main
-from cnc_ilc.compensate import compensate
 from cnc_ilc.config import load_config
+from cnc_ilc.ilc.compensate import compensate
 from cnc_ilc.servo.loop import NoiseSource, measurement_noise, run_key
 
 from .conftest import CONFIGS, SAMPLES

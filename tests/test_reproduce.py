@@ -6,7 +6,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from cnc_ilc import plot, reproduce
+from cnc_ilc import plot
+from cnc_ilc.experiments import reproduce
 
 
 def _rows(md: str) -> dict[str, list[str]]:

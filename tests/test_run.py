@@ -137,8 +137,8 @@ def test_streamed_run_equals_the_in_memory_run(tmp_path):
     """stream_program keeps one contour at a time, and gives run_program's metrics and trace exactly."""
     from cnc_ilc.config import load_config
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.run import run_program
-    from cnc_ilc.stream import stream_program
+    from cnc_ilc.run.simulate import run_program
+    from cnc_ilc.run.stream import stream_program
 
     p = saddle_contours(tmp_path / "two.nc", 2)
     cfg = load_config(None)
@@ -179,9 +179,9 @@ def test_traces_hold_the_machines_joints_with_the_tool_length(tmp_path):
 
 def test_metrics_are_a_named_type_and_the_json_keys():
     from cnc_ilc.config import load_config
+    from cnc_ilc.contour.measure import Metrics
     from cnc_ilc.gcode import read_program
-    from cnc_ilc.measure import Metrics
-    from cnc_ilc.run import run_program
+    from cnc_ilc.run.simulate import run_program
 
     cfg = load_config(None)
     m = run_program(read_program(SAMPLES / "saddle.nc", cfg.kinematics.axes), cfg).metrics
@@ -206,8 +206,8 @@ def test_a_program_measured_against_an_original_of_other_contours_is_refused(tmp
 def test_the_progress_of_a_one_contour_run_moves_with_its_servo_samples(quiet):
     # a one-contour program's bar went from 0 % to 100 % at its end; it now moves every
     # simulation chunk, and adds up to the samples simulated
-    from cnc_ilc.programs import read
-    from cnc_ilc.stream import stream_program
+    from cnc_ilc.gcode.programs import read
+    from cnc_ilc.run.stream import stream_program
 
     prog = read(SAMPLES / "saddle.nc", quiet)
     calls = []

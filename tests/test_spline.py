@@ -7,7 +7,7 @@ import pytest
 from scipy.interpolate import BPoly
 
 from cnc_ilc.errors import GcodeError
-from cnc_ilc.spline import PathSpline, knot_derivatives
+from cnc_ilc.reference.spline import PathSpline, knot_derivatives
 
 
 def _random_knots(rng, n=40):
@@ -50,7 +50,7 @@ def test_interpolates_and_is_c2(seed):
 
 
 def test_quintic_hermite_is_scipys_from_derivatives():
-    from cnc_ilc.spline import quintic_hermite
+    from cnc_ilc.reference.spline import quintic_hermite
 
     rng = np.random.default_rng(3)
     u = np.cumsum(np.r_[0, rng.uniform(0.1, 2, 12)])
@@ -108,7 +108,7 @@ def test_rejects_repeated_knots():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_compiled_bernstein_matches_scipy_in_any_query_order(seed):
     # sorted queries walk from span to span, unsorted ones bisect: the same bits either way
-    from cnc_ilc.spline import bern
+    from cnc_ilc.reference.spline import bern
 
     rng = np.random.default_rng(seed)
     x = np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 1.0, 40))])

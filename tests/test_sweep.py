@@ -8,7 +8,7 @@ import pytest
 
 from cnc_ilc.cli import main
 from cnc_ilc.errors import ConfigError
-from cnc_ilc.sweep import load_spec, read_results, run_cell, run_sweep
+from cnc_ilc.experiments.sweep import load_spec, read_results, run_cell, run_sweep
 
 from .conftest import CONFIGS
 from .conftest import ok as _ok

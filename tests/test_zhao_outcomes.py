@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from cnc_ilc.reproduce_zhao import CH4, STEP_X, TABLE5, TABLE6, WIDE_BOUND, run_case
+from cnc_ilc.experiments.reproduce_zhao import CH4, STEP_X, TABLE5, TABLE6, WIDE_BOUND, run_case
 
 pytestmark = pytest.mark.slow
 
@@ -62,7 +62,7 @@ def test_chapter4_frames_and_inner_loop():
 
 
 def test_silc_over_dsmcc_beats_both(tmp_path):
-    from cnc_ilc.reproduce_zhao import silc_on_dsmcc
+    from cnc_ilc.experiments.reproduce_zhao import silc_on_dsmcc
 
     md = silc_on_dsmcc(tmp_path, iters=6)
     rows = {line.split("|")[1].strip(): [float(x) for x in line.split("|")[2:6]]

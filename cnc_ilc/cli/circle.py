@@ -61,7 +61,7 @@ def circle_test(config, sets, radius, feed, plane, center, logs, write_dir, as_j
 
     A real machine's logs of the two written programs take the place of cw.csv and ccw.csv.
     """
-    from ..circle import circle_test as run_test
+    from ..experiments.circle import circle_test as run_test
 
     if logs and len(logs) != 2:
         raise CncIlcError(f"circle-test: --log is given twice (the CW log, then the CCW log), not {len(logs)} time(s)")

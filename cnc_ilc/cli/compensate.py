@@ -66,8 +66,8 @@ def compensate(program, config, sets, controller, coords, interpreter, iters, me
     """
     from pathlib import Path
 
-    from ..compensate import compensate as run_compensate
-    from ..compensate import out_dir_for
+    from ..ilc.compensate import compensate as run_compensate
+    from ..ilc.compensate import out_dir_for
 
     stem = Path(program).stem
     refuse_existing(*sorted(out_dir_for(program, out_dir).glob(f"{stem}.iter*.nc")))   # an earlier run's, or another's

@@ -20,7 +20,7 @@ def inspect(program, config, sets, coords, interpreter, as_json, jobs):
       cncilc inspect gcode_samples/saddle.nc --json
       cncilc inspect gcode_samples/oword-pocket.ngc --interpreter linuxcnc
     """
-    from ..report import inspect_program
+    from ..run.report import inspect_program
 
     cfg, prog = load_program(config, program, coords, sets, interpreter=interpreter)
     emit(inspect_program(prog, cfg, jobs=jobs), as_json)

@@ -58,7 +58,7 @@ def learn(original, current, log, old_trace, config, sets, coords, interpreter, 
 
     A log of a real machine's run takes the place of run0.csv (its columns mapped in trace:).
     """
-    from ..compensate import learn as run_learn
+    from ..ilc.compensate import learn as run_learn
 
     if old_trace is not None:
         raise CncIlcError("learn reads the measured log with --log (as run --log does); "

@@ -125,20 +125,20 @@ def controller_choices() -> list[str]:
 
 def law_choices() -> list[str]:
     """The learning laws' names, from their registry."""
-    from ..laws import REGISTRY
+    from ..ilc.laws import REGISTRY
 
     return list(REGISTRY)
 
 
 def method_help() -> str:
     """``--method``'s help: every law with its one-line summary."""
-    from ..laws import REGISTRY
+    from ..ilc.laws import REGISTRY
 
     return "Learning law (default: ilc.method): " + "; ".join(f"{n}: {law.summary}" for n, law in REGISTRY.items())
 
 
 def _model_users() -> str:
-    from ..laws import model_laws
+    from ..ilc.laws import model_laws
 
     return ", ".join(model_laws())
 
@@ -176,7 +176,7 @@ def config_from(config, sets=(), controller=None, interpreter=None):
 
 def _jobs_callback(_ctx, _param, value):
     if value is None:
-        from ..parallel import default_jobs
+        from ..run.parallel import default_jobs
 
         return default_jobs()
     return value
@@ -200,7 +200,7 @@ coords_opt = click.option("--coords", type=click.Choice(["axis", "tcp"]), defaul
 
 def load_program(config, program_path, coords, sets=(), controller=None, interpreter=None):
     """The config (:func:`config_from`) and the program read with it."""
-    from ..programs import read
+    from ..gcode.programs import read
 
     cfg = config_from(config, sets, controller, interpreter)
     return cfg, read(program_path, cfg, coords)

@@ -51,8 +51,8 @@ def run(program, config, sets, controller, coords, interpreter, feed_override, a
       cncilc run gcode_samples/saddle.nc --set sim.noise.seed=2 --trace saddle-b.csv
       cncilc run gcode_samples/saddle.nc --log saddle.csv --log saddle-b.csv
     """
-    from ..compensate import original_of
-    from ..programs import read
+    from ..gcode.programs import read
+    from ..ilc.compensate import original_of
 
     cfg, prog = load_program(config, program, coords, sets, controller, interpreter)
     src = original_of(program, original)
@@ -62,13 +62,13 @@ def run(program, config, sets, controller, coords, interpreter, feed_override, a
     if log:
         _run_log(prog, orig, two_logs(log), cfg, program, trace, plot, as_json)
         return
-    from ..stream import stream_program
+    from ..run.stream import stream_program
 
     bar = Progress(0, "simulating", quiet)
     try:
         if bar.bar is not None:       # the total at the programmed feeds, without sampling anything
-            from ..feed import programmed_time
-            from ..machine import Machine
+            from ..machine.kinematics import Machine
+            from ..reference.feed import programmed_time
 
             machine = Machine(cfg.kinematics)
             total = sum(programmed_time(prog, k, machine) for k in range(len(prog.contours)))
@@ -83,11 +83,11 @@ def run(program, config, sets, controller, coords, interpreter, feed_override, a
 def _run_log(prog, orig, logs, cfg, program, trace, plot, as_json) -> None:
     """``run --log``: measure a real machine's log of ``prog`` against ``orig`` (or itself); with a
     second log, the noise floor the two measure."""
+    from ..contour.logs import measure_log
     from ..errors import GcodeError
-    from ..feed import build_reference
-    from ..limits import check_contour_pairs
-    from ..logs import measure_log
-    from ..machine import Machine
+    from ..machine.kinematics import Machine
+    from ..machine.limits import check_contour_pairs
+    from ..reference.feed import build_reference
 
     machine = Machine(cfg.kinematics)
     ref = build_reference(prog, cfg, machine)
@@ -98,7 +98,7 @@ def _run_log(prog, orig, logs, cfg, program, trace, plot, as_json) -> None:
         check_contour_pairs(program, len(ref.contours), orig.path, len(desired.contours))
     res = measure_log(prog, ref, desired, logs[0], cfg, machine)
     if len(logs) == 2:
-        from ..compensate import logs_floor
+        from ..ilc.compensate import logs_floor
 
         res.floor = logs_floor(res, measure_log(prog, ref, desired, logs[1], cfg, machine), *logs)
     res.measured_against = orig.path if orig is not None else None

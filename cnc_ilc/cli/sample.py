@@ -8,7 +8,7 @@ from .options import Command, OutputFile, config_from, config_opt, overwrite_opt
 
 
 def _sample_names() -> list[str]:
-    from ..samples import SAMPLES
+    from ..experiments.samples import SAMPLES
 
     return list(SAMPLES)
 
@@ -39,8 +39,8 @@ def sample(name, config, sets, feed, step, radius, output):
       cncilc sample butterfly --feed 1500 -o butterfly.nc
       cncilc sample guitar -c configs/micromill.yaml --feed 1800 -o guitar.nc
     """
+    from ..experiments.samples import sample_program
     from ..io import write_atomic
-    from ..samples import sample_program
 
     cfg = config_from(config, sets)
     text = sample_program(name, cfg, feed, step, radius)

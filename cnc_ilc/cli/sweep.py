@@ -36,7 +36,7 @@ def sweep(spec, scheduler, workers, output, as_json, plot, quiet):
     """
     from pathlib import Path
 
-    from ..sweep import METRICS, load_spec, run_sweep
+    from ..experiments.sweep import METRICS, load_spec, run_sweep
 
     sp = load_spec(spec)
     show = not quiet and sys.stderr.isatty()

@@ -24,7 +24,7 @@ class IlcCfg:
     divergence: str           # stop | halve | continue
     reduce_tol_um: float
     reduce_tol_o_rad: float
-    floor_stop: bool = True   # stop once a run is at the noise floor (:mod:`cnc_ilc.floor`)
+    floor_stop: bool = True   # stop once a run is at the noise floor (:mod:`cnc_ilc.contour.floor`)
     #: ilc.start: whether a learned program moves its contours' starts (the approach's end) by the
     #: correction learned there: "fixed" (never), "learned" (always), "auto" (when the runs include
     #: the approach, as LinuxCNC's do, real or predicted; cncilc's simulator starts contours settled)
@@ -78,6 +78,6 @@ def parse_ilc(il: Section) -> IlcCfg:
 def _law_names() -> tuple[str, ...]:
     """The learning laws' names, from their catalogue (the laws themselves are not imported: they
     import this module)."""
-    from ..laws import CATALOGUE
+    from ..ilc.laws import CATALOGUE
 
     return tuple(CATALOGUE)

@@ -21,7 +21,7 @@ G53        (on a rapid only) machine coordinates for this block. cncilc assumes
 G54–G59    work offset selection; recorded, offsets assumed zero.
 G61 / G61.1 / G64 P Q   path control: an exact stop (G61, G61.1) or a blend within P (G64;
            P in program units; Q recorded) at the corners where the reference breaks
-           (:mod:`cnc_ilc.corners`); each change is kept in ``Program.path_modes``.
+           (:mod:`cnc_ilc.reference.corners`); each change is kept in ``Program.path_modes``.
 G80        canned cycle cancel; recorded (canned cycles are refused).
 G90 / G91  absolute / incremental distances; G90.1 / G91.1 for arc centres.
 G93 / G94  inverse-time feed (F = 1/min per block) / feed per minute.

@@ -1,5 +1,5 @@
 """One contour of a program as a job: what building its reference needs, picklable, so that a
-contour is built, simulated and learned from on any worker (:mod:`cnc_ilc.stream`)."""
+contour is built, simulated and learned from on any worker (:mod:`cnc_ilc.run.stream`)."""
 
 from __future__ import annotations
 

@@ -262,7 +262,7 @@ class Program:
     synced_lines : tuple of int
         The source lines of spindle-synchronised moves (G33, read by LinuxCNC's interpreter): their
         path is read and inspected, their feed is the spindle's (S × K), which cncilc does not have,
-        so nothing runs them (:func:`~cnc_ilc.limits.check_runnable`).
+        so nothing runs them (:func:`~cnc_ilc.machine.limits.check_runnable`).
     """
 
     path: str

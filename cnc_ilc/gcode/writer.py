@@ -106,7 +106,7 @@ class ContourText:
     inverse_time : bool — write G93 blocks.
     target_tip, target_axis : ndarray (M, 3) or None — mm, unit; workpiece frame. The original pose each
         knot corrects, against which the words as written are held to ``ilc.total_clamp_*``
-        (:func:`~cnc_ilc.ilc.check_written_corrections`); None: not checked (not a learned text).
+        (:func:`~cnc_ilc.ilc.learned.check_written_corrections`); None: not checked (not a learned text).
     start_q : ndarray (5,) or None — mm and rad, program coordinates: a learned contour start, reached
         by a rapid from where the original's approach ends (``ilc.start``); None: the start stays.
     """

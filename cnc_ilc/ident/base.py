@@ -90,7 +90,7 @@ class Excitation:
 
 
 def read_axis_log(path: str | Path, cfg: Config, axis: str) -> AxisLog:
-    """Read one axis's log (:func:`cnc_ilc.logs.read_table`).
+    """Read one axis's log (:func:`cnc_ilc.contour.logs.read_table`).
 
     A header row names the columns: ``trace.time`` (default ``t_s``), the axis's
     ``trace.columns`` entry (``<AXIS>_act_mm``), its ``trace.commands`` entry
@@ -103,7 +103,7 @@ def read_axis_log(path: str | Path, cfg: Config, axis: str) -> AxisLog:
     TraceError
         Unreadable file, missing columns, NaN, uneven or non-increasing time.
     """
-    from ..logs import check_samples, read_table
+    from ..contour.logs import check_samples, read_table
 
     p = Path(path)
     tab = read_table(p)

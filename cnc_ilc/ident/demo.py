@@ -166,9 +166,9 @@ def _guitar(cfgs, work: Path) -> list[tuple[float, float]]:
     """(ε_p max, ε_p rms) in µm of the guitar at F1800 run on each machine (noise off)."""
     import dataclasses
 
+    from ..experiments.samples import sample_program
     from ..gcode import read_program
-    from ..run import run_program
-    from ..samples import sample_program
+    from ..run.simulate import run_program
 
     prog_path = work / "guitar.nc"
     write_atomic(prog_path, sample_program("guitar", cfgs[0], 1800.0))

@@ -306,7 +306,7 @@ def task_commands(program, cfg, tcfg: TpConfig) -> list:
     if isinstance(program.blocks, CompactBlocks):       # kept without codes: read them again
         from dataclasses import replace
 
-        from ..programs import read
+        from ..gcode.programs import read
 
         program = read(program.path, replace(cfg, gcode=replace(cfg.gcode, interpreter=program.interpreter)),
                        program.coords)

@@ -1,9 +1,9 @@
 """``compensate --linuxcnc``: every iteration's program run on LinuxCNC instead of the simulator.
 
-The simulator (:func:`cnc_ilc.compensate.learning_pass`) and LinuxCNC are two implementations of
+The simulator (:func:`cnc_ilc.ilc.compensate.learning_pass`) and LinuxCNC are two implementations of
 one step, "run program K and give me its pass": here program K runs on the LinuxCNC machine, its
 log is kept beside the programs (``<stem>.iter<K>.linuxcnc.csv``), is measured against the
-original by position (:func:`cnc_ilc.logs.measure_log`), and program K+1 is learned from it by the
+original by position (:func:`cnc_ilc.contour.logs.measure_log`), and program K+1 is learned from it by the
 same laws, clamps and checks.
 """
 
@@ -17,21 +17,21 @@ from ..errors import LimitError
 class LogRunner:
     """One iteration of ``compensate`` from a run measured as a log: the program run (by
     :meth:`measured`), measured against the original by position, and program K+1 learned from it
-    by the same laws, clamps and checks as the simulator's :func:`~cnc_ilc.compensate.learning_pass`.
+    by the same laws, clamps and checks as the simulator's :func:`~cnc_ilc.ilc.compensate.learning_pass`.
     The original's reference is the same at every iteration: it is built once."""
 
     def __init__(self):
         self._orig: tuple | None = None          # (original program, its reference)
 
     def original_reference(self, lp):
-        from ..feed import build_reference
+        from ..reference.feed import build_reference
 
         if self._orig is None or self._orig[0] is not lp.original:
             self._orig = (lp.original, build_reference(lp.original, lp.cfg, lp.machine))
         return self._orig[1]
 
     def measured(self, lp, cur_ref, orig_ref):
-        """The :class:`~cnc_ilc.measure.RunResult` of program ``lp.current``, against ``orig_ref``."""
+        """The :class:`~cnc_ilc.contour.measure.RunResult` of program ``lp.current``, against ``orig_ref``."""
         raise NotImplementedError
 
     def model_config(self, lp):
@@ -40,14 +40,14 @@ class LogRunner:
 
     def __call__(self, lp):
         """Program ``lp.current`` (iteration ``lp.k``) run, measured, learned from: a
-        :class:`~cnc_ilc.passes.Pass` like the simulator's."""
-        from ..feed import build_reference
+        :class:`~cnc_ilc.ilc.passes.Pass` like the simulator's."""
+        from ..contour.measure import contour_stats
         from ..gcode.jobs import job_of
-        from ..laws import LearnContext, contour_text, learned_state_contour, update_contour
-        from ..limits import check_contour_pairs, check_travel
-        from ..measure import contour_stats
-        from ..passes import Pass, TextSpool, for_run
-        from ..stream import StreamedRun
+        from ..ilc.laws import LearnContext, contour_text, learned_state_contour, update_contour
+        from ..ilc.passes import Pass, TextSpool, for_run
+        from ..machine.limits import check_contour_pairs, check_travel
+        from ..reference.feed import build_reference
+        from ..run.stream import StreamedRun
 
         cfg, machine, method = lp.cfg, lp.machine, lp.method
         if lp.current is lp.original:
@@ -101,7 +101,7 @@ class LinuxcncRunner(LogRunner):
         return lp.out_dir / f"{lp.src.stem}.iter{lp.k}.linuxcnc.csv"
 
     def measured(self, lp, cur_ref, orig_ref):
-        from ..logs import measure_log
+        from ..contour.logs import measure_log
         from .runner import run_program
 
         lp.out_dir.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,7 @@
 LinuxCNC's planner, restated (:func:`.canon.predict`), gives the joints LinuxCNC commands for the
 program; cncilc's plant and controller follow them from rest at the machine's home (the
 ``cncilc_drive`` of ``cncilc linuxcnc config`` steps the same equations); and the result is
-measured as a LinuxCNC log of it would be (:func:`cnc_ilc.logs.measure_log_data`): placed on the
+measured as a LinuxCNC log of it would be (:func:`cnc_ilc.contour.logs.measure_log_data`): placed on the
 program's path by its commanded positions, against the path cncilc plans for the program. So
 ``run`` predicts what ``linuxcnc run`` then ``run --log`` measure, and ``compensate`` learns in
 the simulator as ``compensate --linuxcnc`` learns on LinuxCNC.
@@ -17,9 +17,9 @@ from .canon import predict
 
 
 def predicted_run(program, cfg, machine, ref, desired, progress=None):
-    """The :class:`~cnc_ilc.measure.RunResult` of ``program`` run on the LinuxCNC machine for ``cfg``,
+    """The :class:`~cnc_ilc.contour.measure.RunResult` of ``program`` run on the LinuxCNC machine for ``cfg``,
     predicted, measured against ``desired`` (the program's own reference ``ref`` by default)."""
-    from ..logs import Log, measure_log_data
+    from ..contour.logs import Log, measure_log_data
     from ..servo.loop import run_key, simulate
 
     pred = predict(program, cfg)

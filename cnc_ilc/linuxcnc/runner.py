@@ -113,7 +113,7 @@ def refuse_spindle_sync(program: str | Path, axes: tuple[str, ...]) -> None:
         ``FILE:LINE:`` and what waits.
     """
     from ..errors import GcodeError, SpindleSyncError
-    from ..limits import check_runnable
+    from ..machine.limits import check_runnable
     from .interp import interpreter_missing, read_program_linuxcnc
 
     if interpreter_missing() is not None:
