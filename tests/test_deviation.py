@@ -50,6 +50,50 @@ def test_the_windowed_deviation_is_the_all_pairs_one(tmp_path, name, config):
     assert got.mm == pytest.approx(_brute(c, prog.coords, machine), rel=1e-12, abs=1e-12)
 
 
+def _vectorised(c, coords, machine, m=8, reach=3):
+    """The numpy loop the compiled search replaced: one pass over every sample per chord offset."""
+    from cnc_ilc.rows import row_angle
+
+    K, KO = programmed_path(c, coords, machine, m)
+    span = c.spline.block_of(c.s)
+    best, best_o = np.full(len(c.P), np.inf), np.zeros(len(c.P))
+    On = c.O / np.linalg.norm(c.O, axis=1)[:, None]
+    for off in range(-reach * m, (reach + 1) * m):
+        b = np.clip(span * m + off, 0, len(K) - 2)
+        a, d = K[b], K[b + 1] - K[b]
+        t = np.clip(np.einsum("ij,ij->i", c.P - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1)
+        dist = np.linalg.norm(c.P - (a + t[:, None] * d), axis=1)
+        closer = dist < best
+        best = np.where(closer, dist, best)
+        if KO is not None:
+            o = KO[b] * (1 - t[:, None]) + KO[b + 1] * t[:, None]
+            o /= np.linalg.norm(o, axis=1)[:, None]
+            best_o = np.where(closer, row_angle(o, On), best_o)
+    return best, best_o
+
+
+@pytest.mark.parametrize(("name", "coords"), [("saddle", None), ("butterfly", None), ("butterfly", "tcp")])
+def test_the_compiled_deviation_search_gives_the_vectorised_ones_figures(name, coords):
+    """``inspect``'s deviation search, compiled (it was 56 numpy passes over every sample: 16 x
+    slower on long programs), gives the figures of the loop it replaced, sample for sample and
+    bit for bit (its dot products summed as numpy's einsum sums three terms)."""
+    from cnc_ilc.run.report import DEVIATION_REACH, DEVIATION_SUB, _deviation
+
+    cfg = load_config(None)
+    machine = Machine(cfg.kinematics)
+    prog = read_program(SAMPLES / f"{name}.nc", cfg.kinematics.axes, coords=coords or "axis")
+    c = build_reference(prog, cfg, machine).contours[0]
+    best, best_o = _vectorised(c, prog.coords, machine, DEVIATION_SUB, DEVIATION_REACH)
+    K, KO = programmed_path(c, prog.coords, machine, DEVIATION_SUB)
+    On = c.O / np.linalg.norm(c.O, axis=1)[:, None]
+    got, got_o = _deviation(c.P, On, K, KO, True, c.spline.block_of(c.s).astype(np.int64), DEVIATION_SUB,
+                            DEVIATION_REACH)
+    np.testing.assert_array_equal(got, best)
+    np.testing.assert_array_equal(got_o, best_o)
+    dev = path_deviation(c, prog.coords, machine)
+    assert (dev.mm, dev.rad, dev.sample) == (best.max(), best_o.max(), int(np.argmax(best)))
+
+
 def test_a_straight_line_of_points_deviates_by_nothing(tmp_path):
     p = tmp_path / "line.nc"
     p.write_text("G21 G90 G94\nG0 X0 Y0 Z0\nG1 X3 Y1 F600\nX6 Y2\nX9 Y3\nX12 Y4\nM2\n")

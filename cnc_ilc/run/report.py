@@ -11,7 +11,6 @@ import numpy as np
 from ..config import Config
 from ..gcode import Program
 from ..notices import Notice, runaway, skipped
-from ..rows import row_angle
 from ..units import display_unit
 
 #: a contour whose tilt comes closer than this to 0 (rad) is reported as
@@ -234,32 +233,62 @@ def path_deviation(c, coords: str, machine) -> PathDeviation:
     from its programmed path (:func:`programmed_path`).
 
     Each sample is measured against the chords of the segments within ``DEVIATION_REACH`` of its
-    own span (a corner's overshoot stays near its corner); vectorised, O(samples).
+    own span (a corner's overshoot stays near its corner); compiled, O(samples).
     """
     m = DEVIATION_SUB
     K, KO = programmed_path(c, coords, machine, m)
-    span = c.spline.block_of(c.s)
-    best = np.full(len(c.P), np.inf)
-    best_o = np.zeros(len(c.P))
-    nseg = len(K) - 1
+    span = np.ascontiguousarray(c.spline.block_of(c.s), np.int64)
     On = c.O / np.linalg.norm(c.O, axis=1)[:, None]
-    for off in range(-DEVIATION_REACH * m, (DEVIATION_REACH + 1) * m):
-        b = np.clip(span * m + off, 0, nseg - 1)
-        a, d = K[b], K[b + 1] - K[b]
-        t = np.clip(np.einsum("ij,ij->i", c.P - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1)
-        dist = np.linalg.norm(c.P - (a + t[:, None] * d), axis=1)
-        closer = dist < best
-        best = np.where(closer, dist, best)
-        if KO is not None:
-            o = KO[b] * (1 - t[:, None]) + KO[b + 1] * t[:, None]
-            o /= np.linalg.norm(o, axis=1)[:, None]
-            best_o = np.where(closer, row_angle(o, On), best_o)
+    best, best_o = _deviation(np.ascontiguousarray(c.P, float), np.ascontiguousarray(On, float),
+                              np.ascontiguousarray(K, float),
+                              np.ascontiguousarray(KO if KO is not None else K[:1], float), KO is not None,
+                              span, m, DEVIATION_REACH)
     i = int(np.argmax(best))
     tol = _sample_tolerance(c, span)
     ratio = best / tol
     w = int(np.argmax(ratio))
     return PathDeviation(float(best[i]), float(best_o.max()), i, float(ratio[w]), w, float(tol[w]),
                          int(np.argmax(best_o)))
+
+
+@numba.njit(cache=True)
+def _deviation(P, On, K, KO, with_axis, span, m, reach):  # pragma: no cover - compiled
+    """Per sample of P (N, 3): the distance (mm) to the nearest chord of the fine programmed path K
+    (M, 3) among those within ``reach`` segments (of ``m`` chords each) of its span, and the angle
+    (rad) of the unit tool axis On (N, 3) from the programmed one KO (M, 3) interpolated there
+    (0 where ``with_axis`` is False). The chords are taken in order and a later one replaces the
+    best only when strictly closer, as the vectorised loop this replaced did (one numpy pass per
+    chord offset: 56 passes over every sample), and a dot product of three terms is summed as
+    numpy's einsum sums it, (0 + 2) + 1: the figures are that loop's, to the bit."""
+    N = P.shape[0]
+    nseg = K.shape[0] - 1
+    best = np.full(N, np.inf)
+    best_o = np.zeros(N)
+    for i in range(N):
+        for off in range(-reach * m, (reach + 1) * m):
+            b = min(max(span[i] * m + off, 0), nseg - 1)
+            d0 = K[b + 1, 0] - K[b, 0]
+            d1 = K[b + 1, 1] - K[b, 1]
+            d2 = K[b + 1, 2] - K[b, 2]
+            w0 = P[i, 0] - K[b, 0]
+            w1 = P[i, 1] - K[b, 1]
+            w2 = P[i, 2] - K[b, 2]
+            t = (w0 * d0 + w2 * d2 + w1 * d1) / max(d0 * d0 + d2 * d2 + d1 * d1, 1e-300)
+            t = min(max(t, 0.0), 1.0)
+            r0 = P[i, 0] - (K[b, 0] + t * d0)
+            r1 = P[i, 1] - (K[b, 1] + t * d1)
+            r2 = P[i, 2] - (K[b, 2] + t * d2)
+            dist = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+            if dist < best[i]:
+                best[i] = dist
+                if with_axis:
+                    o0 = KO[b, 0] * (1 - t) + KO[b + 1, 0] * t
+                    o1 = KO[b, 1] * (1 - t) + KO[b + 1, 1] * t
+                    o2 = KO[b, 2] * (1 - t) + KO[b + 1, 2] * t
+                    n = np.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+                    dot = (o0 / n) * On[i, 0] + (o2 / n) * On[i, 2] + (o1 / n) * On[i, 1]
+                    best_o[i] = np.arccos(min(max(dot, -1.0), 1.0))
+    return best, best_o
 
 
 def _sample_tolerance(c, span: np.ndarray) -> np.ndarray:
