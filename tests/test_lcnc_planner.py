@@ -11,6 +11,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -209,9 +210,9 @@ def test_learning_from_runs_that_include_the_approach_learns_the_contour_start(t
     the axes still 22 µm behind: the first samples carry the run's ε_p MAX. Learning from such runs
     (ilc.start: auto) learns the start (a rapid to the learned start is written before the
     contour), and reduces the learned path to ilc.controller_reduce_tol_* (0.5 µm: LinuxCNC re-times
-    denser programs). On the predicted LinuxCNC, the saddle, sILC, three learned runs: ε_p MAX
-    21.93 → 2.28 µm, RMS 3.315 → 0.572 µm (82.8 %: issue 22 asks 80 %; LinuxCNC itself 82.6 %);
-    with the start fixed 19.68 and 1.127 µm. cncilc's own simulator starts contours settled, and its
+    denser programs). On the predicted LinuxCNC, the saddle, sILC, three learned runs (knots kept,
+    ilc.knots: auto): ε_p MAX 21.93 → 2.14 µm, RMS 3.315 → 0.526 µm (84.1 %: issue 22 asks 80 %);
+    with the start fixed 19.38 and 1.088 µm. cncilc's own simulator starts contours settled, and its
     learned programs keep the original start (no rapid written)."""
     out, fixed = tmp_path / "a", tmp_path / "f"
     base = ["compensate", str(SAMPLES / "saddle.nc"), "--set", "feed.planner=linuxcnc", "--set",
@@ -243,8 +244,10 @@ def test_model_silc_can_take_the_predicted_linuxcnc_as_its_model(tmp_path):
     LinuxCNC's planner restated (the blocks it would write, re-timed as LinuxCNC re-times them):
     with an exact model, the first run (γ₀ = 1) removes most of the error. The model's baseline
     at iteration 0 is the original's own blocks, and of the inner iterations (which LinuxCNC's
-    re-timing keeps from contracting) the nearest the target is taken. Measured, noise off: ε_p
-    RMS 3.315 → 0.659 → 0.676 → 0.608 µm on the predicted LinuxCNC (81.7 %; before those two
+    re-timing keeps from contracting) the nearest the target is taken; its knots are placed at
+    the first inner iteration and kept by the others and by the next programs (ilc.knots: auto).
+    Measured, noise off: ε_p RMS 3.315 → 0.562 → 0.577 → 0.499 µm on the predicted LinuxCNC (85.0 %;
+    knots placed anew 0.659 → 0.676 → 0.608, 81.7 %; before the baseline and nearest-iteration
     changes 3.315 → 1.902 → 1.349 → 1.159, 65.0 %; issue 22 asks 90 %, not met). The second run does
     not gain."""
     res = CliRunner().invoke(main, ["compensate", str(SAMPLES / "saddle.nc"), "--set", "feed.planner=linuxcnc",
@@ -255,3 +258,53 @@ def test_model_silc_can_take_the_predicted_linuxcnc_as_its_model(tmp_path):
     assert len(rms) == 4
     assert rms[1] <= 0.3 * rms[0], rms          # an exact model: the first run removes most of it
     assert rms[-1] <= 0.25 * rms[0], rms
+
+
+def _feed_points(path: Path) -> np.ndarray:
+    """The X Y Z words (M, 3) of a program's feed moves, program coordinates."""
+    prog = read_program(path, load_config(None).kinematics.axes)
+    return np.array([prog.blocks[j].target[:3] for c in prog.contours for j in c.blocks])
+
+
+def test_programs_learned_on_a_controller_keep_their_knots(tmp_path):
+    """A controller times each block by its length and its corners (LinuxCNC clamps a block's
+    speed by its length, and a parabolic blend by sqrt(a L)), so knots placed anew from every
+    learned path re-time every learned run, and the error it then leaves does not repeat. Learning
+    from a controller's runs (ilc.knots: auto) keeps program K's knots for program K+1, each moved
+    by its correction: programs 2 and 3 have program 1's blocks, moved by the micrometres the law
+    moves them. On the predicted LinuxCNC, the saddle, sILC, three learned runs, noise off: ε_o RMS
+    falls by the 80 % issue 22 asks (measured 1.643e-4 → 3.19e-5 rad, 80.6 %; knots placed anew
+    3.52e-5, 78.6 %), ε_p RMS too (83.9 %; placed 82.8 %)."""
+    base = ["compensate", str(SAMPLES / "saddle.nc"), "--set", "feed.planner=linuxcnc", "--set",
+            "sim.noise.enabled=false", "--iters", "3", "--quiet", "--json"]
+    its = {}
+    for mode in ("auto", "placed"):
+        res = CliRunner().invoke(main, [*base, "--out-dir", str(tmp_path / mode), "--set", f"ilc.knots={mode}"])
+        assert res.exit_code == 0, res.stderr
+        its[mode] = json.loads(res.stdout)["iterations"]
+    ro = [it["eps_o_rms_rad"] for it in its["auto"]]
+    rp = [it["eps_p_rms_um"] for it in its["auto"]]
+    assert ro[-1] <= 0.2 * ro[0], ro
+    assert rp[-1] <= 0.2 * rp[0], rp
+    assert ro[-1] < its["placed"][-1]["eps_o_rms_rad"], (ro, its["placed"])
+    for k in (2, 3):
+        one, later = (_feed_points(tmp_path / "auto" / f"saddle.iter{j}.nc") for j in (1, k))
+        assert abs(len(later) - len(one)) <= 0.02 * len(one), (k, len(one), len(later))   # a split or merge
+        kept = np.mean(_gap_um(one, later) < 10.0)        # program 1's blocks, moved by micrometres
+        one, later = (_feed_points(tmp_path / "placed" / f"saddle.iter{j}.nc") for j in (1, k))
+        anew = np.mean(_gap_um(one, later) < 10.0)
+        assert kept >= 0.99 > 0.5 >= anew, (k, kept, anew)
+    head = (tmp_path / "auto" / "saddle.iter2.nc").read_text()
+    assert "knots: program 1's kept, each moved by its correction, ilc.knots kept" in head
+    assert "knots: polyline within 0.5 um" in (tmp_path / "auto" / "saddle.iter1.nc").read_text()
+    assert "knots: polyline within" in (tmp_path / "placed" / "saddle.iter2.nc").read_text()
+    with pytest.raises(ConfigError, match=r"ilc.knots: 'fixed' is not allowed; one of auto, placed, kept"):
+        load_config(None, ["ilc.knots=fixed"])
+
+
+
+def _gap_um(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Each point of ``a`` (M, 3) mm to the nearest of ``b``, µm."""
+    from scipy.spatial import cKDTree
+
+    return 1e3 * cKDTree(b).query(a)[0]

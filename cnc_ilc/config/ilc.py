@@ -34,6 +34,12 @@ class IlcCfg:
     #: took 52-62 s at reduce_tol_um's 0.05 µm, 33-35 s at 0.5 µm)
     controller_reduce_tol_um: float = 0.5
     controller_reduce_tol_o_rad: float = 5e-6
+    #: ilc.knots: where program K+1 puts its knots: "placed" (anew from its learned path, every
+    #: iteration), "kept" (at program K's knots, each moved by its correction; program 1's are
+    #: placed), "auto" (kept when the runs include the approach, as a controller's do). A
+    #: controller times each block by its length and its corners (LinuxCNC: tcClampVelocityByLength,
+    #: the parabolic blend's sqrt(a L)), so knots placed anew re-time every learned run
+    knots: str = "auto"
 
 
 def parse_ilc(il: Section) -> IlcCfg:
@@ -70,6 +76,9 @@ def parse_ilc(il: Section) -> IlcCfg:
             doc="reduce_tol_um for programs learned from a controller's runs, um"),
         controller_reduce_tol_o_rad=il.num("controller_reduce_tol_o_rad", 5e-6, lo=0, hi=0.01,
             doc="reduce_tol_o_rad for programs learned from a controller's runs, rad"),
+        knots=il.choice("knots", ("auto", "placed", "kept"), "auto",
+            doc="where a learned program puts its knots: placed anew every iteration, kept at the last program's "
+                "knots (each moved by its correction), or auto (kept when the runs include the approach)"),
     )
     il.done()
     return ilc

@@ -107,13 +107,25 @@ def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
         f"eps_p MAX {metrics.eps_p_max_um:.4f} um, "
         f"RMS {metrics.eps_p_rms_um:.4f} um; eps_o MAX {metrics.eps_o_max_rad:.4e} rad, "
         f"RMS {metrics.eps_o_rms_rad:.4e} rad",
-        f"knots: polyline within {cfg.ilc.reduce_tol_um:g} um and {cfg.ilc.reduce_tol_o_rad:g} rad "
-        f"of the learned reference",
+        _knots_line(cfg, method, k),
         *(["read by LinuxCNC's interpreter (gcode.interpreter: linuxcnc); written flattened: its moves only, "
            "mm, every offset applied"] if cfg.gcode.interpreter == "linuxcnc" else []),
     ]
 
 
+
+
+def _knots_line(cfg: Config, method: str, k: int) -> str:
+    """The header's line on the program's knots: placed within the tolerance, or program K's kept."""
+    from .laws import REGISTRY
+    from .learned import KEPT_SLACK
+
+    il = cfg.ilc
+    if k > 0 and il.knots == "kept" and REGISTRY[method].keeps_knots:
+        return (f"knots: program {k}'s kept, each moved by its correction, ilc.knots kept; a span split where "
+                f"the learned reference leaves it by over {KEPT_SLACK * il.reduce_tol_um:g} um or "
+                f"{KEPT_SLACK * il.reduce_tol_o_rad:g} rad")
+    return f"knots: polyline within {il.reduce_tol_um:g} um and {il.reduce_tol_o_rad:g} rad of the learned reference"
 
 
 def _header(path: str | Path) -> list[str]:

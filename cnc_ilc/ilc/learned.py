@@ -97,11 +97,31 @@ class ContourState:
     P : ndarray (K, 3), mm — reference tool tip, workpiece frame (sILC).
     O : ndarray (K, 3) — unit reference tool axis (sILC).
     q : ndarray (K, 5), mm and rad — reference joints at the original times (tracking ILC).
+    knots : ndarray (M,), optional — program K's knots as fractional indices of the original's
+        samples (:func:`knots_on`): where program K+1 puts its own under ``ilc.knots: kept``.
     """
 
     P: np.ndarray
     O: np.ndarray
     q: np.ndarray
+    knots: np.ndarray | None = None
+
+
+def knots_on(o, c, seg: np.ndarray, r: np.ndarray) -> np.ndarray | None:
+    """Program K's knots as fractional indices (M,) of the original's samples, increasing.
+
+    ``o``, ``c``: the original's and program K's :class:`~cnc_ilc.reference.feed.ContourRef`;
+    ``seg``, ``r``: for each original sample, the foot of its nearest point on program K's sampled
+    path (:class:`~cnc_ilc.contour.estimate.ContourErrors`). A knot of program K at arc length s
+    of its own path is at the original sample whose foot is there. None when program K is the
+    original (its blocks are the part's, not knots a law placed).
+    """
+    if c is o or (len(c.knots_q) == len(o.knots_q) and np.array_equal(c.knots_q, o.knots_q)):
+        return None
+    i = np.clip(seg, 0, len(c.s) - 2)
+    foot = np.maximum.accumulate(c.s[i] + r * (c.s[i + 1] - c.s[i]))   # arc length on c, mm
+    x = np.interp(c.spline.s_knots, foot, np.arange(len(foot), dtype=float))
+    return np.unique(x)
 
 
 def _zero_phase(x: np.ndarray, wn: float) -> np.ndarray:
@@ -167,7 +187,7 @@ def silc_update(state: ContourState, run_c, cfg: Config, alpha: float) -> Contou
     P = state.P + dP
     O = state.O + dO
     O /= np.linalg.norm(O, axis=1)[:, None]
-    return ContourState(P, O, state.q)
+    return ContourState(P, O, state.q, state.knots)
 
 
 def tracking_update(state: ContourState, run_c, alpha: float, cutoff_hz: float = 0.0,
@@ -185,7 +205,7 @@ def tracking_update(state: ContourState, run_c, alpha: float, cutoff_hz: float =
     dq = alpha * (qd - qa)
     if cutoff_hz > 0:
         dq = _lowpass_time(dq, Ts, cutoff_hz)
-    return ContourState(state.P, state.O, state.q + dq)
+    return ContourState(state.P, state.O, state.q + dq, state.knots)
 
 
 # --------------------------------------------------------------------------- knots
@@ -267,7 +287,12 @@ def place_knots(P: np.ndarray, O: np.ndarray, tol_mm: float, tol_rad: float, max
     if like is not None:
         dens = np.maximum(dens, knot_density(*like, tol_mm, tol_rad, max_span))
     ends = np.unique(np.concatenate([np.arange(0, K - 1, KNOT_WINDOW), [K - 1]]))
-    x = _knots_in_windows(dens, ends)
+    return split_spans(P, O, _knots_in_windows(dens, ends), tol_mm, tol_rad)
+
+
+def split_spans(P: np.ndarray, O: np.ndarray, x: np.ndarray, tol_mm: float, tol_rad: float) -> np.ndarray:
+    """The knots x (fractional sample indices of P (K, 3) mm, O (K, 3)) with every span whose samples
+    leave the tolerance split at its middle, at most :data:`KNOT_SPLIT_ROUNDS` times."""
     if tol_mm <= 0 or tol_rad <= 0:
         return x
     for _ in range(KNOT_SPLIT_ROUNDS):
@@ -471,6 +496,7 @@ class LearnedKnots:
     s: np.ndarray
     target_tip: np.ndarray
     target_axis: np.ndarray
+    x: np.ndarray           # (M,): each knot's fractional index of the original's samples
 
 
 def _blend_marks(ref: ContourRef) -> list[tuple[int, int, int, np.ndarray]]:
@@ -485,12 +511,30 @@ def _blend_marks(ref: ContourRef) -> list[tuple[int, int, int, np.ndarray]]:
 
 
 def _run_knots(ref, st, cfg, a: int, b: int, min_chord: float):
-    """Rows (P, O, s, tP, tO) of the knots of the learned samples a..b, placed by :func:`place_knots`."""
-    x = a + place_knots(st.P[a:b + 1], st.O[a:b + 1], cfg.ilc.reduce_tol_um * 1e-3,
-                        cfg.ilc.reduce_tol_o_rad, 400, like=(ref.P[a:b + 1], ref.O[a:b + 1]))
+    """Rows (P, O, s, tP, tO, x) of the knots of the learned samples a..b: placed by
+    :func:`place_knots`, or under ``ilc.knots: kept`` program K's knots there (``st.knots``),
+    split where the learned path now leaves the tolerance."""
+    tol_mm, tol_rad = cfg.ilc.reduce_tol_um * 1e-3, cfg.ilc.reduce_tol_o_rad
+    if cfg.ilc.knots == "kept" and st.knots is not None:
+        inner = st.knots[(st.knots > a + KEPT_EPS) & (st.knots < b - KEPT_EPS)] - a
+        x = a + split_spans(st.P[a:b + 1], st.O[a:b + 1], np.concatenate([[0.0], inner, [b - a]]),
+                            KEPT_SLACK * tol_mm, KEPT_SLACK * tol_rad)
+    else:
+        x = a + place_knots(st.P[a:b + 1], st.O[a:b + 1], tol_mm, tol_rad, 400,
+                            like=(ref.P[a:b + 1], ref.O[a:b + 1]))
     x = x[_spaced(at_fraction(st.P, x), np.arange(len(x)), min_chord)]
     return [at_fraction(st.P, x), at_fraction(st.O, x), at_fraction(ref.s[:, None], x)[:, 0],
-            at_fraction(ref.P, x), at_fraction(ref.O, x)]
+            at_fraction(ref.P, x), at_fraction(ref.O, x), x]
+
+
+#: a kept knot this close (samples) to the end of a run of knots is that end
+KEPT_EPS = 1e-6
+#: under ``ilc.knots: kept`` a span is split only where the learned path leaves it by this many
+#: times the tolerance: placed within it, a kept span may drift to twice it before the program's
+#: blocks change (hysteresis: every split re-times the controller's run). Predicted LinuxCNC, bc5,
+#: saddle, sILC, 3 learned runs, noise off, ε_o RMS fall: split at 1 x 79.8 %, 2 x 80.5 %, never
+#: 80.5 % (knots placed anew: 78.6 %); docs "Knots kept"
+KEPT_SLACK = 2.0
 
 
 #: a learned program keeps its knots this many blend reaches from a blended corner, so that the
@@ -542,7 +586,7 @@ def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: fl
                 # blend's start (the corner ends the block that arrives there)
                 corr = 0.5 * (st.P[b0] - ref.P[b0] + st.P[b1] - ref.P[b1])
                 corr_o = 0.5 * (st.O[b0] - ref.O[b0] + st.O[b1] - ref.O[b1])
-                new = [(c + corr, ref.O[m] + corr_o, s0, c, ref.O[m])]
+                new = [(c + corr, ref.O[m] + corr_o, s0, c, ref.O[m], float(m))]
                 fx = [max(np.linalg.norm(c - ref.P[b0]), np.linalg.norm(c - ref.P[b1]), 0.5 * min_chord)]
             if rows and part[0] == "run":   # a stop's or the run's first knot is the last one before
                 new, fx = new[1:], fx[1:]
@@ -561,7 +605,7 @@ def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: fl
                 keep[i] = False
                 i += step
     rows = [r for r, k in zip(rows, keep, strict=True) if k]
-    return LearnedKnots(*(np.array([r[i] for r in rows]) for i in range(5)))
+    return LearnedKnots(*(np.array([r[i] for r in rows]) for i in range(6)))
 
 
 def rounding_bound(program: Program, machine: Machine, qprog: np.ndarray, axes, decimals: int):

@@ -79,10 +79,11 @@ def for_run(cfg: Config, run: RunResult) -> Config:
     the contours' starts under ``ilc.start: auto`` (a contour starts there before the axes settle;
     cncilc's simulator, and its own traces, start contours settled), and reduces the learned path
     to ``ilc.controller_reduce_tol_*`` instead of ``ilc.reduce_tol_*`` (a controller re-times dense
-    programs)."""
+    programs), and keeps program K's knots under ``ilc.knots: auto`` (a controller re-times knots
+    placed anew)."""
     if not run.with_approach:
         return cfg
     il = cfg.ilc
     return dataclasses.replace(cfg, ilc=dataclasses.replace(
         il, start="learned" if il.start == "auto" else il.start, reduce_tol_um=il.controller_reduce_tol_um,
-        reduce_tol_o_rad=il.controller_reduce_tol_o_rad))
+        reduce_tol_o_rad=il.controller_reduce_tol_o_rad, knots="kept" if il.knots == "auto" else il.knots))

@@ -29,6 +29,9 @@ class LearningLaw:
     uses_model : bool
         Whether ``update`` simulates a model of the machine (``LearnContext.model``); only such a
         law takes ``--model-config`` / ``--model-set``.
+    keeps_knots : bool
+        Whether ``text`` puts program K+1's knots where program K's were under ``ilc.knots: kept``
+        (the state's ``knots``); a law whose knots are its sample times (tracking) does not.
     """
 
     name: str
@@ -37,6 +40,7 @@ class LearningLaw:
     update: Callable
     text: Callable
     uses_model: bool = False
+    keeps_knots: bool = False
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..learned import ContourState, _clamp_rows, _lowpass, _lowpass_time, silc_contour_text
+from ..learned import ContourState, _clamp_rows, _learned_knots, _lowpass, _lowpass_time, silc_contour_text
 from .base import LearningLaw
 from .silc import _state
 
@@ -190,7 +190,11 @@ def _update(state: ContourState, run_c, cfg, alpha, ctx) -> ContourState:
         dO = _union_lowpass(-INNER_GAIN * do, s, il.q_cutoff_mm, Ts, fc, LEAD_S)
         dO = _clamp_rows(dO, il.step_clamp_o_rad)
         O = cur.O + dO
-        cur = ContourState(cur.P + dP, O / np.linalg.norm(O, axis=1)[:, None], cur.q)
+        cur = ContourState(cur.P + dP, O / np.linalg.norm(O, axis=1)[:, None], cur.q, cur.knots)
+        if cur.knots is None and ctx.model.ilc.knots == "kept":
+            # program 1: the first inner step places the knots, and the later steps keep them, as the
+            # next programs will (a controller re-times knots placed anew)
+            cur.knots = _learned_knots(ctx.original, cur, ctx.model, MIN_CHORD_MM).x
         if j + 1 < INNER_ITERS or whole:
             mp, mo = _model_errors(cur, ctx)
             dp, do = mp - tp, mo - to
@@ -208,5 +212,5 @@ MODEL_SILC = LearningLaw(
     name="model-silc",
     summary="sILC with the update found by inner iterations on the config's simulated loop (model "
             "inversion): learns in one or two machine runs",
-    state=_state, update=_update, text=_text, uses_model=True,
+    state=_state, update=_update, text=_text, uses_model=True, keeps_knots=True,
 )
