@@ -232,9 +232,10 @@ def test_a_second_linuxcnc_is_refused(xyz3, tmp_path):
 
 def test_compensate_on_linuxcnc_learns_from_its_logs(lcnc, tmp_path):
     """bc5's machine on LinuxCNC, the saddle, sILC for 3 iterations on LinuxCNC's logs (the contour
-    start learned, the learned path to ilc.controller_reduce_tol_*): ε_p and ε_o RMS fall at every
-    iteration, ε_p RMS by the 80 % issue 22 asks (measured 3.314 → 1.405 → 0.798 → 0.576 µm,
-    82.6 %; ε_o RMS 1.643e-4 → 3.54e-5 rad, 78.5 %)."""
+    start learned, the learned path to ilc.controller_reduce_tol_*, program K's knots kept): ε_p and
+    ε_o RMS fall at every iteration, both by the 80 % issue 22 asks (measured 3.314 → 1.405 → 0.783
+    → 0.528 µm, 84.1 %; ε_o RMS 1.643e-4 → 3.21e-5 rad, 80.5 %; with knots placed anew 82.6 % and
+    78.5 %)."""
     m = tmp_path / "m"
     _ok(CliRunner().invoke(main, ["linuxcnc", "config", str(Path("cnc_ilc/data/bc5.yaml").resolve()), "-o", str(m)]))
     out = tmp_path / "c"
@@ -247,14 +248,16 @@ def test_compensate_on_linuxcnc_learns_from_its_logs(lcnc, tmp_path):
     assert all(b < a for a, b in itertools.pairwise(rms)), rms
     assert all(b < a for a, b in itertools.pairwise(ro)), ro
     assert rms[-1] <= 0.2 * rms[0], rms
+    assert ro[-1] <= 0.2 * ro[0], ro
     for k in range(4):
         assert (out / f"saddle.iter{k}.linuxcnc.csv").exists()
 
 
 def test_model_silc_on_linuxcnc_learns_most_in_its_first_run(lcnc, tmp_path):
     """model-silc on LinuxCNC, its model LinuxCNC's planner restated: the first learned run removes
-    most of the saddle's error (measured 3.314 → 0.675 µm, 79.6 %; 3 runs 81.2 %, issue 22 asks
-    90 %; with cncilc's planner as the model the first run gave 2.880 µm)."""
+    most of the saddle's error (measured 3.314 → 0.563 µm, 83.0 %; 3 runs 85.0 %, issue 22 asks
+    90 %; with knots placed anew 0.675 µm and 81.2 %; with cncilc's planner as the model the first
+    run gave 2.880 µm)."""
     m = tmp_path / "m"
     _ok(CliRunner().invoke(main, ["linuxcnc", "config", str(Path("cnc_ilc/data/bc5.yaml").resolve()), "-o", str(m)]))
     res = _ok(CliRunner().invoke(main, ["compensate", str(SAMPLES / "saddle.nc"), "--linuxcnc", str(m / "bc5.ini"),
@@ -269,7 +272,8 @@ def test_an_oword_program_read_by_linuxcncs_interpreter_learns_on_linuxcnc(lcnc,
     """The O-word pocket (a subroutine in a while loop, # parameters), read by LinuxCNC's
     interpreter (issue 23) and run on LinuxCNC at every iteration: the log of the O-word program
     (its subroutine's lines run twice) and of the flattened learned ones are placed on it; ε_p RMS
-    falls at every iteration (measured 15.19 → 5.00 → 3.15 µm; MAX 122.4 → 23.5 µm)."""
+    falls at every iteration (measured 15.19 → 5.00 → 3.07 µm; MAX 122.4 → 25.3 µm; with knots placed
+    anew, 3.15 and 23.5 µm at iteration 2)."""
     m = tmp_path / "m"
     _ok(CliRunner().invoke(main, ["linuxcnc", "config", str(Path("cnc_ilc/data/bc5.yaml").resolve()), "-o", str(m)]))
     out = tmp_path / "c"
