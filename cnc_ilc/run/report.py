@@ -259,28 +259,36 @@ def _deviation(P, On, K, KO, with_axis, span, m, reach):  # pragma: no cover - c
     (0 where ``with_axis`` is False). The chords are taken in order and a later one replaces the
     best only when strictly closer, as the vectorised loop this replaced did (one numpy pass per
     chord offset: 56 passes over every sample), and a dot product of three terms is summed as
-    numpy's einsum sums it, (0 + 2) + 1: the figures are that loop's, to the bit."""
+    numpy's einsum sums it, (0 + 2) + 1: the figures are that loop's, to the bit. A chord whose
+    squared distance is not below the best's cannot be strictly closer, so its root is not taken."""
     N = P.shape[0]
     nseg = K.shape[0] - 1
+    D = np.empty((nseg, 3))
+    DD = np.empty(nseg)
+    for b in range(nseg):
+        for j in range(3):
+            D[b, j] = K[b + 1, j] - K[b, j]
+        DD[b] = max(D[b, 0] * D[b, 0] + D[b, 2] * D[b, 2] + D[b, 1] * D[b, 1], 1e-300)
     best = np.full(N, np.inf)
     best_o = np.zeros(N)
     for i in range(N):
+        bi, bsq = np.inf, np.inf
         for off in range(-reach * m, (reach + 1) * m):
             b = min(max(span[i] * m + off, 0), nseg - 1)
-            d0 = K[b + 1, 0] - K[b, 0]
-            d1 = K[b + 1, 1] - K[b, 1]
-            d2 = K[b + 1, 2] - K[b, 2]
+            d0, d1, d2 = D[b, 0], D[b, 1], D[b, 2]
             w0 = P[i, 0] - K[b, 0]
             w1 = P[i, 1] - K[b, 1]
             w2 = P[i, 2] - K[b, 2]
-            t = (w0 * d0 + w2 * d2 + w1 * d1) / max(d0 * d0 + d2 * d2 + d1 * d1, 1e-300)
-            t = min(max(t, 0.0), 1.0)
+            t = min(max((w0 * d0 + w2 * d2 + w1 * d1) / DD[b], 0.0), 1.0)
             r0 = P[i, 0] - (K[b, 0] + t * d0)
             r1 = P[i, 1] - (K[b, 1] + t * d1)
             r2 = P[i, 2] - (K[b, 2] + t * d2)
-            dist = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-            if dist < best[i]:
-                best[i] = dist
+            sq = r0 * r0 + r1 * r1 + r2 * r2
+            if sq >= bsq:
+                continue
+            dist = np.sqrt(sq)
+            if dist < bi:
+                bi, bsq = dist, sq
                 if with_axis:
                     o0 = KO[b, 0] * (1 - t) + KO[b + 1, 0] * t
                     o1 = KO[b, 1] * (1 - t) + KO[b + 1, 1] * t
@@ -288,6 +296,7 @@ def _deviation(P, On, K, KO, with_axis, span, m, reach):  # pragma: no cover - c
                     n = np.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
                     dot = (o0 / n) * On[i, 0] + (o2 / n) * On[i, 2] + (o1 / n) * On[i, 1]
                     best_o[i] = np.arccos(min(max(dot, -1.0), 1.0))
+        best[i] = bi
     return best, best_o
 
 
