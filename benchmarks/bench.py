@@ -323,7 +323,7 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         try:
             out["compensate_saddle_7_s"] = round(_wall(
-                ["compensate", str(comp), "--iters", "7", "--out-dir", d, "--quiet"], repeat=2), 3)
+                ["compensate", str(comp), "--iters", "7", "--out-dir", d, "--quiet", "--overwrite"], repeat=2), 3)
         except subprocess.CalledProcessError:
             out["compensate_saddle_7_s"] = None
     bench_long(out)

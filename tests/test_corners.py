@@ -398,3 +398,77 @@ def test_every_real_program_stays_within_its_tolerances():
         assert not [w for w in rep.warnings if "leaves the programmed" in w], name
         programmed = _programmed_length(prog, machine)
         assert abs(rep.tip_path_length_mm - programmed) <= 0.005 * programmed, name
+
+
+def _span_deviation_numpy(P, O, pieces, breaks, ori_at=None):
+    """The corner search's span deviation as numpy computed it before it was compiled (the reference
+    of :func:`test_the_compiled_span_deviation_is_numpys_bit_for_bit`)."""
+    from cnc_ilc.reference.corners import CORNER_SUB, _seg_distance
+    from cnc_ilc.reference.spline import bern
+
+    M = len(P)
+    dev, dev_o = np.zeros(M - 1), np.zeros(M - 1)
+    t = (np.arange(CORNER_SUB) + 0.5) / CORNER_SUB
+    for pc, a in zip(pieces, breaks[:-1], strict=False):
+        n = len(pc.u_knots) - 1
+        if n < 2:
+            continue
+        u = (pc.u_knots[:-1, None] + np.diff(pc.u_knots)[:, None] * t[None, :]).ravel()
+        X = bern(pc.pos, u).reshape(n, CORNER_SUB, 3)
+        Y = None if O is None else bern(pc.ori, u).reshape(n, CORNER_SUB, 3)
+        if Y is not None:
+            Y = Y / np.linalg.norm(Y, axis=2)[..., None]
+        best, best_o = np.full((n, CORNER_SUB), np.inf), np.full((n, CORNER_SUB), np.inf)
+        for off in (-1, 0, 1):
+            j = np.clip(np.arange(a, a + n) + off, 0, M - 2)
+            best = np.minimum(best, _seg_distance(X, P[j][:, None, :], (P[j + 1] - P[j])[:, None, :]))
+            if Y is not None and ori_at is not None:
+                if off == 0:
+                    jj = np.arange(a, a + n)
+                    Q = ori_at(np.repeat(jj, CORNER_SUB), np.tile(t, n)).reshape(n, CORNER_SUB, 3)
+                    best_o = np.linalg.norm(Y - Q, axis=2)
+            elif Y is not None:
+                best_o = np.minimum(best_o, _seg_distance(Y, O[j][:, None, :], (O[j + 1] - O[j])[:, None, :]))
+        dev[a:a + n] = best.max(axis=1)
+        if Y is not None:
+            dev_o[a:a + n] = best_o.max(axis=1)
+    return dev, dev_o
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_compiled_span_deviation_is_numpys_bit_for_bit(seed):
+    """The corner search's deviation of the spline from the programmed chords, compiled, against the
+    numpy passes it replaced: equal to the bit on random polylines (uneven chords, tool axes that
+    swing), so that no corner decision can change; the search then reuses its last splines for the
+    path, and the path is the one built from scratch."""
+    from cnc_ilc.reference.corners import _corner_search, piece_splines, span_deviation
+
+    rng = np.random.default_rng(seed)
+    M = 300
+    step = rng.uniform(0.01, 1.0, (M, 1)) * rng.normal(0, 1, (M, 3))
+    P = np.cumsum(step + np.array([0.3, 0.0, 0.0]), axis=0)
+    O = np.column_stack([0.2 * np.sin(np.arange(M) / 7.0), rng.normal(0, 0.05, M), np.ones(M)])
+    O /= np.linalg.norm(O, axis=1)[:, None]
+    breaks = sorted({0, M - 1, *rng.choice(np.arange(1, M - 1), 12, replace=False).tolist()})
+    pieces = piece_splines(P, O, breaks, "r.nc", 1)
+    for o in (O, None):
+        got, want = span_deviation(P, o, pieces, breaks), _span_deviation_numpy(P, o, pieces, breaks)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+        assert got[0].max() > 0
+    # a smooth helix in uneven chords with three kinks: the search runs, breaks at the kinks only,
+    # and the splines it hands on are those built afresh through its breaks
+    s = np.cumsum(rng.uniform(0.05, 0.3, M))
+    H = np.column_stack([20 * np.cos(s / 20), 20 * np.sin(s / 20), 0.1 * s])
+    for k in (80, 160, 240):
+        H[k:] += np.array([0.0, 0.0, 2.0]) * (1 + seed)
+    Oh = np.column_stack([0.2 * np.sin(np.arange(M) / 7.0), np.zeros(M), np.ones(M)])
+    Oh /= np.linalg.norm(Oh, axis=1)[:, None]
+    brk, reused = _corner_search(H, Oh, 0.01, 1e-3, "h.nc", 1)
+    assert reused is not None
+    assert 4 < len(brk) < 20
+    fresh = piece_splines(H, Oh, brk, "h.nc", 1)
+    assert len(fresh) == len(reused) == len(brk) - 1
+    for a, b in zip(fresh, reused, strict=True):
+        np.testing.assert_array_equal(a.pos.c, b.pos.c)
+        np.testing.assert_array_equal(a.s_knots, b.s_knots)

@@ -139,3 +139,93 @@ def test_moves_formatted_together_as_one_by_one(decimals, metric):
     assert format_numbers(f, decimals) == [_fmt(v, decimals) for v in f]
     assert format_moves(AX, q[:0], decimals, metric) == []
     assert format_numbers(f[:0], decimals) == []
+
+
+@pytest.mark.parametrize("decimals", [0, 1, 2, 4, 8])
+def test_compiled_numbers_are_pythons_at_ties_and_edges(decimals):
+    """:func:`cnc_ilc.gcode.numbers.fixed_text` against Python's own formatting, word for word, where
+    rounding is hardest: exact binary halves at the last decimal (k/2^j, which Python rounds to even),
+    the doubles either side of each, values that round up to the next integer, tiny and negative
+    zeros, and the largest the compiled loop takes; NaN and inf take Python's path."""
+    from cnc_ilc.gcode.numbers import _python_text, fixed_text
+
+    rng = np.random.default_rng(7 + decimals)
+    halves = np.concatenate([np.arange(-4096, 4096) / 2.0 ** j for j in range(1, 12)])
+    near = np.concatenate([np.nextafter(halves, np.inf), np.nextafter(halves, -np.inf)])
+    up = np.array([1 - 0.5 * 10.0 ** -decimals, 9.5 * 10.0 ** -decimals, 99.99995, 0.99995, 1.5, 2.5])
+    edge = np.array([0.0, -0.0, 1e-300, -1e-300, 5e-324, -4e-5, 2.0 ** 52 / 10.0 ** decimals * 0.999])
+    wide = rng.normal(0, 1, 20000) * 10.0 ** rng.integers(-9, 7, 20000)
+    v = np.concatenate([halves, near, up, -up, edge, wide])
+    v = v[: len(v) // 2 * 2].reshape(-1, 2)
+    assert fixed_text(v, "XC", decimals) == _python_text(v, "XC", decimals)
+    assert _python_text(v[:3], "XC", decimals).split("\n") == [
+        f"X{_fmt(a, decimals)} C{_fmt(b, decimals)}" for a, b in v[:3]]
+    odd = np.array([[np.nan, 1.0], [np.inf, -np.inf], [1e300, 2.0]])
+    assert fixed_text(odd, "XC", decimals) == _python_text(odd, "XC", decimals)
+
+
+@pytest.mark.parametrize("text", ["", "\ufeff", "\n", "X1", "X1\n", "\ufeffX1\r\nY2\rZ3\n\n", "a\n\nb", "é\nX1\n"])
+def test_a_file_is_read_in_blocks_as_line_by_line(tmp_path, text):
+    """:func:`cnc_ilc.gcode.reader._file_lines` (a megabyte at a time; here 3 characters) gives the
+    lines iterating over the file gave, BOM and newlines dropped."""
+    from cnc_ilc.gcode.reader import _file_lines
+
+    p = tmp_path / "p.nc"
+    p.write_bytes(text.encode("utf-8"))
+    with open(p, encoding="utf-8", newline=None) as fh:
+        first = fh.readline()
+        want = [ln.rstrip("\r\n") for ln in [first.lstrip("\ufeff"), *fh]]
+    for size in (3, 1 << 20):
+        with open(p, encoding="utf-8", newline=None) as fh:
+            assert list(_file_lines(fh, size)) == want
+
+
+def test_plain_lines_are_the_regular_expressions():
+    """The compiled scan for lines of axis words alone accepts exactly what the reader's ``_PLAIN``
+    does, on lines that are nearly plain (each a plain line with one character changed or added)."""
+    from cnc_ilc.gcode.numbers import plain_lines
+    from cnc_ilc.gcode.reader import _PLAIN
+
+    rng = np.random.default_rng(3)
+    base = ["X1.5 Y-2 Z.25", "  X10. C+3.0  ", "X1Y2", "B-0.0001", "X1.2.3", "X", "X.", "X-", " ", "",
+            "x1", "X 1", "X1 .5", "Y2 G1", "X1;", "X1\tY2", "A9999999999.9999", "U.5V-.5W+5."]
+    alphabet = list("XYZABCUVWFGx0123456789.-+ ;()é\t")
+    lines = list(base)
+    for _ in range(4000):
+        ln = list(base[rng.integers(len(base))])
+        k = int(rng.integers(len(ln) + 1))
+        c = alphabet[rng.integers(len(alphabet))]
+        if ln and rng.random() < 0.5:
+            ln[min(k, len(ln) - 1)] = c
+        else:
+            ln.insert(k, c)
+        lines.append("".join(ln))
+    want = np.array([_PLAIN.fullmatch(ln) is not None for ln in lines])
+    np.testing.assert_array_equal(plain_lines(lines), want)
+    assert want.sum() > 500
+    assert (~want).sum() > 500
+    assert plain_lines(["X1\nY2"]) is None
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_writer_follows_plain_lines_as_line_by_line(seed):
+    """The writer's copy of the original's modal state, stepped over a replaced contour's lines
+    with plain lines unlexed (:func:`cnc_ilc.gcode.writer._follow_span`), is the state line-by-line
+    following gives, at every cut of random spans (modal changes, G91, G93, inch, arcs, NURBS)."""
+    from cnc_ilc.gcode.reader import Ctx, ModalState
+    from cnc_ilc.gcode.writer import _follow, _follow_span
+
+    rng = np.random.default_rng(100 + seed)
+    prog = parse_text(_program(rng, 400), "t.nc", AX)
+    blocks = list(prog.blocks)
+    ctx = Ctx("t.nc", AX, (0.0,) * len(AX))
+    one, span = ModalState([0.0] * len(AX)), ModalState([0.0] * len(AX))
+    i = 0
+    while i < len(blocks):
+        j = min(len(blocks), i + int(rng.integers(1, 60)))
+        for b in blocks[i:j]:
+            _follow(one, b, ctx)
+        _follow_span(span, blocks[i:j], ctx)
+        assert repr(span) == repr(one), (i, j)
+        i = j
+    assert one.pos != [0.0] * len(AX)

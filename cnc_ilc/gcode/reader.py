@@ -643,27 +643,36 @@ def plain_state(st: ModalState) -> bool:
             and not st.ended and not math.isnan(st.feed))
 
 
+#: lines looked at together for plain ones (:func:`~cnc_ilc.gcode.numbers.plain_lines`)
+PLAIN_CHUNK = 4096
+
+
 def _runs(lines, st: ModalState):
     """The lines numbered from 1, each as (line number, line), except that consecutive lines of axis
     words alone met in :func:`plain_state` come as one list of them (at most :data:`PLAIN_BATCH`).
-    Lazy: the state is asked when a line is reached, after the lines before it were read."""
-    numbered = enumerate(lines, start=1)
-    pending = None
-    while True:
-        item = pending if pending is not None else next(numbered, None)
-        pending = None
-        if item is None:
-            return
-        if not (plain_state(st) and _PLAIN.fullmatch(item[1])):
-            yield item
-            continue
-        run = [item]
-        for item in numbered:
-            if len(run) >= PLAIN_BATCH or not _PLAIN.fullmatch(item[1]):
-                pending = item
-                break
-            run.append(item)
-        yield run
+    Lazy: the state is asked when a line is reached, after the lines before it were read. Which
+    lines are plain is found a chunk at a time (:data:`PLAIN_CHUNK` lines)."""
+    from .numbers import plain_lines
+
+    it = iter(lines)
+    no = 0
+    while chunk := list(itertools.islice(it, PLAIN_CHUNK)):
+        plain = plain_lines(chunk)
+        if plain is None:                              # an iterable of lines that holds newlines
+            plain = np.array([_PLAIN.fullmatch(ln) is not None for ln in chunk])
+        # where each run of plain lines ends (the next line that is not plain, or the chunk's end)
+        ends = np.append(np.flatnonzero(~plain), len(chunk))
+        end_of = ends[np.searchsorted(ends, np.arange(len(chunk)))]
+        i = 0
+        while i < len(chunk):
+            if not (plain[i] and plain_state(st)):
+                yield no + i + 1, chunk[i]
+                i += 1
+                continue
+            j = min(int(end_of[i]), i + PLAIN_BATCH)
+            yield list(zip(range(no + i + 1, no + j + 1), chunk[i:j], strict=True))
+            i = j
+        no += len(chunk)
 
 
 def read_plain(st: ModalState, run: list[tuple[int, str]], ctx: Ctx, blocks) -> None:
@@ -791,6 +800,22 @@ def _indices(run: list[int], compact: bool):
     return np.array(run, dtype=np.int64) if compact else tuple(run)
 
 
+def _file_lines(fh, size: int = 1 << 20):
+    """The lines of a text file opened with universal newlines, without their newlines, read a
+    megabyte at a time (a generator a line was a tenth of reading a learned program); a leading
+    BOM dropped. An empty file is one empty line, as iterating over it line by line gave."""
+    carry, first, lines = "", True, 0
+    while block := fh.read(size):
+        if first:
+            block, first = block.lstrip("\ufeff"), False
+        parts = (carry + block).split("\n")
+        carry = parts.pop()
+        lines += len(parts)
+        yield from parts
+    if carry or not lines:
+        yield carry
+
+
 def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis", compact: bool = False,
                  home: tuple[float, ...] | None = None) -> Program:
     """Read and parse a G-code file; see :func:`parse_text` (``compact`` reads it line by line)."""
@@ -798,9 +823,7 @@ def read_program(path: str | Path, axes: tuple[str, ...], coords: str = "axis", 
     try:
         if compact:
             with open(p, encoding="utf-8", errors="strict", newline=None) as fh:
-                first = fh.readline()
-                lines = (ln.rstrip("\r\n") for ln in itertools.chain([first.lstrip("\ufeff")], fh))
-                return parse_text(lines, str(p), axes, coords, compact_blocks=True, home=home)
+                return parse_text(_file_lines(fh), str(p), axes, coords, compact_blocks=True, home=home)
         text = p.read_text(encoding="utf-8", errors="strict")
     except UnicodeDecodeError:
         raise GcodeError(str(p), 0, "file is not UTF-8/ASCII text") from None

@@ -9,7 +9,6 @@ no longer an arc.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +16,9 @@ import numpy as np
 from ..units import is_rotary
 from . import curves
 from .model import PATH_STOP, Block, Program
-from .reader import DEG, INCH, Ctx, ModalState, read_line
+from .numbers import fixed_text, plain_lines
+from .numbers import fmt_number as _fmt
+from .reader import DEG, INCH, Ctx, ModalState, plain_state, read_line
 
 
 def _follow(st: ModalState, b: Block, ctx: Ctx) -> None:
@@ -26,18 +27,20 @@ def _follow(st: ModalState, b: Block, ctx: Ctx) -> None:
     st.pos = list(b.target)
 
 
+def _follow_span(st: ModalState, blocks: list[Block], ctx: Ctx) -> None:
+    """:func:`_follow` over consecutive lines; a line of axis words alone where the reader batches
+    such lines (:func:`~cnc_ilc.gcode.reader.plain_state`) moves the state as its batch reading does
+    (:func:`~cnc_ilc.gcode.reader.read_plain`: the position, and no G05 before it), without lexing it."""
+    plain = plain_lines([b.source for b in blocks]) if blocks else None
+    for j, b in enumerate(blocks):
+        if plain is not None and plain[j] and plain_state(st):
+            st.g5_last = None
+            st.pos = list(b.target)
+        else:
+            _follow(st, b, ctx)
+
+
 # --------------------------------------------------------------------------- writing
-def _fmt(v: float, decimals: int) -> str:
-    s = f"{v:.{decimals}f}"
-    if "." in s:
-        s = s.rstrip("0").rstrip(".")
-        if "." not in s:
-            s += "."
-    if s in ("-0.", "-0"):
-        s = "0."
-    return s
-
-
 def format_move(axes, q, decimals, metric, feed_word=None, prefix="G1") -> str:
     """One G01 line for joint/program values q (5,) in mm and rad."""
     parts = [prefix] if prefix else []
@@ -47,11 +50,6 @@ def format_move(axes, q, decimals, metric, feed_word=None, prefix="G1") -> str:
     if feed_word is not None:
         parts.append(feed_word)
     return " ".join(parts)
-
-
-#: the zeros ending a number (every number of the text has its point and decimals > 0 digits after it)
-_TRAILING_ZEROS = re.compile(r"0+(?=[ \n]|$)")
-_MINUS_ZERO = re.compile(r"(?<=[A-Z])-0\.?(?=[ \n]|$)")
 
 
 def format_moves(axes, q, decimals: int, metric: bool) -> list[str]:
@@ -66,8 +64,7 @@ def _moves_text(axes, q: np.ndarray, decimals: int, metric: bool) -> str:
     """The lines of :func:`format_moves` (q (M, 5), M ≥ 1), joined by newlines."""
     axes = tuple(axes)[:q.shape[1]]
     div = np.array([DEG if is_rotary(a) else (1.0 if metric else INCH) for a in axes])
-    tmpl = " ".join(f"{a}{{:.{decimals}f}}" for a in axes)
-    return _strip_zeros("\n".join(tmpl.format(*row) for row in (q[:, :len(axes)] / div).tolist()), decimals)
+    return fixed_text(q[:, :len(axes)] / div, "".join(axes), decimals)
 
 
 def _move_pieces(axes, q, decimals: int, metric: bool, words: list[str | None]):
@@ -85,16 +82,8 @@ def _move_pieces(axes, q, decimals: int, metric: bool, words: list[str | None]):
 
 def format_numbers(values, decimals: int) -> list[str]:
     """:func:`_fmt` of each of ``values`` (M,), formatted together."""
-    text = "\n".join(f"F{v:.{decimals}f}" for v in np.asarray(values, dtype=float).tolist())
-    return [w[1:] for w in _strip_zeros(text, decimals).split("\n")] if len(values) else []
-
-
-def _strip_zeros(text: str, decimals: int) -> str:
-    """What :func:`_fmt` does to each number of ``text`` (each after a letter): trailing zeros of its
-    fraction dropped (its point kept), a negative zero written 0."""
-    if decimals > 0:
-        text = _TRAILING_ZEROS.sub("", text)
-    return _MINUS_ZERO.sub("0.", text)
+    v = np.asarray(values, dtype=float)
+    return [w[1:] for w in fixed_text(v[:, None], "F", decimals).split("\n")] if len(v) else []
 
 
 @dataclass(frozen=True)
@@ -146,8 +135,7 @@ def _replaced_contour(program: Program, c, rep: ContourText, st: ModalState, ctx
     if not rep.inverse_time:         # G94: F where it changes
         words = [w if j == 0 or w != words[j - 1] else None for j, w in enumerate(words)]
     yield from _move_pieces(axes, np.asarray(qs, dtype=float), decimals, st.units_mm, words)
-    for j in range(i, last + 1):     # the state of the original at the end of the contour
-        _follow(st, program.blocks[j], ctx)
+    _follow_span(st, [program.blocks[j] for j in range(i, last + 1)], ctx)   # the original's state after it
     restore = []
     if not st.absolute:
         restore.append("G91")

@@ -29,8 +29,8 @@ from ..io import write_atomic, write_lines_atomic
 from ..machine.kinematics import Machine
 from ..reference.feed import Reference, build_reference
 from ..run.parallel import trim_heap
-from .laws import check_model, contour_texts, learned_state, update
-from .learned import check_written_corrections
+from .laws import REGISTRY, check_model, contour_texts, learned_state, update
+from .learned import KEPT_SLACK, check_written_corrections
 from .passes import Pass, TextSpool, for_run
 
 METRICS = ("eps_p_max_um", "eps_p_rms_um", "eps_o_max_rad", "eps_o_rms_rad")
@@ -113,13 +113,8 @@ def header_lines(source: str, cfg: Config, method: str, alpha: float, k: int,
     ]
 
 
-
-
 def _knots_line(cfg: Config, method: str, k: int) -> str:
     """The header's line on the program's knots: placed within the tolerance, or program K's kept."""
-    from .laws import REGISTRY
-    from .learned import KEPT_SLACK
-
     il = cfg.ilc
     if k > 0 and il.knots == "kept" and REGISTRY[method].keeps_knots:
         return (f"knots: program {k}'s kept, each moved by its correction, ilc.knots kept; a span split where "

@@ -558,7 +558,7 @@ def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: fl
     program then has the corner the controller blends again, with the same tolerance, as it did the
     original's (a program cannot command a blend's shape, only the corner it rounds)."""
     blends = _blend_marks(ref)
-    rows, fixed = [], []
+    cols, fixed = [], []            # per part, its knots' six columns; per knot, its clearance
     for i0, i1 in piece_ranges(ref):
         start, parts = i0, []
         for b0, b1, m, c, s0 in (b for b in blends if i0 < b[2] < i1):
@@ -569,9 +569,8 @@ def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: fl
         parts.append(("run", min(start, i1 - 1), i1))
         for part in parts:
             if part[0] == "run":
-                r = _run_knots(ref, st, cfg, part[1], part[2], min_chord)
-                new = list(zip(*r, strict=True))
-                fx = [False] * len(new)
+                new = _run_knots(ref, st, cfg, part[1], part[2], min_chord)
+                fx = [False] * len(new[0])
                 # a stop's corner is kept, clear of knots (the contour's own ends: no clearance)
                 stop = STOP_CLEARANCE_MM / CORNER_CLEARANCE
                 if part[1] == i0:
@@ -586,16 +585,17 @@ def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: fl
                 # blend's start (the corner ends the block that arrives there)
                 corr = 0.5 * (st.P[b0] - ref.P[b0] + st.P[b1] - ref.P[b1])
                 corr_o = 0.5 * (st.O[b0] - ref.O[b0] + st.O[b1] - ref.O[b1])
-                new = [(c + corr, ref.O[m] + corr_o, s0, c, ref.O[m], float(m))]
+                new = [np.array([c + corr]), np.array([ref.O[m] + corr_o]), np.array([float(s0)]),
+                       np.array([c]), np.array([ref.O[m]]), np.array([float(m)])]
                 fx = [max(np.linalg.norm(c - ref.P[b0]), np.linalg.norm(c - ref.P[b1]), 0.5 * min_chord)]
-            if rows and part[0] == "run":   # a stop's or the run's first knot is the last one before
-                new, fx = new[1:], fx[1:]
-            rows.extend(new)
+            if fixed and part[0] == "run":  # a stop's or the run's first knot is the last one before
+                new, fx = [a[1:] for a in new], fx[1:]
+            cols.append(new)
             fixed.extend(fx)
-    P = np.array([r[0] for r in rows])
+    P = np.concatenate([c[0] for c in cols])
     corner = np.array([f is not False for f in fixed])
-    keep = np.ones(len(rows), bool)
-    n = len(rows)
+    keep = np.ones(len(fixed), bool)
+    n = len(fixed)
     for j in np.nonzero(corner)[0]:
         if fixed[j] <= 0.0:
             continue
@@ -604,8 +604,7 @@ def _learned_knots(ref: ContourRef, st: ContourState, cfg: Config, min_chord: fl
             while 0 < i < n - 1 and not corner[i] and np.linalg.norm(P[i] - P[j]) < CORNER_CLEARANCE * fixed[j]:
                 keep[i] = False
                 i += step
-    rows = [r for r, k in zip(rows, keep, strict=True) if k]
-    return LearnedKnots(*(np.array([r[i] for r in rows]) for i in range(6)))
+    return LearnedKnots(*(np.concatenate([c[i] for c in cols])[keep] for i in range(6)))
 
 
 def rounding_bound(program: Program, machine: Machine, qprog: np.ndarray, axes, decimals: int):

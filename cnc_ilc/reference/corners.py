@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import functools
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from ..gcode.model import PATH_STOP
@@ -138,6 +139,7 @@ def span_deviation(P: np.ndarray, O: np.ndarray | None, pieces, breaks, ori_at=N
     M = len(P)
     dev, dev_o = np.zeros(M - 1), np.zeros(M - 1)
     t = (np.arange(CORNER_SUB) + 0.5) / CORNER_SUB
+    P = np.ascontiguousarray(P, float)
     for pc, a in zip(pieces, breaks[:-1], strict=False):
         n = len(pc.u_knots) - 1
         if n < 2:
@@ -147,21 +149,49 @@ def span_deviation(P: np.ndarray, O: np.ndarray | None, pieces, breaks, ori_at=N
         Y = None if O is None else bern(pc.ori, u).reshape(n, CORNER_SUB, 3)
         if Y is not None:
             Y = Y / np.linalg.norm(Y, axis=2)[..., None]
-        best, best_o = np.full((n, CORNER_SUB), np.inf), np.full((n, CORNER_SUB), np.inf)
-        for off in (-1, 0, 1):
-            j = np.clip(np.arange(a, a + n) + off, 0, M - 2)
-            best = np.minimum(best, _seg_distance(X, P[j][:, None, :], (P[j + 1] - P[j])[:, None, :]))
-            if Y is not None and ori_at is not None:
-                if off == 0:            # the programmed axis where the tip is: at the same fraction
-                    jj = np.arange(a, a + n)
-                    Q = ori_at(np.repeat(jj, CORNER_SUB), np.tile(t, n)).reshape(n, CORNER_SUB, 3)
-                    best_o = np.linalg.norm(Y - Q, axis=2)
-            elif Y is not None:   # the chord between unit vectors: the angle to second order
-                best_o = np.minimum(best_o, _seg_distance(Y, O[j][:, None, :], (O[j + 1] - O[j])[:, None, :]))
-        dev[a:a + n] = best.max(axis=1)
-        if Y is not None:
-            dev_o[a:a + n] = best_o.max(axis=1)
+        dev[a:a + n] = _chords_distance(X, P, a)
+        if Y is not None and ori_at is not None:   # the programmed axis where the tip is: at the same fraction
+            jj = np.arange(a, a + n)
+            Q = ori_at(np.repeat(jj, CORNER_SUB), np.tile(t, n)).reshape(n, CORNER_SUB, 3)
+            dev_o[a:a + n] = np.linalg.norm(Y - Q, axis=2).max(axis=1)
+        elif Y is not None:          # the chord between unit vectors: the angle to second order
+            dev_o[a:a + n] = _chords_distance(Y, np.ascontiguousarray(O, float), a)
     return dev, dev_o
+
+
+@numba.njit(cache=True)
+def _chords_distance(X, P, a):  # pragma: no cover - compiled
+    """Per span i of a piece starting at knot ``a``: the largest over its points X[i] (n, S, 3) of
+    the distance to the nearest of the chords a+i−1, a+i, a+i+1 of the polyline P (M, 3).
+
+    Compiled (three numpy passes over every point were a third of building a learned program's
+    reference), in numpy's operations and order (:func:`_foot`: the dot products summed left to
+    right, the foot clipped to the chord), so that the figures are its bits
+    (``tests/test_corners.py`` compares the two)."""
+    n, S = X.shape[0], X.shape[1]
+    M = P.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        worst = 0.0
+        for k in range(S):
+            best = np.inf
+            for off in (-1, 0, 1):
+                j = min(max(a + i + off, 0), M - 2)
+                d0, d1, d2 = P[j + 1, 0] - P[j, 0], P[j + 1, 1] - P[j, 1], P[j + 1, 2] - P[j, 2]
+                x0, x1, x2 = X[i, k, 0] - P[j, 0], X[i, k, 1] - P[j, 1], X[i, k, 2] - P[j, 2]
+                num = x0 * d0 + x1 * d1 + x2 * d2
+                den = max(d0 * d0 + d1 * d1 + d2 * d2, 1e-300)
+                tt = min(max(num / den, 0.0), 1.0)
+                e0 = X[i, k, 0] - (P[j, 0] + tt * d0)
+                e1 = X[i, k, 1] - (P[j, 1] + tt * d1)
+                e2 = X[i, k, 2] - (P[j, 2] + tt * d2)
+                dist = np.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+                if dist < best:
+                    best = dist
+            if best > worst:
+                worst = best
+        out[i] = worst
+    return out
 
 
 def _sharp(turn: np.ndarray, uneven: np.ndarray, breaks) -> np.ndarray:
@@ -190,7 +220,15 @@ def _uneven(P: np.ndarray) -> np.ndarray:
 
 def corner_breaks(P: np.ndarray, O: np.ndarray | None, tol_mm, tol_rad: float = np.inf,
                   path: str = "", line0: int = 0, ori_at=None) -> list[int]:
-    """The knots (indices into P (M, 3), both ends included) where a contour's reference breaks.
+    """The knots (indices into P (M, 3), both ends included) where a contour's reference breaks:
+    see :func:`_corner_search`."""
+    return _corner_search(P, O, tol_mm, tol_rad, path, line0, ori_at)[0]
+
+
+def _corner_search(P: np.ndarray, O: np.ndarray | None, tol_mm, tol_rad: float = np.inf,
+                   path: str = "", line0: int = 0, ori_at=None) -> tuple[list[int], tuple | None]:
+    """The knots (indices into P (M, 3), both ends included) where a contour's reference breaks,
+    and the splines between them when the search built them last (else None): the path's own.
 
     Where a spline through the programmed points would leave the programmed polyline by more than
     ``tol_mm`` (scalar, or (M,) per knot: a span takes the smaller of its ends'), or swing the tool
@@ -206,7 +244,7 @@ def corner_breaks(P: np.ndarray, O: np.ndarray | None, tol_mm, tol_rad: float = 
     uneven = _uneven(P) if M > 2 else np.zeros(M, bool)
     sharp = _sharp(turn, uneven, breaks)
     if M < 3 or (not sharp.any() and M > 2 * FEW_KNOTS):
-        return breaks          # no corner among many points: a smooth curve's, splined without a search
+        return breaks, None    # no corner among many points: a smooth curve's, splined without a search
     tol = np.broadcast_to(np.asarray(tol_mm, float), (M,))
     tol_span = DETECT_SHARE * np.minimum(tol[:-1], tol[1:])
     tol_rad = DETECT_SHARE * tol_rad
@@ -216,8 +254,10 @@ def corner_breaks(P: np.ndarray, O: np.ndarray | None, tol_mm, tol_rad: float = 
     short = np.concatenate([[0.0], np.minimum(ch[:-1], ch[1:]), [0.0]])
     forced = (sharp & (turn > CORNER_BREAK_DEG) & (short >= CORNER_BREAK_MIN_MM)) | (turn >= REVERSAL_DEG)
     breaks = sorted({0, M - 1, *np.nonzero(forced)[0].tolist()})
+    pieces = None
     for _ in range(CORNER_ROUNDS):
-        dev, dev_o = span_deviation(P, O, piece_splines(P, O, breaks, path, line0, ori_at), breaks, ori_at)
+        pieces = piece_splines(P, O, breaks, path, line0, ori_at)
+        dev, dev_o = span_deviation(P, O, pieces, breaks, ori_at)
         have = set(breaks)
         sharp = _sharp(turn, uneven, breaks)
         new = set()
@@ -232,9 +272,9 @@ def corner_breaks(P: np.ndarray, O: np.ndarray | None, tol_mm, tol_rad: float = 
             if near:
                 new.add(max(near, key=lambda k: (turn[k], -k)))
         if not new:
-            break
+            return breaks, tuple(pieces)
         breaks = sorted(have | new)
-    return breaks
+    return breaks, None
 
 
 @dataclass(frozen=True)
@@ -248,12 +288,15 @@ class CornerPlan:
     reach_mm: list
     tol_mm: list
     knot_tol_mm: np.ndarray | None = None     # (M,) the tolerance in effect at each knot
+    #: the splines between consecutive ``breaks`` if the corner search built them (the path's own
+    #: pieces: built once, not again for the path); None: built where needed
+    pieces: tuple | None = field(default=None, compare=False, repr=False)
 
     def stopping_at(self, corners) -> CornerPlan:
         """The same plan with a stop at each of ``corners`` (knot indices) instead of a blend."""
         stops = [s or c in corners for c, s in zip(self.breaks[1:-1], self.stops, strict=True)]
         reach = [0.0 if s else d for s, d in zip(stops, self.reach_mm, strict=True)]
-        return CornerPlan(self.breaks, stops, reach, self.tol_mm, self.knot_tol_mm)
+        return CornerPlan(self.breaks, stops, reach, self.tol_mm, self.knot_tol_mm, self.pieces)
 
     @property
     def sections(self) -> list[tuple[int, int]]:
@@ -268,7 +311,7 @@ def corner_plan(P: np.ndarray, O: np.ndarray | None, code: np.ndarray, default_m
     codes ``code`` (M,) of the blocks arriving at each knot (see :func:`effective_tolerance`);
     ``ori_at(j, t)`` the programmed tool axis at fractions t of spans j (see :func:`piece_splines`)."""
     eff = effective_tolerance(P, code, default_mm)
-    breaks = corner_breaks(P, O, eff, tol_rad, path, line0, ori_at)
+    breaks, pieces = _corner_search(P, O, eff, tol_rad, path, line0, ori_at)
     turn = np.radians(turn_deg(P))
     chord = np.linalg.norm(np.diff(P, axis=0), axis=1)
     stops, reach, tols = [], [], []
@@ -279,7 +322,7 @@ def corner_plan(P: np.ndarray, O: np.ndarray | None, code: np.ndarray, default_m
         stops.append(stop)
         reach.append(0.0 if stop else min(blend_reach(T, turn[c]), BLEND_DIST_FRACTION * min(L1, L2)))
         tols.append(T)
-    return CornerPlan(list(breaks), stops, reach, tols, eff)
+    return CornerPlan(list(breaks), stops, reach, tols, eff, pieces)
 
 
 def _tangent(piece, s: float) -> np.ndarray:
@@ -357,7 +400,11 @@ def blended_section(P, O, a: int, b: int, plan: CornerPlan, path: str, line0: in
     inner = [(c, d, t) for c, s, d, t in zip(plan.breaks[1:-1], plan.stops, plan.reach_mm, plan.tol_mm,
                                              strict=True) if a < c < b and not s]
     cuts = [a] + [c for c, _, _ in inner] + [b]
-    pieces = piece_splines(P, O, cuts, path, line0, ori_at)
+    i = plan.breaks.index(a) if a in plan.breaks else -1
+    if plan.pieces is not None and i >= 0 and plan.breaks[i:i + len(cuts)] == cuts:
+        pieces = list(plan.pieces[i:i + len(cuts) - 1])   # the search's splines (a section's cuts are its breaks)
+    else:
+        pieces = piece_splines(P, O, cuts, path, line0, ori_at)
     if not inner:
         return pieces[0]
     fitted = [_fitted_blend(pieces[i], pieces[i + 1], d, t, tol_rad, P[c - 1:c + 2],
