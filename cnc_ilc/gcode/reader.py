@@ -705,8 +705,14 @@ def read_plain(st: ModalState, run: list[tuple[int, str]], ctx: Ctx, blocks) -> 
     else:
         blocks.extend(Block(no, raw, "feed", tuple(t), st.feed, False, (), (), 0.0, tool, None)
                       for (no, raw), t in zip(run, q.tolist(), strict=True))
+    plain_moved(st, q[-1].tolist())
+
+
+def plain_moved(st: ModalState, pos: list[float]) -> None:
+    """What lines of axis words alone, read in :func:`plain_state`, do to the modal state: the
+    position moves to the last one's target, and no G05 precedes the next line."""
     st.g5_last = None
-    st.pos = q[-1].tolist()
+    st.pos = pos
 
 
 def _axis_columns(axes: tuple[str, ...]) -> np.ndarray:

@@ -18,7 +18,7 @@ from . import curves
 from .model import PATH_STOP, Block, Program
 from .numbers import fixed_text, plain_lines
 from .numbers import fmt_number as _fmt
-from .reader import DEG, INCH, Ctx, ModalState, plain_state, read_line
+from .reader import DEG, INCH, Ctx, ModalState, plain_moved, plain_state, read_line
 
 
 def _follow(st: ModalState, b: Block, ctx: Ctx) -> None:
@@ -34,8 +34,7 @@ def _follow_span(st: ModalState, blocks: list[Block], ctx: Ctx) -> None:
     plain = plain_lines([b.source for b in blocks]) if blocks else None
     for j, b in enumerate(blocks):
         if plain is not None and plain[j] and plain_state(st):
-            st.g5_last = None
-            st.pos = list(b.target)
+            plain_moved(st, list(b.target))
         else:
             _follow(st, b, ctx)
 

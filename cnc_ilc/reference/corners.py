@@ -140,6 +140,7 @@ def span_deviation(P: np.ndarray, O: np.ndarray | None, pieces, breaks, ori_at=N
     dev, dev_o = np.zeros(M - 1), np.zeros(M - 1)
     t = (np.arange(CORNER_SUB) + 0.5) / CORNER_SUB
     P = np.ascontiguousarray(P, float)
+    Oc = None if O is None else np.ascontiguousarray(O, float)
     for pc, a in zip(pieces, breaks[:-1], strict=False):
         n = len(pc.u_knots) - 1
         if n < 2:
@@ -155,7 +156,7 @@ def span_deviation(P: np.ndarray, O: np.ndarray | None, pieces, breaks, ori_at=N
             Q = ori_at(np.repeat(jj, CORNER_SUB), np.tile(t, n)).reshape(n, CORNER_SUB, 3)
             dev_o[a:a + n] = np.linalg.norm(Y - Q, axis=2).max(axis=1)
         elif Y is not None:          # the chord between unit vectors: the angle to second order
-            dev_o[a:a + n] = _chords_distance(Y, np.ascontiguousarray(O, float), a)
+            dev_o[a:a + n] = _chords_distance(Y, Oc, a)
     return dev, dev_o
 
 
@@ -400,8 +401,8 @@ def blended_section(P, O, a: int, b: int, plan: CornerPlan, path: str, line0: in
     inner = [(c, d, t) for c, s, d, t in zip(plan.breaks[1:-1], plan.stops, plan.reach_mm, plan.tol_mm,
                                              strict=True) if a < c < b and not s]
     cuts = [a] + [c for c, _, _ in inner] + [b]
-    i = plan.breaks.index(a) if a in plan.breaks else -1
-    if plan.pieces is not None and i >= 0 and plan.breaks[i:i + len(cuts)] == cuts:
+    i = plan.breaks.index(a) if plan.pieces is not None and a in plan.breaks else -1
+    if i >= 0 and plan.breaks[i:i + len(cuts)] == cuts:
         pieces = list(plan.pieces[i:i + len(cuts) - 1])   # the search's splines (a section's cuts are its breaks)
     else:
         pieces = piece_splines(P, O, cuts, path, line0, ori_at)
