@@ -18,6 +18,23 @@ The tables of ``make reproduce-paper`` are blocks too, between ``<!-- cncilc-tab
 and ``<!-- /cncilc-table -->``: ``--tables DIR`` replaces each with ``DIR/NAME.md`` (what the
 reproduction wrote there), ``--check-tables DIR`` compares them in the same way.
 
+Figures in the prose and in tables are generated too. A page names the runs they come from, in
+comments the site does not show::
+
+    <!-- cncilc-json: plain = run gcode_samples/saddle.nc -->
+
+(the command is run with ``--json`` appended, ``compensate`` into a scratch ``--out-dir``), and a
+figure is the number written just before a comment holding a Python expression over those runs'
+JSON objects, with attribute access and the helpers ``pct(a, b)`` (a's change from b in %) and
+``mean``::
+
+    ε_p RMS 4.071<!-- =plain.eps_p_rms_um --> µm, −96.9<!-- =pct(m.iterations[3].eps_p_rms_um, plain.eps_p_rms_um) --> %
+
+``--write`` rewrites each such number in its shown format (decimals, exponent, sign); ``--check``
+compares them as it compares the blocks. A figure that is not written this way is a record of a
+measurement that cannot be re-run on every build (a wall time, an earlier version, a LinuxCNC
+session): its page says when and how it was measured.
+
     python scripts/docs_outputs.py --write
     python scripts/docs_outputs.py --check
 """
@@ -25,6 +42,8 @@ reproduction wrote there), ``--check-tables DIR`` compares them in the same way.
 from __future__ import annotations
 
 import argparse
+import itertools
+import json
 import os
 import re
 import shutil
@@ -50,10 +69,16 @@ def blocks(text: str) -> list[re.Match]:
     return list(MARK.finditer(text))
 
 
+def _argv(args: str) -> list[str]:
+    """``cncilc ARGS``, or ``python -m MODULE …`` with this interpreter (the identification demo)."""
+    words = args.split()
+    return [sys.executable, *words[1:]] if words[0] == "python" else [EXE, *words]
+
+
 def run(args: str, scratch: Path) -> str:
     """What ``cncilc ARGS`` prints, run in ``scratch`` (stdout, then stderr)."""
     env = dict(os.environ, COLUMNS="200")
-    p = subprocess.run([EXE, *args.split()], cwd=scratch, capture_output=True, text=True, env=env)
+    p = subprocess.run(_argv(args), cwd=scratch, capture_output=True, text=True, env=env)
     return p.stdout + p.stderr
 
 
@@ -66,6 +91,8 @@ def _close(a: str, b: str) -> bool:
         return True
     if not (_NUM.match(a) and _NUM.match(b)):
         return False
+    if not any(c in a + b for c in ".eE"):
+        return False                 # counts and iteration numbers agree exactly or not at all
     x, y = float(a), float(b)
     digits = len(b.split(".")[1].split("e")[0].split("E")[0]) if "." in b else 0
     ulp = 10.0 ** -digits * (10.0 ** int(b.lower().split("e")[1]) if "e" in b.lower() else 1.0)
@@ -78,6 +105,184 @@ def agree(shown: str, fresh: str) -> bool:
     a = [t for t in split.split(masked(shown)) if t]
     b = [t for t in split.split(masked(fresh)) if t]
     return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b, strict=True))
+
+
+#: a page's named runs: ``<!-- cncilc-json: NAME = ARGS -->``
+RUN = re.compile(r"<!-- cncilc-json: (\w+) = (.+?) -->", re.S)
+#: a figure: a number, then the expression that gives it
+FIG = re.compile(r"(?<![\w.])([+\-\u2212]?)(\d+(?:\.\d+)?)(?:e([+\-\u2212]?)(\d+))?<!-- =(.+?) -->")
+
+
+#: a code span (an example of the syntax, not a figure), or a figure
+_SPAN_OR_FIG = re.compile(r"`[^`\n]*`|" + FIG.pattern)
+
+
+def page_runs(text: str) -> dict[str, str]:
+    """A page's named runs (NAME → ARGS on one line), code spans left out."""
+    return {k: " ".join(v.split()) for k, v in RUN.findall(re.sub(r"`[^`\n]*`", "", text))}
+
+
+def page_figures(text: str) -> list[re.Match]:
+    """The figures of a page, code spans left out."""
+    return [m for m in _SPAN_OR_FIG.finditer(text) if not m.group(0).startswith("`")]
+
+
+class _Obj:
+    """A JSON value with attribute access (``r.iterations[3].eps_p_rms_um``)."""
+
+    def __init__(self, v):
+        self._v = v
+
+    def __getattr__(self, name):
+        try:
+            return _wrap(self._v[name])
+        except (KeyError, TypeError):
+            raise AttributeError(name) from None
+
+    def __getitem__(self, k):
+        return _wrap(self._v[k])
+
+    def __len__(self):
+        return len(self._v)
+
+    def __iter__(self):
+        return (_wrap(x) for x in self._v)
+
+
+def _wrap(v):
+    return _Obj(v) if isinstance(v, dict | list) else v
+
+
+def pct(a: float, b: float) -> float:
+    """a's change from b, in % (−96.9: a is 96.9 % below b)."""
+    return 100.0 * (a - b) / b
+
+
+def mean(xs) -> float:
+    xs = list(xs)
+    return sum(xs) / len(xs)
+
+
+def rms(r) -> list[float]:
+    """ε_p RMS, µm, of every iteration of a ``compensate`` object."""
+    return [it.eps_p_rms_um for it in r.iterations]
+
+
+def col(r, key: str) -> list[float]:
+    """One figure of every iteration of a ``compensate`` object (``col(r, "eps_p_max_um")``)."""
+    return [getattr(it, key) for it in r.iterations]
+
+
+def shown_iter(r) -> int:
+    """The iteration a reproduction's table row shows: the last, or the best if the guard stopped."""
+    return r.best_iter if r.stop.startswith("divergence") else len(r.iterations) - 1
+
+
+def shown(r):
+    return r.iterations[shown_iter(r)]
+
+
+def argmin(xs) -> int:
+    xs = list(xs)
+    return xs.index(min(xs))
+
+
+def halvings(r) -> int:
+    """How many times ``compensate`` lowered α (``ilc.divergence: halve``)."""
+    a = [it.alpha for it in r.iterations]
+    return sum(y < x for x, y in itertools.pairwise(a))
+
+
+def fmt_like(fig: re.Match, v: float) -> str:
+    """``v`` in the format of the figure ``fig``: its decimals, exponent and sign."""
+    sign, mant, esign, exp = fig.group(1, 2, 3, 4)
+    dec = len(mant.split(".")[1]) if "." in mant else 0
+    minus = "\u2212" if "\u2212" in (sign + (esign or "")) else "-"
+    if exp is not None:
+        txt = f"{abs(v):.{dec}e}"
+        m, e = txt.split("e")
+        e_val = int(e)
+        e_txt = str(abs(e_val)).zfill(len(exp))
+        body = f"{m}e{minus if e_val < 0 else ('+' if esign == '+' else '')}{e_txt}"
+    else:
+        body = f"{abs(v):.{dec}f}"
+    if float(body.replace("\u2212", "-")) == 0.0 and exp is None:
+        return (sign if sign != "-" and sign != "\u2212" else "") + body
+    lead = minus if v < 0 else ("+" if sign == "+" else "")
+    return lead + body
+
+
+def _ascii(t: str) -> str:
+    return t.replace("\u2212", "-")
+
+
+def json_run(args: str, scratch: Path) -> dict:
+    """The JSON object of ``cncilc ARGS --json`` (``compensate`` into a scratch out-dir).
+
+    ``A && B``: ``cncilc A`` is run first (``sample … -o FILE``, say), and B gives the object.
+    """
+    *before, args = args.split(" && ")
+    for pre in before:
+        p = subprocess.run(_argv(pre), cwd=scratch, capture_output=True, text=True)
+        if p.returncode != 0:
+            raise SystemExit(f"docs_outputs: cncilc {pre} failed: {p.stderr.strip()}")
+    extra = ["--json"]
+    if args.split()[0] == "compensate" and "--out-dir" not in args:
+        extra += ["--out-dir", tempfile.mkdtemp(prefix="out-", dir=scratch)]
+    env = dict(os.environ, COLUMNS="200")
+    p = subprocess.run([*_argv(args), *extra], cwd=scratch, capture_output=True, text=True, env=env)
+    try:
+        return json.loads(p.stdout)          # a refused iteration still gives its object (exit 2)
+    except json.JSONDecodeError:
+        raise SystemExit(f"docs_outputs: cncilc {args} failed: {p.stderr.strip()}") from None
+
+
+def prefetch(texts: list[str], cache: dict) -> None:
+    """Run every page's named runs, one per core, each in its own scratch directory."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    todo = sorted({a for t in texts for a in page_runs(t).values()} - set(cache))
+
+    def one(args: str) -> dict:
+        scratch = scratch_dir()
+        try:
+            return json_run(args, scratch)
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        cache.update(zip(todo, pool.map(one, todo), strict=True))
+
+
+def figures(path: Path, text: str, scratch: Path, cache: dict) -> tuple[str, list[str]]:
+    """The page with every figure recomputed, and the drifted ones (shown → fresh)."""
+    runs = page_runs(text)
+    ns: dict = {"pct": pct, "mean": mean, "min": min, "max": max, "abs": abs, "len": len, "sum": sum,
+                "rms": rms, "col": col, "argmin": argmin, "halvings": halvings,
+                "shown": shown, "shown_iter": shown_iter}
+    drifted = []
+
+    def value(expr: str) -> float:
+        for name in set(re.findall(r"\b(\w+)\b", expr)) & set(runs):
+            if runs[name] not in cache:
+                cache[runs[name]] = json_run(runs[name], scratch)
+            ns[name] = _wrap(cache[runs[name]])
+        try:
+            return float(eval(expr, {"__builtins__": {}, **ns}))   # the page's own expressions
+        except (NameError, AttributeError, IndexError, TypeError, ZeroDivisionError) as e:
+            raise SystemExit(f"docs_outputs: {path.relative_to(ROOT)}: {expr}: {e}") from None
+
+    def fill(m: re.Match) -> str:
+        if m.group(0).startswith("`"):
+            return m.group(0)
+        shown = m.group(0).split("<!--")[0]
+        fresh = fmt_like(m, value(m.group(5)))
+        if _close(_ascii(shown), _ascii(fresh)):
+            return m.group(0)               # kept as shown
+        drifted.append(f"{path.relative_to(ROOT)}: {shown} → {fresh} ({m.group(5)})")
+        return f"{fresh}<!-- ={m.group(5)} -->"
+
+    return _SPAN_OR_FIG.sub(fill, text), drifted
 
 
 def scratch_dir() -> Path:
@@ -121,7 +326,8 @@ def main(argv=None) -> int:
                   + "\n  ".join(drifted))
             return 1
         return 0
-    drifted = []
+    drifted, fig_cache = [], {}
+    prefetch([p.read_text(encoding="utf-8") for p in doc_files()], fig_cache)
     for path in doc_files():
         text = path.read_text(encoding="utf-8")
         out, at = [], 0
@@ -131,12 +337,21 @@ def main(argv=None) -> int:
                 fresh = run(m.group(1), scratch)
             finally:
                 shutil.rmtree(scratch, ignore_errors=True)
-            if not agree(m.group(2), fresh):
+            if agree(m.group(2), fresh):
+                fresh = m.group(2)          # no churn: a block that agrees is kept as shown
+            else:
                 drifted.append(f"{path.relative_to(ROOT)}: cncilc {m.group(1)}")
             out += [text[at:m.start()], f"<!-- cncilc-output: {m.group(1)} -->\n```\n{fresh}```\n"]
             at = m.end()
         out.append(text[at:])
         new = "".join(out)
+        if page_figures(new):
+            scratch = scratch_dir()
+            try:
+                new, fig_drift = figures(path, new, scratch, fig_cache)
+            finally:
+                shutil.rmtree(scratch, ignore_errors=True)
+            drifted += fig_drift
         if opts.write and new != text:
             tmp = path.with_suffix(".md.tmp")
             tmp.write_text(new, encoding="utf-8")

@@ -53,6 +53,42 @@ def test_a_drifted_figure_is_caught_and_a_last_digit_is_not():
     assert not mod.agree(row, row.replace("0.5292", "0.5392"))
 
 
+def test_every_figure_in_the_prose_comes_from_a_run_named_on_its_page():
+    # the --check above compares them with fresh runs; here: each reads a run its page names
+    # (a constant written as an expression would be a figure that cannot drift)
+    import re
+
+    mod = _docs_outputs()
+    figs = {p.name: mod.page_figures(p.read_text()) for p in mod.doc_files()}
+    assert len(figs["learning.md"]) >= 100
+    assert figs["circle.md"]
+    assert figs["reference.md"]
+    for p in mod.doc_files():
+        text = p.read_text()
+        runs = set(mod.page_runs(text))
+        for m in mod.page_figures(text):
+            assert set(re.findall(r"\b\w+\b", m.group(5))) & runs, (p.name, m.group(0))
+
+
+def test_a_figure_keeps_its_format_and_a_drifted_one_is_caught():
+    mod = _docs_outputs()
+    cache = {"run x": {"a": 0.12345, "b": -96.94, "e": 3.66e-5, "n": 11, "it": [{"r": 2.0}, {"r": 1.0}]}}
+    page = mod.ROOT / "docs" / "learning.md"
+    head = "<!-- cncilc-json: r = run x -->\n"
+    text = head + ("0.123<!-- =r.a --> −96.9<!-- =r.b --> 3.66e-5<!-- =r.e --> 11<!-- =r.n --> "
+                   "−50.0<!-- =pct(r.it[1].r, r.it[0].r) -->")
+    new, drifted = mod.figures(page, text, mod.ROOT, cache)
+    assert drifted == []
+    assert new == text                                          # all agree: the page is kept as it is
+    stale = head + "0.130<!-- =r.a --> −96<!-- =r.b --> 3.1e-5<!-- =r.e --> 12<!-- =r.n -->"
+    new, drifted = mod.figures(page, stale, mod.ROOT, cache)
+    assert len(drifted) == 4                                    # a count is exact, not within 2 units
+    assert new == head + "0.123<!-- =r.a --> −97<!-- =r.b --> 3.7e-5<!-- =r.e --> 11<!-- =r.n -->"
+    assert mod.fmt_like(mod.FIG.search("+2.716<!-- =x -->"), 2.7) == "+2.700"
+    assert mod.fmt_like(mod.FIG.search("−1.711<!-- =x -->"), -1.8) == "−1.800"
+    assert mod.fmt_like(mod.FIG.search("4.12e-06<!-- =x -->"), 4.2e-6) == "4.20e-06"
+
+
 def test_the_api_examples_run(tmp_path, monkeypatch):
     import re
     import shutil
