@@ -206,10 +206,8 @@ def fmt_like(fig: re.Match, v: float) -> str:
         body = f"{m}e{minus if e_val < 0 else ('+' if esign == '+' else '')}{e_txt}"
     else:
         body = f"{abs(v):.{dec}f}"
-    if float(body.replace("\u2212", "-")) == 0.0 and exp is None:
-        return (sign if sign != "-" and sign != "\u2212" else "") + body
-    lead = minus if v < 0 else ("+" if sign == "+" else "")
-    return lead + body
+    negative = v < 0 and float(_ascii(body)) != 0.0          # a figure rounded to zero shows no minus
+    return (minus if negative else ("+" if sign == "+" else "")) + body
 
 
 def _ascii(t: str) -> str:
@@ -254,19 +252,17 @@ def prefetch(texts: list[str], cache: dict) -> None:
         cache.update(zip(todo, pool.map(one, todo), strict=True))
 
 
-def figures(path: Path, text: str, scratch: Path, cache: dict) -> tuple[str, list[str]]:
-    """The page with every figure recomputed, and the drifted ones (shown → fresh)."""
+def figures(path: Path, text: str, cache: dict) -> tuple[str, list[str]]:
+    """The page with every figure recomputed from ``cache`` (:func:`prefetch` ran the page's
+    runs), and the drifted ones (shown → fresh)."""
     runs = page_runs(text)
     ns: dict = {"pct": pct, "mean": mean, "min": min, "max": max, "abs": abs, "len": len, "sum": sum,
                 "rms": rms, "col": col, "argmin": argmin, "halvings": halvings,
                 "shown": shown, "shown_iter": shown_iter}
+    ns.update((name, _wrap(cache[args])) for name, args in runs.items())
     drifted = []
 
     def value(expr: str) -> float:
-        for name in set(re.findall(r"\b(\w+)\b", expr)) & set(runs):
-            if runs[name] not in cache:
-                cache[runs[name]] = json_run(runs[name], scratch)
-            ns[name] = _wrap(cache[runs[name]])
         try:
             return float(eval(expr, {"__builtins__": {}, **ns}))   # the page's own expressions
         except (NameError, AttributeError, IndexError, TypeError, ZeroDivisionError) as e:
@@ -304,11 +300,16 @@ def tables(src: Path, write: bool) -> list[str]:
             return f"<!-- cncilc-table: {m.group(1)} -->\n{fresh}<!-- /cncilc-table -->\n"
         new = TABLE.sub(fill, text)
         if write and new != text:
-            tmp = path.with_suffix(".md.tmp")
-            tmp.write_text(new, encoding="utf-8")
-            tmp.replace(path)
-            print(f"wrote {path.relative_to(ROOT)}")
+            _write_page(path, new)
     return drifted
+
+
+def _write_page(path: Path, text: str) -> None:
+    """Replace a page whole (a temporary file, then a rename), and say so."""
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+    print(f"wrote {path.relative_to(ROOT)}")
 
 
 def main(argv=None) -> int:
@@ -346,17 +347,10 @@ def main(argv=None) -> int:
         out.append(text[at:])
         new = "".join(out)
         if page_figures(new):
-            scratch = scratch_dir()
-            try:
-                new, fig_drift = figures(path, new, scratch, fig_cache)
-            finally:
-                shutil.rmtree(scratch, ignore_errors=True)
+            new, fig_drift = figures(path, new, fig_cache)
             drifted += fig_drift
         if opts.write and new != text:
-            tmp = path.with_suffix(".md.tmp")
-            tmp.write_text(new, encoding="utf-8")
-            tmp.replace(path)
-            print(f"wrote {path.relative_to(ROOT)}")
+            _write_page(path, new)
     if opts.check and drifted:
         print("drifted from a fresh run (make docs regenerates them):\n  " + "\n  ".join(drifted))
         return 1

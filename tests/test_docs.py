@@ -77,16 +77,19 @@ def test_a_figure_keeps_its_format_and_a_drifted_one_is_caught():
     head = "<!-- cncilc-json: r = run x -->\n"
     text = head + ("0.123<!-- =r.a --> −96.9<!-- =r.b --> 3.66e-5<!-- =r.e --> 11<!-- =r.n --> "
                    "−50.0<!-- =pct(r.it[1].r, r.it[0].r) -->")
-    new, drifted = mod.figures(page, text, mod.ROOT, cache)
+    new, drifted = mod.figures(page, text, cache)
     assert drifted == []
     assert new == text                                          # all agree: the page is kept as it is
     stale = head + "0.130<!-- =r.a --> −96<!-- =r.b --> 3.1e-5<!-- =r.e --> 12<!-- =r.n -->"
-    new, drifted = mod.figures(page, stale, mod.ROOT, cache)
+    new, drifted = mod.figures(page, stale, cache)
     assert len(drifted) == 4                                    # a count is exact, not within 2 units
     assert new == head + "0.123<!-- =r.a --> −97<!-- =r.b --> 3.7e-5<!-- =r.e --> 11<!-- =r.n -->"
     assert mod.fmt_like(mod.FIG.search("+2.716<!-- =x -->"), 2.7) == "+2.700"
     assert mod.fmt_like(mod.FIG.search("−1.711<!-- =x -->"), -1.8) == "−1.800"
     assert mod.fmt_like(mod.FIG.search("4.12e-06<!-- =x -->"), 4.2e-6) == "4.20e-06"
+    assert mod.fmt_like(mod.FIG.search("−1.2e−05<!-- =x -->"), -1.3e-5) == "−1.3e−05"
+    assert mod.fmt_like(mod.FIG.search("−0.02<!-- =x -->"), -0.001) == "0.00"     # no minus on a zero
+    assert mod.fmt_like(mod.FIG.search("+0.5<!-- =x -->"), -0.01) == "+0.0"
 
 
 def test_the_api_examples_run(tmp_path, monkeypatch):

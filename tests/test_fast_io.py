@@ -229,3 +229,32 @@ def test_the_writer_follows_plain_lines_as_line_by_line(seed):
         assert repr(span) == repr(one), (i, j)
         i = j
     assert one.pos != [0.0] * len(AX)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_plain_words_are_floats_and_long_ones_go_back(seed):
+    """The compiled reading of plain words (Clinger's fast path) gives float()'s double, bit for
+    bit, for up to 15 significant digits, and hands a longer number back (ok False)."""
+    from cnc_ilc.gcode.numbers import plain_values
+
+    rng = np.random.default_rng(seed)
+    lut = reader._axis_columns(AX)
+    for _ in range(300):
+        ints, fracs = int(rng.integers(0, 9)), int(rng.integers(0, 12))
+        digits = "".join(str(d) for d in rng.integers(0, 10, ints + fracs))
+        word = (rng.choice(["", "-", "+"]) + (digits[:ints] or "0") + "." + digits[ints:]).rstrip()
+        vals, given, ok = plain_values(f"X{word} Z1", lut, 1, len(AX))
+        significant = len((digits[:ints] + digits[ints:]).lstrip("0"))
+        assert ok == (significant <= 15), word
+        if ok:
+            assert given[0].tolist() == [True, False, True, False, False]
+            assert vals[0, 0] == float(word), word
+            assert np.signbit(vals[0, 0]) == np.signbit(float(word)), word
+
+
+def test_a_program_of_long_numbers_reads_as_line_by_line(monkeypatch):
+    rng = np.random.default_rng(7)
+    lines = ["G21 G90 G94", "G0 X0 Y0 Z0 B0 C0", "G1 F1000"]
+    lines += [f"X{v:.17f} Y-0.{k:018d} Z{v * 3:.4f}" for v, k in zip(rng.normal(0, 50, 60), range(60), strict=True)]
+    fast, slow = _both("\n".join([*lines, "M30"]) + "\n", True, monkeypatch)
+    _same(fast, slow)

@@ -1080,3 +1080,37 @@ def test_knots_near_the_clamp_are_pulled_in_so_that_their_words_stay_within_it()
         return np.linalg.norm(program_to_pose(prog, machine, w)[0] - tP, axis=1)
     assert as_written(q).max() > 1e-3                     # unpulled, some words round past the clamp
     assert as_written(q2).max() <= 1e-3
+
+
+def test_the_originals_references_are_built_once_for_the_whole_loop(cfg, tmp_path, monkeypatch):
+    # each contour of the original is built in the first pass and read back in the others, bit for
+    # bit; the store's directory goes with the loop
+    import tempfile
+
+    import cnc_ilc.reference.store as store
+    from cnc_ilc.gcode.jobs import job_of
+    from cnc_ilc.machine.kinematics import Machine
+
+    built = []
+    real = store.contour_reference
+    monkeypatch.setattr(store, "contour_reference", lambda job, *a: built.append(job.k) or real(job, *a))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))          # where the store's directory goes
+    prog = saddle_contours(tmp_path / "three.nc", 3)
+    res = compensate(str(prog), cfg, iters=2, out_dir=tmp_path / "out")
+    assert len(res.iterations) == 3
+    assert sorted(built) == [0, 1, 2]                                 # once each, for three passes
+    assert not list(tmp_path.glob("cncilc-refs-*"))                   # removed with the loop
+
+    machine = Machine(cfg.kinematics)
+    original = read_program(str(prog), cfg.kinematics.axes, home=cfg.home)
+    refs = store.ReferenceStore(tmp_path / "refs")
+    (tmp_path / "refs").mkdir()
+    first = refs.get(job_of(original, 1), cfg, machine)
+    again = refs.get(job_of(original, 1), cfg, machine)
+    assert built[3:] == [1]
+    fresh = real(job_of(original, 1), 1, cfg, machine)
+    for name in ("t", "s", "P", "O", "q", "knots_q"):
+        assert np.array_equal(getattr(again, name), getattr(fresh, name))
+        assert np.array_equal(getattr(first, name), getattr(fresh, name))
+    refs.close()
+    assert not (tmp_path / "refs").exists()

@@ -118,3 +118,16 @@ def test_compiled_bernstein_matches_scipy_in_any_query_order(seed):
     np.testing.assert_allclose(a, poly(srt), rtol=1e-12, atol=1e-9)
     perm = rng.permutation(len(srt))
     assert np.array_equal(bern(poly, srt[perm]), a[perm])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_tip_and_axis_solved_together_are_each_solved_alone(seed):
+    # PathSpline.through solves the tip's and the axis's knot derivatives as six columns of one
+    # system per stencil; each column is the three-column solve's (LAPACK's rounding aside)
+    P, O = _random_knots(np.random.default_rng(seed))
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    d1, d2 = knot_derivatives(u, np.hstack([P, O]))
+    for cols, Y in ((slice(0, 3), P), (slice(3, 6), O)):
+        e1, e2 = knot_derivatives(u, Y)
+        np.testing.assert_allclose(d1[:, cols], e1, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(d2[:, cols], e2, rtol=1e-13, atol=1e-12)

@@ -86,7 +86,8 @@ class _Blocks(Mapping):
 
 def job_of(program: Program, k: int) -> ContourJob:
     q, f, inv, kb = program.contour_knot_data(k)
-    idx = tuple(int(i) for i in program.contours[k].blocks)
+    blocks = program.contours[k].blocks
+    idx = tuple(blocks.tolist() if isinstance(blocks, np.ndarray) else (int(i) for i in blocks))
     return ContourJob(k, program.path, program.coords, q, f, inv, idx,
                       dict(zip(idx, program.block_line_nos(idx), strict=True)), kb, program.contour_tool(k),
                       program.contour_approach(k), program.iteration, path_modes=program.path_modes)

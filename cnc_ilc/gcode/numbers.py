@@ -198,3 +198,66 @@ def plain_lines(lines: list[str]) -> np.ndarray | None:
     if int(np.count_nonzero(buf == 10)) != len(lines) - 1:
         return None
     return _plain_kernel(buf, _AXIS_BYTES, len(lines))
+
+
+#: exact powers of ten as doubles: 10^0 … 10^22 (10^23 is not a double)
+_POW10 = np.array([10.0 ** i for i in range(23)])
+
+
+@numba.njit(cache=True)
+def _plain_values(buf, col_of, pow10, m, n):
+    """The words of ``m`` plain lines (``buf``: the lines joined by newlines, each matching the
+    reader's ``_PLAIN``): values (m, n) and given (m, n), by axis column (``col_of``: byte → column,
+    −1 for a letter the machine lacks), and whether every word was read exactly here.
+
+    A number of at most 15 significant digits is its digits as an integer (exact in a double)
+    divided by 10^(digits after the point) (exact up to 10^22): one correctly rounded operation,
+    so the double that ``float()`` or ``strtod`` give (Clinger 1990, the fast path). False, and the
+    caller reads the run as before, for a longer number, a letter the machine lacks, or one given
+    twice on a line."""
+    vals = np.zeros((m, n))
+    given = np.zeros((m, n), np.bool_)
+    i, nb, row = 0, len(buf), 0
+    while i < nb:
+        c = buf[i]
+        if c == 10:
+            row += 1
+            i += 1
+            continue
+        if c == 32:
+            i += 1
+            continue
+        j = col_of[c]
+        if j < 0 or given[row, j]:
+            return vals, given, False
+        i += 1
+        neg = False
+        if buf[i] == 45 or buf[i] == 43:
+            neg = buf[i] == 45
+            i += 1
+        mant, sig, frac, point = 0, 0, 0, False
+        while i < nb:
+            d = buf[i]
+            if d == 46:
+                point = True
+            elif 48 <= d <= 57:
+                if mant > 0 or d > 48:
+                    sig += 1
+                mant = mant * 10 + (d - 48) if sig <= 15 else mant
+                if point:
+                    frac += 1
+            else:
+                break
+            i += 1
+        if sig > 15 or frac > 22:
+            return vals, given, False
+        v = mant / pow10[frac]
+        vals[row, j] = -v if neg else v
+        given[row, j] = True
+    return vals, given, True
+
+
+def plain_values(text: str, col_of: np.ndarray, m: int, n: int):
+    """:func:`_plain_values` of ``text`` (``m`` plain lines joined by newlines, ``n`` axes)."""
+    buf = np.frombuffer(text.encode("ascii"), np.uint8)
+    return _plain_values(buf, col_of, _POW10, m, n)

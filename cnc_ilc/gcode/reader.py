@@ -681,21 +681,28 @@ def read_plain(st: ModalState, run: list[tuple[int, str]], ctx: Ctx, blocks) -> 
     :func:`read_line` on each (``tests/test_fast_io.py`` compares them). Reading back a compensated
     program, tens of thousands of such lines, spent its time lexing them one by one.
     """
+    from .numbers import plain_values
+
     text = "\n".join(raw for _, raw in run)
-    buf = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
-    at = np.flatnonzero((buf >= 65) & (buf <= 90))        # each word's letter
-    row = np.cumsum(buf == 10)[at]                        # its line in the run
-    col = _axis_columns(ctx.axes)[buf[at]]
     n, m = len(ctx.axes), len(run)
-    if (col < 0).any() or np.bincount(row * n + np.maximum(col, 0), minlength=m * n).max() > 1:
-        for no, raw in run:                               # a word the machine lacks, or one given twice:
-            blocks.append(read_line(st, no, raw, ctx))   # the full reading names it
-        return
+    lut = _axis_columns(ctx.axes)
+    vals, given, ok = plain_values(text, lut, m, n)      # compiled: most of reading a learned program
     scale = np.array([st.scale(a) for a in ctx.axes])
-    given = np.zeros((m, n), bool)
-    given[row, col] = True
-    vals = np.zeros((m, n))
-    vals[row, col] = np.fromstring(text.translate(_LETTERS_OUT), sep=" ") * scale[col]   # as float() reads them
+    if ok:
+        vals = vals * scale                               # the words not given are not read below
+    else:                                                 # a long number, or a word to refuse
+        buf = np.frombuffer(text.encode("ascii"), dtype=np.uint8)
+        at = np.flatnonzero((buf >= 65) & (buf <= 90))    # each word's letter
+        row = np.cumsum(buf == 10)[at]                    # its line in the run
+        col = lut[buf[at]]
+        if (col < 0).any() or np.bincount(row * n + np.maximum(col, 0), minlength=m * n).max() > 1:
+            for no, raw in run:                           # a word the machine lacks, or one given twice:
+                blocks.append(read_line(st, no, raw, ctx))   # the full reading names it
+            return
+        given = np.zeros((m, n), bool)
+        given[row, col] = True
+        vals = np.zeros((m, n))
+        vals[row, col] = np.fromstring(text.translate(_LETTERS_OUT), sep=" ") * scale[col]  # as float() reads them
     last = np.maximum.accumulate(np.where(given, np.arange(m)[:, None], -1), axis=0)
     q = np.where(last >= 0, vals[np.maximum(last, 0), np.arange(n)], np.asarray(st.pos, float))
     tool = int(st.length_offset or 0)

@@ -28,6 +28,7 @@ from ..gcode.reader import HEADER_LINES, header_iteration
 from ..io import write_atomic, write_lines_atomic
 from ..machine.kinematics import Machine
 from ..reference.feed import Reference, build_reference
+from ..reference.store import ReferenceStore
 from ..run.parallel import trim_heap
 from .laws import REGISTRY, check_model, contour_texts, learned_state, update
 from .learned import KEPT_SLACK, check_written_corrections
@@ -42,7 +43,7 @@ LIMIT_HALVINGS = 10
 
 def learning_pass(method: str, original: Program, current: Program, cfg: Config, machine: Machine,
                   alpha: float, k: int, jobs: int = 1, model: Config | None = None,
-                  travel_checked: bool = False, floor: bool = False) -> Pass:
+                  travel_checked: bool = False, floor: bool = False, refs=None) -> Pass:
     """Run program K contour by contour, measuring against the original and learning as it goes.
 
     Memory is bounded by the contours in flight: each contour's references, run and learned
@@ -50,7 +51,8 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     ``travel_checked``: program K's blocks were checked against the travel when it was written
     (:func:`~cnc_ilc.machine.limits.check_written_travel`), so the check is not made again. ``floor``: run
     every contour a second time with another noise realisation, for the noise floor
-    (:mod:`~cnc_ilc.contour.floor`; the stats carry it).
+    (:mod:`~cnc_ilc.contour.floor`; the stats carry it). ``refs``: the loop's
+    :class:`~cnc_ilc.reference.store.ReferenceStore` of the original's references (None: built here).
     """
     from ..gcode.jobs import job_of
     from ..machine.limits import check_contour_pairs, check_travel
@@ -61,8 +63,8 @@ def learning_pass(method: str, original: Program, current: Program, cfg: Config,
     check_contour_pairs(current.path, len(current.contours), original.path, len(original.contours))
     what = f"iteration {k} ({method})"
     same = current is original        # iteration 0 runs the original: its reference is built once
-    tasks = ((job_of(original, i), None if same else job_of(current, i), cfg, method, alpha, what, model, k, floor)
-             for i in range(len(original.contours)))
+    tasks = ((job_of(original, i), None if same else job_of(current, i), cfg, method, alpha, what, model, k, floor,
+              refs) for i in range(len(original.contours)))
     acc = StreamedRun(current, cfg)
     texts = TextSpool()
     error = None
@@ -321,6 +323,8 @@ class _Loop:
     #: what runs program k: None, the simulator (:func:`learning_pass`); else a callable of this
     #: loop that gives the same Pass (LinuxCNC: :class:`cnc_ilc.linuxcnc.loop.LinuxcncRunner`)
     runner: object | None = None
+    #: the original's contour references, built in the first pass and read back in the others
+    refs: ReferenceStore = field(default_factory=ReferenceStore)
 
     def step(self, iters: int, target_um: float | None, progress=None) -> bool:
         """One iteration: run program k, learn from it, write program k+1 (or refuse it, raising
@@ -383,7 +387,7 @@ class _Loop:
         return learning_pass(self.method, self.original, self.current, self.cfg, self.machine,
                              self.alpha, self.k, self.jobs, self.model,
                              travel_checked=self.current is not self.original,
-                             floor=first and self.cfg.sim.noise)
+                             floor=first and self.cfg.sim.noise, refs=self.refs)
 
     def record(self, ps: Pass) -> Iteration:
         """Iteration k's row, warnings and curve; the best iteration so far."""
@@ -555,8 +559,11 @@ def compensate(program_path: str, cfg: Config, *, method: str | None = None,
                out_dir_for(src, out_dir), src,
                file_sha256(src), CompensateResult(str(src), method, alpha, config_sha256=cfg.sha256),
                alpha, current=original, runner=runner)
-    while not lp.step(iters, target_um, progress):
-        pass
+    try:
+        while not lp.step(iters, target_um, progress):
+            pass
+    finally:
+        lp.refs.close()
     lp.res.stop += lp.halving_note()
     _remove_stale(lp.out_dir, src.stem, len(lp.res.outputs))
     return lp.res

@@ -30,6 +30,7 @@ a program that would need more is not written (:class:`LimitError`).
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -127,10 +128,22 @@ def knots_on(o, c, seg: np.ndarray, r: np.ndarray) -> np.ndarray | None:
 def _zero_phase(x: np.ndarray, wn: float) -> np.ndarray:
     """x (K, d), uniformly sampled, through a 2nd-order Butterworth low-pass forwards and
     backwards; ``wn`` the cutoff as a fraction of Nyquist (at most 0.99)."""
-    from scipy.signal import butter, filtfilt
+    from scipy.signal import filtfilt
 
-    b, a = butter(2, min(wn, 0.99))
+    b, a = _butter2(min(wn, 0.99))
     return filtfilt(b, a, x, axis=0, padlen=min(3 * max(len(a), len(b)), len(x) - 1))
+
+
+@functools.lru_cache(maxsize=64)
+def _butter2(wn: float) -> tuple[np.ndarray, np.ndarray]:
+    """scipy's 2nd-order Butterworth low-pass (b, a) at ``wn``, designed once per cutoff: a contour
+    of a long program has the saddle's sample spacing, and designing it for every contour and
+    coordinate was a twentieth of a learning pass."""
+    from scipy.signal import butter
+
+    b, a = butter(2, wn)
+    b.flags.writeable = a.flags.writeable = False      # shared: nobody may change them
+    return b, a
 
 
 def _lowpass(x: np.ndarray, s: np.ndarray, cutoff_mm: float) -> np.ndarray:
@@ -306,15 +319,26 @@ def split_spans(P: np.ndarray, O: np.ndarray, x: np.ndarray, tol_mm: float, tol_
 
 def at_fraction(A: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Rows of A (K, d) linearly interpolated at fractional indices x (M,)."""
-    i = np.clip(np.floor(x).astype(np.int64), 0, len(A) - 2)
+    return _at(A, *_fractions(x, len(A)))
+
+
+def _fractions(x: np.ndarray, K: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What :func:`at_fraction` needs of fractional indices x (M,) into K rows: the row below
+    each (M,), and its weights (M, 1) on that row and the next; for several arrays at once."""
+    i = np.clip(np.floor(x).astype(np.int64), 0, K - 2)
     f = (x - i)[:, None]
-    return A[i] * (1.0 - f) + A[i + 1] * f
+    return i, 1.0 - f, f
+
+
+def _at(A: np.ndarray, i: np.ndarray, g: np.ndarray, f: np.ndarray) -> np.ndarray:
+    return A[i] * g + A[i + 1] * f
 
 
 def _span_deviation(P, O, x) -> tuple[np.ndarray, np.ndarray]:
     """Per span between knots x (M,): the largest distance (mm) of a sample inside it from the chord,
     and the largest angle (rad) of its tool axis from the interpolated one."""
-    return _span_dev(P, O, x, at_fraction(P, x), at_fraction(O, x))
+    w = _fractions(x, len(P))
+    return _span_dev(P, O, x, _at(P, *w), _at(O, *w))
 
 
 @numba.njit(cache=True)
@@ -523,8 +547,9 @@ def _run_knots(ref, st, cfg, a: int, b: int, min_chord: float):
         x = a + place_knots(st.P[a:b + 1], st.O[a:b + 1], tol_mm, tol_rad, 400,
                             like=(ref.P[a:b + 1], ref.O[a:b + 1]))
     x = x[_spaced(at_fraction(st.P, x), np.arange(len(x)), min_chord)]
-    return [at_fraction(st.P, x), at_fraction(st.O, x), at_fraction(ref.s[:, None], x)[:, 0],
-            at_fraction(ref.P, x), at_fraction(ref.O, x), x]
+    w = _fractions(x, len(st.P))
+    r = w if len(ref.P) == len(st.P) else _fractions(x, len(ref.P))   # st's samples are ref's, as a rule
+    return [_at(st.P, *w), _at(st.O, *w), _at(ref.s[:, None], *r)[:, 0], _at(ref.P, *r), _at(ref.O, *r), x]
 
 
 #: a kept knot this close (samples) to the end of a run of knots is that end

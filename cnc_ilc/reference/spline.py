@@ -221,8 +221,12 @@ class PathSpline:
         if P.shape[0] < 2 or np.any(chord <= 0):
             raise GcodeError(path, line_no, "contour needs at least two distinct tool-tip points")
         u = np.concatenate([[0.0], np.cumsum(chord)])
-        d1, d2 = knot_derivatives(u, P)
-        pos = quintic_hermite(u, P, d1, d2)                               # [Z] eq 2–3
+        both = O is not None and ori_at is None
+        # the tip's and the axis's knots share their stencils: one solve of six columns (the same
+        # bits as two of three with numpy's LAPACK here; a learned program's thousands of knots made
+        # the two a tenth of a learning pass)
+        d1, d2 = knot_derivatives(u, np.hstack([P, np.asarray(O, float)]) if both else P)
+        pos = quintic_hermite(u, P, d1[:, :3], d2[:, :3])                 # [Z] eq 2–3
         ori = None
         if O is not None and ori_at is not None:
             t = np.arange(ORI_SUB) / ORI_SUB
@@ -230,10 +234,8 @@ class PathSpline:
             Of = np.vstack([ori_at(j, t) for j in range(len(chord))] + [np.asarray(O, float)[-1:]])
             e1, e2 = knot_derivatives(uf, Of)
             ori = quintic_hermite(uf, Of, e1, e2)
-        elif O is not None:
-            O = np.asarray(O, float)
-            e1, e2 = knot_derivatives(u, O)
-            ori = quintic_hermite(u, O, e1, e2)
+        elif both:
+            ori = quintic_hermite(u, np.asarray(O, float), d1[:, 3:], d2[:, 3:])
         # arc-length table: Gauss–Legendre on sub-intervals of every span
         nsub = np.clip(np.ceil(chord / _SUB_MM).astype(int), _SUB, 512)
         span = np.repeat(np.arange(len(chord)), nsub)

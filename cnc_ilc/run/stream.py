@@ -34,19 +34,22 @@ def learn_job(task):
     """One contour of a learning pass (see :func:`cnc_ilc.ilc.compensate.learning_pass`), in any process."""
     from .parallel import machine_for
 
-    oj, cj, cfg, method, alpha, what, model, iteration, floor = task
+    oj, cj, cfg, method, alpha, what, model, iteration, floor, refs = task
     return learn_contour(oj, cj, cfg, machine_for(cfg.kinematics), method, alpha, what, model, iteration,
-                         floor)
+                         floor, refs)
 
 
 def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine, method: str, alpha: float,
-                  what: str, model: Config | None = None, iteration: int = 0, floor: bool = False):
+                  what: str, model: Config | None = None, iteration: int = 0, floor: bool = False,
+                  refs=None):
     """Run program K's contour (K = ``iteration``), measure it against the original's, learn program
     K+1's blocks. With ``floor`` (and noise on) the contour is run a second time, with the noise of
     another run of the same program (``repeat`` 1), and its stats carry the two runs' difference
     (:func:`~cnc_ilc.contour.floor.runs_part`).
 
     ``cj`` None: program K is the original (``oj``), whose reference is then built once.
+    ``refs``: a :class:`~cnc_ilc.reference.store.ReferenceStore` of the original's references (built
+    in the loop's first pass, read back in the others); None builds it here.
 
     Returns (k, stats, ContourText, steps, warnings, duration); stats and text are None for a
     contour whose feed moves do not move the tool tip; text is the LimitError when the learned
@@ -54,7 +57,7 @@ def learn_contour(oj: ContourJob, cj: ContourJob, cfg: Config, machine: Machine,
     """
     from ..ilc.laws import contour_text, learned_state_contour, update_contour
 
-    o = contour_reference(oj, oj.k, cfg, machine)
+    o = contour_reference(oj, oj.k, cfg, machine) if refs is None else refs.get(oj, cfg, machine)
     c = o if cj is None else contour_reference(cj, cj.k, cfg, machine)
     cj = oj if cj is None else cj
     if o is None or c is None:
