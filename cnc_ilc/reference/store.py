@@ -10,14 +10,13 @@ read back when asked for; a worker process reads and writes the same directory.
 
 from __future__ import annotations
 
-import contextlib
-import os
 import pickle
 import shutil
 import tempfile
 from pathlib import Path
 
 from ..config import Config
+from ..io import atomic_output
 from ..machine.kinematics import Machine
 from .feed import ContourRef, contour_reference
 
@@ -45,15 +44,8 @@ class ReferenceStore:
         except FileNotFoundError:
             pass
         ref = contour_reference(job, job.k, cfg, machine)
-        fd, tmp = tempfile.mkstemp(dir=self.dir, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                pickle.dump(ref, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(tmp, p)              # whole, or not there: a reader never sees half of one
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-            raise
+        with atomic_output(p) as tmp, open(tmp, "wb") as fh:   # a reader never sees half of one
+            pickle.dump(ref, fh, protocol=pickle.HIGHEST_PROTOCOL)
         return ref
 
     def close(self) -> None:
