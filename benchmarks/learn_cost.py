@@ -25,6 +25,7 @@ a run (0.43 to 0.66 on one program and one code, against 0.33 to 0.38 this way).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import tempfile
@@ -32,18 +33,33 @@ import time
 from pathlib import Path
 
 
-def _timed(mod, name: str, acc: dict, key: str):
-    f = getattr(mod, name)
+@contextlib.contextmanager
+def _timing(acc: dict, *targets):
+    """Within it, each (module, name, key) of ``targets`` is timed into ``acc[key]`` (seconds) and
+    counted into ``acc[key + "_n"]``; the modules get their functions back on leaving."""
+    saved = [(mod, name, getattr(mod, name)) for mod, name, _ in targets]
+    for (mod, name, f), (_, _, key) in zip(saved, targets, strict=True):
+        def g(*a, _f=f, _key=key, **k):
+            t = time.perf_counter()
+            try:
+                return _f(*a, **k)
+            finally:
+                acc[_key] = acc.get(_key, 0.0) + time.perf_counter() - t
+                acc[_key + "_n"] = acc.get(_key + "_n", 0) + 1
+        setattr(mod, name, g)
+    try:
+        yield acc
+    finally:
+        for mod, name, f in saved:
+            setattr(mod, name, f)
 
-    def g(*a, **k):
+
+def _timed_call(fn, acc: dict, *targets) -> float:
+    """Wall time (s) of ``fn()``, with ``targets`` timed into ``acc`` (:func:`_timing`)."""
+    with _timing(acc, *targets):
         t = time.perf_counter()
-        try:
-            return f(*a, **k)
-        finally:
-            acc[key] = acc.get(key, 0.0) + time.perf_counter() - t
-            acc[key + "_n"] = acc.get(key + "_n", 0) + 1
-    setattr(mod, name, g)
-    return f
+        fn()
+        return time.perf_counter() - t
 
 
 def main(program: str) -> dict:
@@ -60,50 +76,34 @@ def main(program: str) -> dict:
     with tempfile.TemporaryDirectory() as d:          # warm every compiled kernel on one lap
         compensate(str(small), cfg, iters=1, out_dir=Path(d) / "w")
         compensate(str(small), cfg, iters=0, method="model-silc", out_dir=Path(d) / "wm")
+    runs_of = (stream_mod, "simulate_contour", "runs")   # the command's runs of a contour
+    inner_of = (run_mod, "simulate_contour", "inner")    # the model law's, which imports it when it runs
 
     def a_run():
         acc: dict = {}
-        orig = _timed(stream_mod, "simulate_contour", acc, "sims")
-        try:
-            t = time.perf_counter()
-            prog = read_program(program, cfg.kinematics.axes, home=cfg.home)
-            stream_program(prog, cfg)
-            return time.perf_counter() - t, acc["sims"]
-        finally:
-            stream_mod.simulate_contour = orig
+        t = _timed_call(lambda: stream_program(read_program(program, cfg.kinematics.axes, home=cfg.home), cfg),
+                        acc, runs_of)
+        return t, acc["runs"]
     t_run, sims_run = min(a_run(), a_run())
     other = t_run - sims_run                     # a run beyond its simulations: read, references
     n = len(read_program(program, cfg.kinematics.axes, home=cfg.home).contours)
     out = {"learn_run_s": round(t_run, 2), "learn_run_other_s": round(other, 2)}
     with tempfile.TemporaryDirectory() as d:
         acc: dict = {}
-        orig = _timed(stream_mod, "simulate_contour", acc, "runs")
-        try:
-            t = time.perf_counter()
-            compensate(program, cfg, iters=1, out_dir=Path(d) / "s")
-            t_s = time.perf_counter() - t
-            runs = acc["runs_n"] / n
-        finally:
-            stream_mod.simulate_contour = orig
+        t_s = _timed_call(lambda: compensate(program, cfg, iters=1, out_dir=Path(d) / "s"), acc, runs_of)
+        runs = acc["runs_n"] / n
+        pass_s = (t_s - acc["runs"] - runs * other) / 2
+        run_in = acc["runs"] / runs + other     # a run as the command's own runs went
         out["learn_compensate_iters1_s"] = round(t_s, 2)
         out["learn_runs"] = round(runs, 3)
         out["learn_sims_s"] = round(acc["runs"], 2)
-        pass_s = (t_s - acc["runs"] - runs * other) / 2
-        run_in = acc["runs"] / runs + other     # a run as the command's own runs went
         out["learn_run_in_command_s"] = round(run_in, 2)
         out["learn_pass_s"] = round(pass_s, 2)
         out["learn_pass_over_run"] = round(pass_s / run_in, 3)
         out["learn_pass_over_run_by_run_time"] = round((t_s - runs * t_run) / 2 / t_run, 3)
         acc = {}
-        orig = _timed(stream_mod, "simulate_contour", acc, "runs")
-        orig_inner = _timed(run_mod, "simulate_contour", acc, "inner")   # the law imports it when it runs
-        try:
-            t = time.perf_counter()
-            compensate(program, cfg, iters=0, method="model-silc", out_dir=Path(d) / "m")
-            t_m = time.perf_counter() - t
-        finally:
-            stream_mod.simulate_contour = orig
-            run_mod.simulate_contour = orig_inner
+        t_m = _timed_call(lambda: compensate(program, cfg, iters=0, method="model-silc", out_dir=Path(d) / "m"),
+                          acc, runs_of, inner_of)
         runs = acc["runs_n"] / n
         inner = acc["inner"]                    # the runs call stream's own binding, not this one
         pass_m = t_m - acc["runs"] - runs * other
